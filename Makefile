@@ -1,0 +1,27 @@
+# whitted-gl: every target bootstraps its own virtual environment from the pinned lock file.
+PYTHON ?= python3.11
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+export PYTHONPATH := $(CURDIR)
+
+.PHONY: test render bench addon test-blender clean
+
+$(STAMP): requirements.lock pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip==25.3
+	$(PY) -m pip install --quiet -r requirements.lock
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+render: $(STAMP)
+	mkdir -p renders
+	$(PY) -m tracer render tests/scenes/whitted.json -o renders/whitted.png --stats
+
+bench: $(STAMP)
+	$(PY) -m tests.bench
+
+clean:
+	rm -rf $(VENV) renders dist

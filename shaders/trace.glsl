@@ -1,0 +1,483 @@
+// Whitted ray tracing over spheres, shared by the compute and the fragment entry points.
+// The host prepends "#version", then #defines describing what the scene uses (see tracer/program.py);
+// code for features a scene lacks is compiled out.
+
+uniform sampler2D u_spheres;      // per sphere: centre.xyz, radius
+uniform isampler2D u_sphere_material;
+uniform sampler2D u_materials;    // MATERIAL_TEXELS texels per material
+uniform sampler2D u_lights;       // per light type, see tracer/program.py
+
+uniform ivec2 u_image_size;       // full frame, pixels
+uniform ivec2 u_region_origin;    // top-left of the rendered region in the frame
+uniform int u_spp;
+uniform int u_shadow_samples;
+uniform float u_min_contribution;
+uniform vec3 u_background;
+uniform vec3 u_ambient;
+uniform vec3 u_cam_position;
+uniform vec3 u_cam_right;
+uniform vec3 u_cam_up;
+uniform vec3 u_cam_forward;
+uniform vec2 u_cam_half_extent;   // image-plane half size at distance 1 (or world units if ortho)
+uniform vec2 u_cam_shift;         // image-plane offset, same units
+uniform float u_aperture_radius;
+uniform float u_focus_distance;
+uniform float u_filter_table[FILTER_TABLE_SIZE];  // inverse CDF of the 1D pixel filter, pixels
+
+const float PI = 3.14159265358979;
+const float NO_HIT = 3.0e38;
+
+// ---- hashing and low-discrepancy sampling (mirrored bit for bit in tracer/sampling.py) ----------
+
+uint pcg_hash(uint v) {
+    uint state = v * 747796405u + 2891336453u;
+    uint word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+    return (word >> 22u) ^ word;
+}
+
+uint hash_pair(uint a, uint b) { return pcg_hash(a ^ pcg_hash(b)); }
+
+uint reverse_bits(uint v) {
+    v = ((v >> 1u) & 0x55555555u) | ((v & 0x55555555u) << 1u);
+    v = ((v >> 2u) & 0x33333333u) | ((v & 0x33333333u) << 2u);
+    v = ((v >> 4u) & 0x0F0F0F0Fu) | ((v & 0x0F0F0F0Fu) << 4u);
+    v = ((v >> 8u) & 0x00FF00FFu) | ((v & 0x00FF00FFu) << 8u);
+    return (v >> 16u) | (v << 16u);
+}
+
+uint sobol_second_dimension(uint index) {
+    uint result = 0u;
+    uint v = 0x80000000u;
+    for (int bit = 0; bit < 32; ++bit) {
+        if ((index & 1u) != 0u) result ^= v;
+        index >>= 1u;
+        v ^= v >> 1u;
+    }
+    return result;
+}
+
+float unit_float(uint bits) { return float(bits >> 8u) * (1.0 / 16777216.0); }
+
+// Point `index` of the 2D Sobol' (0,2)-sequence, randomised by XOR with `scramble` (a digit scramble:
+// every power-of-two prefix stays stratified in each elementary interval).
+vec2 sobol_2d(uint index, uint scramble) {
+    return vec2(unit_float(reverse_bits(index) ^ scramble),
+                unit_float(sobol_second_dimension(index) ^ pcg_hash(scramble)));
+}
+
+// Shirley-Chiu concentric map from the unit square to the unit disk.
+vec2 concentric_disk(vec2 u) {
+    vec2 p = 2.0 * u - 1.0;
+    if (p.x == 0.0 && p.y == 0.0) return vec2(0.0);
+    float r, phi;
+    if (abs(p.x) > abs(p.y)) { r = p.x; phi = (PI / 4.0) * (p.y / p.x); }
+    else { r = p.y; phi = (PI / 2.0) - (PI / 4.0) * (p.x / p.y); }
+    return r * vec2(cos(phi), sin(phi));
+}
+
+float filter_offset(float u) {
+    float position = u * float(FILTER_TABLE_SIZE - 1);
+    int i = min(int(position), FILTER_TABLE_SIZE - 2);
+    return mix(u_filter_table[i], u_filter_table[i + 1], position - float(i));
+}
+
+void orthonormal_basis(vec3 n, out vec3 t, out vec3 b) {
+    // Duff et al. 2017, branchless and continuous except at n.z = -0 / 0.
+    float s = n.z >= 0.0 ? 1.0 : -1.0;
+    float a = -1.0 / (s + n.z);
+    float c = n.x * n.y * a;
+    t = vec3(1.0 + s * n.x * n.x * a, s * c, -s * n.x);
+    b = vec3(c, s + n.y * n.y * a, -n.y);
+}
+
+// ---- geometry -----------------------------------------------------------------------------------
+
+ivec2 texel(int index, int width) { return ivec2(index % width, index / width); }
+
+vec4 sphere_at(int i) { return texelFetch(u_spheres, texel(i, SPHERE_TEX_WIDTH), 0); }
+
+// Ray (o, unit d) against a sphere, in the robust form (Hearn & Baker; Ray Tracing Gems ch. 7):
+// the discriminant from the perpendicular distance, and the stable quadratic roots c/q and q.
+bool intersect_sphere(vec3 o, vec3 d, vec4 sphere, out float t_near, out float t_far) {
+    vec3 f = o - sphere.xyz;
+    float b = dot(f, d);
+    vec3 perpendicular = f - b * d;
+    float r2 = sphere.w * sphere.w;
+    float discriminant = r2 - dot(perpendicular, perpendicular);
+    if (discriminant < 0.0) return false;
+    float c = dot(f, f) - r2;
+    float q = -b - (b >= 0.0 ? 1.0 : -1.0) * sqrt(discriminant);
+    float t0 = q != 0.0 ? c / q : 0.0;
+    t_near = min(t0, q);
+    t_far = max(t0, q);
+    return true;
+}
+
+// Nearest hit with t > 0; origins are offset off surfaces, so no epsilon is needed here.
+float nearest_hit(vec3 o, vec3 d, out int hit_index) {
+    float best = NO_HIT;
+    hit_index = -1;
+    for (int i = 0; i < N_SPHERES; ++i) {
+        float t0, t1;
+        if (!intersect_sphere(o, d, sphere_at(i), t0, t1)) continue;
+        float t = t0 > 0.0 ? t0 : t1;
+        if (t > 0.0 && t < best) { best = t; hit_index = i; }
+    }
+    return best;
+}
+
+// Shadow rays: every object, transparent or not, blocks the light. Any hit in (0, t_max) will do.
+bool occluded(vec3 o, vec3 d, float t_max) {
+    for (int i = 0; i < N_SPHERES; ++i) {
+        float t0, t1;
+        if (!intersect_sphere(o, d, sphere_at(i), t0, t1)) continue;
+        if ((t0 > 0.0 && t0 < t_max) || (t1 > 0.0 && t1 < t_max)) return true;
+    }
+    return false;
+}
+
+// Error-bounded ray origin (after pbrt-v4): the re-projected hit point is within a few float32
+// rounding errors of the sphere, scaled by the magnitudes involved; move past that bound along the
+// normal, then one more ULP away in each component.
+vec3 offset_origin(vec3 p, vec3 n, vec4 sphere) {
+    vec3 error_bound = (abs(sphere.xyz) + sphere.w) * (8.0 * 5.9604645e-8);
+    vec3 moved = p + dot(abs(n), error_bound) * n;
+    ivec3 bits = floatBitsToInt(moved);
+    ivec3 away = ivec3(sign(n) * sign(moved));  // +1 where moving along n grows |moved|
+    return intBitsToFloat(bits + away);
+}
+
+// ---- materials and Fresnel ----------------------------------------------------------------------
+
+struct Material {
+    vec3 color; float ka;
+    vec3 specular_color; float ks;
+    vec3 emission; float kd;
+    float kr; float kt; float ior; float shininess;
+    float roughness; int fresnel_kind;
+};
+
+Material material_at(int m) {
+    int base = m * MATERIAL_TEXELS;
+    vec4 t0 = texelFetch(u_materials, texel(base, MATERIAL_TEX_WIDTH), 0);
+    vec4 t1 = texelFetch(u_materials, texel(base + 1, MATERIAL_TEX_WIDTH), 0);
+    vec4 t2 = texelFetch(u_materials, texel(base + 2, MATERIAL_TEX_WIDTH), 0);
+    vec4 t3 = texelFetch(u_materials, texel(base + 3, MATERIAL_TEX_WIDTH), 0);
+    vec4 t4 = texelFetch(u_materials, texel(base + 4, MATERIAL_TEX_WIDTH), 0);
+    return Material(t0.rgb, t0.a, t1.rgb, t1.a, t2.rgb, t2.a, t3.x, t3.y, t3.z, t3.w, t4.x, int(t4.y));
+}
+
+const int FRESNEL_DIELECTRIC = 0;
+const int FRESNEL_CONDUCTOR = 1;
+const int FRESNEL_NONE = 2;
+
+// Exact unpolarised Fresnel reflectance; eta = n_transmitted / n_incident. 1 under total reflection.
+float fresnel_dielectric(float cos_i, float eta) {
+    float c = abs(cos_i);
+    float g2 = eta * eta - 1.0 + c * c;
+    if (g2 <= 0.0) return 1.0;
+    float g = sqrt(g2);
+    float a = (g - c) / (g + c);
+    float b = (c * (g + c) - 1.0) / (c * (g - c) + 1.0);
+    return 0.5 * a * a * (1.0 + b * b);
+}
+
+vec3 fresnel_schlick(vec3 f0, float cos_i) {
+    float m = clamp(1.0 - cos_i, 0.0, 1.0);
+    float m2 = m * m;
+    return f0 + (1.0 - f0) * (m2 * m2 * m);
+}
+
+// Colour-tinted reflectance Fr for mirror reflection and the specular lobe.
+vec3 reflectance(Material mat, float cos_i, float eta) {
+    if (mat.fresnel_kind == FRESNEL_DIELECTRIC) return fresnel_dielectric(cos_i, eta) * mat.specular_color;
+    if (mat.fresnel_kind == FRESNEL_CONDUCTOR) return fresnel_schlick(mat.specular_color, cos_i);
+    return mat.specular_color;
+}
+
+// Scalar Fr that splits energy between reflection and transmission (kt * It * (1 - Fr)).
+float transmission_split(Material mat, float cos_i, float eta) {
+    if (mat.fresnel_kind == FRESNEL_DIELECTRIC) return fresnel_dielectric(cos_i, eta);
+    if (mat.fresnel_kind == FRESNEL_CONDUCTOR) {
+        vec3 f = fresnel_schlick(mat.specular_color, cos_i);
+        return max(f.r, max(f.g, f.b));
+    }
+    return 0.0;
+}
+
+// ---- direct lighting ----------------------------------------------------------------------------
+
+uint g_rays;  // every ray traced for the current pixel
+
+// The seed's per-light terms for one light sample: Ii is the sample's irradiance on a surface facing
+// it, divided by pi, so that kd * C * Ii * cos is the radiance of a Lambertian surface of albedo kd*C.
+vec3 light_response(Material mat, vec3 n, vec3 v, vec3 l, vec3 irradiance_perp) {
+    float cos_l = dot(n, l);
+    vec3 ii = irradiance_perp / PI;
+    vec3 diffuse = mat.kd * mat.color * ii * cos_l;
+#if SPECULAR_MODEL == SPECULAR_PHONG
+    vec3 r = reflect(-l, n);
+    vec3 specular = mat.ks * mat.specular_color * ii * pow(max(dot(r, v), 0.0), mat.shininess);
+#elif SPECULAR_MODEL == SPECULAR_GGX
+    // GGX (Trowbridge-Reitz) with separable Smith masking; the diffuse keeps what the specular
+    // layer's Fresnel leaves (view direction), as Blender's Principled BSDF layers them.
+    float cos_v = max(dot(n, v), 1e-6);
+    vec3 h = normalize(l + v);
+    float alpha = max(mat.roughness * mat.roughness, 1e-3);
+    float a2 = alpha * alpha;
+    float cos_h = max(dot(n, h), 0.0);
+    float denom = cos_h * cos_h * (a2 - 1.0) + 1.0;
+    float distribution = a2 / (PI * denom * denom);
+    float g_l = 2.0 * cos_l / (cos_l + sqrt(a2 + (1.0 - a2) * cos_l * cos_l));
+    float g_v = 2.0 * cos_v / (cos_v + sqrt(a2 + (1.0 - a2) * cos_v * cos_v));
+    vec3 f = reflectance(mat, dot(h, v), mat.ior);
+    vec3 specular = mat.ks * irradiance_perp * f * (distribution * g_l * g_v / (4.0 * cos_v));
+    if (mat.fresnel_kind == FRESNEL_DIELECTRIC) diffuse *= 1.0 - mat.ks * fresnel_dielectric(cos_v, mat.ior);
+#else
+    vec3 specular = vec3(0.0);
+#endif
+    return diffuse + specular;
+}
+
+// One shadow ray toward a light sample; returns the response if the light is visible.
+vec3 shadowed_response(Material mat, vec3 p, vec3 n, vec3 v, vec3 l, float dist, vec3 irradiance_perp) {
+    if (dot(n, l) <= 0.0) return vec3(0.0);
+    g_rays += 1u;
+    if (occluded(p, l, dist)) return vec3(0.0);
+    return light_response(mat, n, v, l, irradiance_perp);
+}
+
+ivec2 light_texel(int index) { return texel(index, LIGHT_TEX_WIDTH); }
+vec4 light_data(int index) { return texelFetch(u_lights, light_texel(index), 0); }
+
+int light_sample_count(float size) { return size > 0.0 ? u_shadow_samples : 1; }
+
+uint light_scramble(uint pixel_seed, uint path_code, int light_index) {
+    return hash_pair(hash_pair(pixel_seed, path_code + 2u), uint(light_index));
+}
+
+// Point on a disk of `radius` centred at `centre`, facing `p`.
+vec3 disk_facing(vec3 centre, vec3 p, float radius, vec2 u) {
+    vec3 axis = normalize(p - centre);
+    vec3 t, b;
+    orthonormal_basis(axis, t, b);
+    vec2 d = concentric_disk(u) * radius;
+    return centre + d.x * t + d.y * b;
+}
+
+vec3 direct_light(Material mat, vec3 p, vec3 n, vec3 v, uint pixel_seed, uint sample_index,
+                  uint path_code) {
+    vec3 total = vec3(0.0);
+    int light_index = 0;
+#if N_POINT > 0
+    for (int i = 0; i < N_POINT; ++i, ++light_index) {
+        vec4 a = light_data(OFFSET_POINT + 2 * i);      // position, radius
+        vec3 intensity = light_data(OFFSET_POINT + 2 * i + 1).rgb;
+        int count = light_sample_count(a.w);
+        uint scramble = light_scramble(pixel_seed, path_code, light_index);
+        vec3 sum = vec3(0.0);
+        for (int k = 0; k < count; ++k) {
+            vec3 q = a.xyz;
+#if SOFT_POINT
+            if (a.w > 0.0) q = disk_facing(a.xyz, p, a.w, sobol_2d(sample_index * uint(count) + uint(k), scramble));
+#endif
+            vec3 to_light = q - p;
+            float dist = length(to_light);
+            sum += shadowed_response(mat, p, n, v, to_light / dist, dist, intensity / (dist * dist));
+        }
+        total += sum / float(count);
+    }
+#endif
+#if N_SPOT > 0
+    for (int i = 0; i < N_SPOT; ++i, ++light_index) {
+        vec4 a = light_data(OFFSET_SPOT + 3 * i);       // position, radius
+        vec4 b = light_data(OFFSET_SPOT + 3 * i + 1);   // direction, cos(half angle)
+        vec4 c = light_data(OFFSET_SPOT + 3 * i + 2);   // intensity, smooth width in cosine
+        float cos_axis = dot(normalize(p - a.xyz), b.xyz);
+        float mask = c.w > 0.0 ? smoothstep(0.0, 1.0, (cos_axis - b.w) / c.w) : float(cos_axis > b.w);
+        if (mask <= 0.0) continue;
+        int count = light_sample_count(a.w);
+        uint scramble = light_scramble(pixel_seed, path_code, light_index);
+        vec3 sum = vec3(0.0);
+        for (int k = 0; k < count; ++k) {
+            vec3 q = a.xyz;
+#if SOFT_SPOT
+            if (a.w > 0.0) q = disk_facing(a.xyz, p, a.w, sobol_2d(sample_index * uint(count) + uint(k), scramble));
+#endif
+            vec3 to_light = q - p;
+            float dist = length(to_light);
+            sum += shadowed_response(mat, p, n, v, to_light / dist, dist, mask * c.rgb / (dist * dist));
+        }
+        total += sum / float(count);
+    }
+#endif
+#if N_SUN > 0
+    for (int i = 0; i < N_SUN; ++i, ++light_index) {
+        vec4 a = light_data(OFFSET_SUN + 2 * i);        // direction toward the sun, tan(half angle)
+        vec3 irradiance = light_data(OFFSET_SUN + 2 * i + 1).rgb;
+        int count = light_sample_count(a.w);
+        uint scramble = light_scramble(pixel_seed, path_code, light_index);
+        vec3 sum = vec3(0.0);
+        for (int k = 0; k < count; ++k) {
+            vec3 l = a.xyz;
+#if SOFT_SUN
+            if (a.w > 0.0) {
+                vec3 t, bt;
+                orthonormal_basis(a.xyz, t, bt);
+                vec2 d = concentric_disk(sobol_2d(sample_index * uint(count) + uint(k), scramble)) * a.w;
+                l = normalize(a.xyz + d.x * t + d.y * bt);
+            }
+#endif
+            sum += shadowed_response(mat, p, n, v, l, NO_HIT, irradiance);
+        }
+        total += sum / float(count);
+    }
+#endif
+#if N_AREA > 0
+    for (int i = 0; i < N_AREA; ++i, ++light_index) {
+        vec4 a = light_data(OFFSET_AREA + 4 * i);       // position, shape (0 rectangle, 1 disk)
+        vec4 b = light_data(OFFSET_AREA + 4 * i + 1);   // emitting direction, size along u
+        vec4 c = light_data(OFFSET_AREA + 4 * i + 2);   // axis u, size along v
+        vec4 e = light_data(OFFSET_AREA + 4 * i + 3);   // radiance, area
+        vec3 axis_v = cross(b.xyz, c.xyz);
+        uint scramble = light_scramble(pixel_seed, path_code, light_index);
+        vec3 sum = vec3(0.0);
+        for (int k = 0; k < u_shadow_samples; ++k) {
+            vec2 u = sobol_2d(sample_index * uint(u_shadow_samples) + uint(k), scramble);
+            vec2 local = a.w > 0.5 ? 0.5 * concentric_disk(u) : u - 0.5;
+            vec3 q = a.xyz + local.x * b.w * c.xyz + local.y * c.w * axis_v;
+            vec3 to_light = q - p;
+            float dist = length(to_light);
+            vec3 l = to_light / dist;
+            float cos_light = -dot(b.xyz, l);
+            if (cos_light <= 0.0) continue;
+            sum += shadowed_response(mat, p, n, v, l, dist, e.rgb * (e.w * cos_light / (dist * dist)));
+        }
+        total += sum / float(u_shadow_samples);
+    }
+#endif
+    return total;
+}
+
+// ---- the ray tree, without recursion --------------------------------------------------------------
+
+struct PendingRay { vec3 origin; vec3 direction; vec3 weight; int depth; uint code; };
+
+float max3(vec3 v) { return max(v.x, max(v.y, v.z)); }
+
+bool worth_tracing(vec3 weight) {
+    float w = max3(weight);
+    return w > 0.0 && w >= u_min_contribution;
+}
+
+// Radiance along a camera ray; `covered` tells whether it hit anything.
+vec3 trace(vec3 origin, vec3 direction, uint pixel_seed, uint sample_index, out bool covered) {
+    PendingRay stack[STACK_SIZE];
+    int top = 0;
+    stack[0] = PendingRay(origin, direction, vec3(1.0), 1, 1u);
+    vec3 radiance = vec3(0.0);
+    covered = false;
+    while (top >= 0) {
+        PendingRay ray = stack[top];
+        --top;
+        g_rays += 1u;
+        int id;
+        float t = nearest_hit(ray.origin, ray.direction, id);
+        if (id < 0) {
+            radiance += ray.weight * u_background;
+            continue;
+        }
+        if (ray.depth == 1) covered = true;
+        vec4 sphere = sphere_at(id);
+        Material mat = material_at(texelFetch(u_sphere_material, texel(id, SPHERE_TEX_WIDTH), 0).r);
+        vec3 outward = normalize(ray.origin + t * ray.direction - sphere.xyz);
+        vec3 p = sphere.xyz + sphere.w * outward;  // re-projected onto the sphere
+        bool entering = dot(ray.direction, outward) < 0.0;
+        vec3 n = entering ? outward : -outward;    // facing the incoming ray
+        vec3 v = -ray.direction;
+        float eta = entering ? mat.ior : 1.0 / mat.ior;
+        float cos_i = dot(n, v);
+
+        vec3 local = vec3(0.0);
+#if HAS_EMISSION
+        local += mat.emission;
+#endif
+#if HAS_AMBIENT
+        local += u_ambient * mat.ka * mat.color;
+#endif
+        vec3 outside = offset_origin(p, n, sphere);
+        local += direct_light(mat, outside, n, v, pixel_seed, sample_index, ray.code);
+        radiance += ray.weight * local;
+
+#if HAS_REFLECTION || HAS_REFRACTION
+        if (ray.depth >= MAX_DEPTH) continue;
+#endif
+#if HAS_REFRACTION
+        if (mat.kt > 0.0) {
+            float split = transmission_split(mat, cos_i, eta);
+            vec3 weight = ray.weight * mat.kt * (1.0 - split) * mat.color;
+            if (worth_tracing(weight)) {
+                vec3 refracted = refract(ray.direction, n, 1.0 / eta);
+                ++top;
+                stack[top] = PendingRay(offset_origin(p, -n, sphere), normalize(refracted), weight,
+                                        ray.depth + 1, ray.code * 2u + 1u);
+            }
+        }
+#endif
+#if HAS_REFLECTION
+        if (mat.kr > 0.0) {
+            vec3 weight = ray.weight * mat.kr * reflectance(mat, cos_i, eta);
+            if (worth_tracing(weight)) {
+                ++top;
+                stack[top] = PendingRay(outside, reflect(ray.direction, n), weight, ray.depth + 1,
+                                        ray.code * 2u);
+            }
+        }
+#endif
+    }
+    return radiance;
+}
+
+// ---- camera and pixel -----------------------------------------------------------------------------
+
+void camera_ray(vec2 film, vec2 lens_sample, out vec3 origin, out vec3 direction) {
+    vec2 ndc = vec2(2.0 * film.x / float(u_image_size.x) - 1.0, 1.0 - 2.0 * film.y / float(u_image_size.y));
+    vec2 plane = ndc * u_cam_half_extent + u_cam_shift;
+#if ORTHOGRAPHIC
+    origin = u_cam_position + plane.x * u_cam_right + plane.y * u_cam_up;
+    direction = u_cam_forward;
+#else
+    direction = normalize(plane.x * u_cam_right + plane.y * u_cam_up + u_cam_forward);
+    origin = u_cam_position;
+#if DEPTH_OF_FIELD
+    vec3 focus = u_cam_position + direction * (u_focus_distance / dot(direction, u_cam_forward));
+    vec2 lens = concentric_disk(lens_sample) * u_aperture_radius;
+    origin = u_cam_position + lens.x * u_cam_right + lens.y * u_cam_up;
+    direction = normalize(focus - origin);
+#endif
+#endif
+}
+
+uint pixel_seed_of(ivec2 pixel) { return hash_pair(uint(pixel.x), uint(pixel.y)); }
+
+// Linear RGB averaged over the pixel's samples; alpha = fraction of camera samples that hit.
+// `rays` returns the number of rays traced.
+vec4 render_pixel(ivec2 pixel, out uint rays) {
+    g_rays = 0u;
+    uint seed = pixel_seed_of(pixel);
+    uint film_scramble = hash_pair(seed, 0u);
+    uint lens_scramble = hash_pair(seed, 1u);
+    vec3 sum = vec3(0.0);
+    float coverage = 0.0;
+    for (int s = 0; s < u_spp; ++s) {
+        vec2 u = sobol_2d(uint(s), film_scramble);
+        vec2 film = vec2(pixel) + 0.5 + vec2(filter_offset(u.x), filter_offset(u.y));
+        vec3 origin, direction;
+        camera_ray(film, sobol_2d(uint(s), lens_scramble), origin, direction);
+        bool covered;
+        sum += trace(origin, direction, seed, uint(s), covered);
+        coverage += covered ? 1.0 : 0.0;
+    }
+    rays = g_rays;
+    return vec4(sum, coverage) / float(u_spp);
+}

@@ -1,0 +1,164 @@
+"""Specialisation: what a scene uses, turned into GLSL #defines, and the scene packed into textures.
+
+"Model no more than a scene needs": only materials that spheres use decide which features are
+compiled (a scene without glass has no refraction code, one without sized lights no soft-shadow
+loops), and the compiled program is cached by this specialisation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import astuple, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .sampling import FILTER_TABLE_SIZE
+from .scene import AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
+
+SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
+MATERIAL_TEXELS = 5
+LIGHT_TEXELS = {"point": 2, "spot": 3, "sun": 2, "area": 4}
+FRESNEL_KINDS = {"dielectric": 0, "conductor": 1, "none": 2}
+MAX_TEXTURE_WIDTH = 4096
+
+
+@dataclass(frozen=True)
+class Specialisation:
+    path: str                 # "compute" or "fragment"
+    spheres: int
+    point: int
+    spot: int
+    sun: int
+    area: int
+    soft_point: bool
+    soft_spot: bool
+    soft_sun: bool
+    reflection: bool
+    refraction: bool
+    emission: bool
+    ambient: bool
+    specular: str             # "phong", "ggx" or "none"
+    orthographic: bool
+    depth_of_field: bool
+    max_depth: int
+    sphere_texture_width: int
+    material_texture_width: int
+    light_texture_width: int
+
+    def defines(self) -> str:
+        offsets, offset = {}, 0
+        for kind in ("point", "spot", "sun", "area"):
+            offsets[kind] = offset
+            offset += LIGHT_TEXELS[kind] * getattr(self, kind)
+        values = {
+            "N_SPHERES": self.spheres, "N_POINT": self.point, "N_SPOT": self.spot, "N_SUN": self.sun,
+            "N_AREA": self.area, "SOFT_POINT": int(self.soft_point), "SOFT_SPOT": int(self.soft_spot),
+            "SOFT_SUN": int(self.soft_sun), "HAS_REFLECTION": int(self.reflection),
+            "HAS_REFRACTION": int(self.refraction), "HAS_EMISSION": int(self.emission),
+            "HAS_AMBIENT": int(self.ambient), "SPECULAR_NONE": 0, "SPECULAR_PHONG": 1, "SPECULAR_GGX": 2,
+            "SPECULAR_MODEL": {"none": 0, "phong": 1, "ggx": 2}[self.specular],
+            "ORTHOGRAPHIC": int(self.orthographic), "DEPTH_OF_FIELD": int(self.depth_of_field),
+            "MAX_DEPTH": self.max_depth,
+            # Depth-first with at most two children per hit leaves one pending sibling per level.
+            "STACK_SIZE": self.max_depth if self.refraction else 1,
+            "SPHERE_TEX_WIDTH": self.sphere_texture_width, "MATERIAL_TEX_WIDTH": self.material_texture_width,
+            "LIGHT_TEX_WIDTH": self.light_texture_width, "MATERIAL_TEXELS": MATERIAL_TEXELS,
+            "FILTER_TABLE_SIZE": FILTER_TABLE_SIZE,
+            **{f"OFFSET_{kind.upper()}": value for kind, value in offsets.items()},
+        }
+        return "".join(f"#define {name} {value}\n" for name, value in values.items())
+
+    def key(self) -> tuple:
+        return astuple(self)
+
+
+def texture_width(texels: int) -> int:
+    return max(1, min(texels, MAX_TEXTURE_WIDTH))
+
+
+def used_materials(scene: Scene) -> list:
+    return [scene.materials[i] for i in np.unique(scene.spheres.materials)]
+
+
+def specialise(scene: Scene, settings: RenderSettings, path: str) -> Specialisation:
+    materials = used_materials(scene)
+    bounces = settings.max_depth > 1
+    kinds = {kind: [light for light in scene.lights if light.type == kind] for kind in LIGHT_TEXELS}
+    return Specialisation(
+        path=path,
+        spheres=len(scene.spheres),
+        point=len(kinds["point"]), spot=len(kinds["spot"]), sun=len(kinds["sun"]), area=len(kinds["area"]),
+        soft_point=any(light.radius > 0 for light in kinds["point"]),
+        soft_spot=any(light.radius > 0 for light in kinds["spot"]),
+        soft_sun=any(light.angle_deg > 0 for light in kinds["sun"]),
+        reflection=bounces and any(m.kr > 0 for m in materials),
+        refraction=bounces and any(m.kt > 0 for m in materials),
+        emission=any(np.any(m.emission > 0) for m in materials),
+        ambient=bool(np.any(scene.world.ambient > 0)) and any(m.ka > 0 for m in materials),
+        specular=settings.specular if any(m.ks > 0 for m in materials) else "none",
+        orthographic=scene.camera.projection == "orthographic",
+        depth_of_field=scene.camera.aperture_radius > 0,
+        max_depth=settings.max_depth,
+        sphere_texture_width=texture_width(len(scene.spheres)),
+        material_texture_width=texture_width(len(scene.materials) * MATERIAL_TEXELS),
+        light_texture_width=texture_width(sum(LIGHT_TEXELS[light.type] for light in scene.lights)),
+    )
+
+
+def shader_source(spec: Specialisation) -> str:
+    version = "#version 430\n" if spec.path == "compute" else "#version 330\n"
+    entry = "compute.glsl" if spec.path == "compute" else "fragment.glsl"
+    return (version + spec.defines() + (SHADER_DIR / "trace.glsl").read_text()
+            + (SHADER_DIR / entry).read_text())
+
+
+def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:
+    """(n, channels) -> (rows, width, channels), zero-padded, for a 2D texture read with texelFetch."""
+    n, channels = texels.shape
+    rows = max(1, math.ceil(n / width))
+    padded = np.zeros((rows * width, channels), dtype=texels.dtype)
+    padded[:n] = texels
+    return padded.reshape(rows, width, channels)
+
+
+def pack_spheres(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    spheres = scene.spheres
+    geometry = np.concatenate([spheres.centers, spheres.radii[:, None]], axis=1).astype(np.float32)
+    return geometry, spheres.materials.astype(np.int32)[:, None]
+
+
+def pack_materials(scene: Scene) -> np.ndarray:
+    rows = []
+    for m in scene.materials:
+        rows += [[*m.color, m.ka], [*m.specular_color, m.ks], [*m.emission, m.kd],
+                 [m.kr, m.kt, m.ior, m.shininess], [m.roughness, FRESNEL_KINDS[m.fresnel], 0.0, 0.0]]
+    return np.array(rows, dtype=np.float32).reshape(-1, 4)
+
+
+def _light_texels(light) -> list[list[float]]:
+    power = list(light.color * light.strength)
+    if isinstance(light, PointLight):
+        return [[*light.position, light.radius], [*power, 0.0]]
+    if isinstance(light, SpotLight):
+        cos_half = math.cos(math.radians(light.spot_angle_deg) / 2)
+        return [[*light.position, light.radius], [*light.direction, cos_half],
+                [*power, light.blend * (1.0 - cos_half)]]
+    if isinstance(light, SunLight):
+        return [[*(-light.direction), math.tan(math.radians(light.angle_deg) / 2)], [*power, 0.0]]
+    assert isinstance(light, AreaLight)
+    sx, sy = light.size
+    area = sx * sy * (math.pi / 4 if light.shape == "disk" else 1.0)
+    return [[*light.position, 1.0 if light.shape == "disk" else 0.0], [*light.direction, sx],
+            [*light.axis_u, sy], [*power, area]]
+
+
+def pack_lights(scene: Scene) -> np.ndarray:
+    rows = [texel for kind in LIGHT_TEXELS for light in scene.lights if light.type == kind
+            for texel in _light_texels(light)]
+    return np.array(rows or [[0.0] * 4], dtype=np.float32).reshape(-1, 4)
+
+
+def ordered_lights(scene: Scene) -> list:
+    """Lights in the order the shader visits them (its light index selects the sample scramble)."""
+    return [light for kind in LIGHT_TEXELS for light in scene.lights if light.type == kind]

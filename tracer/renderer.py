@@ -1,0 +1,251 @@
+"""The GPU renderer: one moderngl standalone context, programs cached by specialisation, tiled renders.
+
+The same tracing code runs as a compute shader (GL 4.3+) or as a fragment shader (GL 3.3+, e.g. macOS),
+writing into an RGBA32F colour texture and an R32UI ray-count texture the size of the rendered region.
+Each tile is one GPU call followed by its read-back, so no call runs long, a caller sees progress and
+can cancel between tiles.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Callable
+
+import moderngl
+import numpy as np
+
+from . import program
+from .glstate import preserve_host_context
+from .sampling import filter_table
+from .scene import RenderSettings, Scene
+
+Region = tuple[int, int, int, int]
+ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
+
+
+class RenderError(RuntimeError):
+    """The GPU could not render (no context, a shader that does not compile, a scene over a limit)."""
+
+
+@dataclass
+class RenderResult:
+    image: np.ndarray            # (height, width, 4) float32 linear RGBA, row 0 at the top
+    stats: dict = field(default_factory=dict)
+    cancelled: bool = False
+
+
+def _create_context() -> moderngl.Context:
+    attempts = []
+    if sys.platform.startswith("linux"):
+        attempts.append({"backend": "egl"})  # works without a display, and beside Blender's EGL
+    attempts.append({})
+    errors = []
+    for kwargs in attempts:
+        try:
+            return moderngl.create_standalone_context(require=330, **kwargs)
+        except Exception as error:  # glcontext raises plain Exception
+            errors.append(f"{kwargs.get('backend', 'default')}: {error}")
+    raise RenderError("cannot create an OpenGL 3.3 context (" + "; ".join(errors) + ")")
+
+
+class Renderer:
+    """Owns one OpenGL context; it is current only inside :meth:`render`, and whatever context the
+    host had current before is current again afterwards."""
+
+    def __init__(self, path: str = "auto"):
+        if path not in ("auto", "compute", "fragment"):
+            raise ValueError(f"path must be auto, compute or fragment, got {path!r}")
+        with preserve_host_context():
+            self.ctx = _create_context()
+            try:
+                version = self.ctx.version_code
+                if path == "compute" and version < 430:
+                    raise RenderError(f"compute shaders need OpenGL 4.3; this context is {version}")
+                self.path = path if path != "auto" else ("compute" if version >= 430 else "fragment")
+                self.max_texture_size = self.ctx.info["GL_MAX_TEXTURE_SIZE"]
+                self.device = f"{self.ctx.info['GL_RENDERER']} ({self.ctx.info['GL_VERSION']})"
+                self._vao = None
+                if self.path == "fragment":
+                    vertex = (program.SHADER_DIR / "fullscreen.vert").read_text()
+                    self._vertex_source = vertex
+            finally:
+                self.ctx.__exit__(None, None, None)
+        self._programs: dict[tuple, moderngl.ComputeShader | moderngl.Program] = {}
+
+    @contextmanager
+    def _current(self):
+        with preserve_host_context():
+            with self.ctx:
+                yield
+
+    def close(self) -> None:
+        with self._current():
+            for compiled in self._programs.values():
+                compiled.release()
+            self._programs.clear()
+        with preserve_host_context():
+            self.ctx.release()
+
+    # ---- programs ---------------------------------------------------------------------------------
+
+    def _program(self, spec: program.Specialisation):
+        """The compiled program for ``spec`` and the milliseconds spent compiling it (0 if cached)."""
+        key = spec.key()
+        if key in self._programs:
+            return self._programs[key], 0.0
+        source = program.shader_source(spec)
+        start = time.perf_counter()
+        try:
+            if spec.path == "compute":
+                compiled = self.ctx.compute_shader(source)
+            else:
+                compiled = self.ctx.program(vertex_shader=self._vertex_source, fragment_shader=source)
+        except moderngl.Error as error:
+            raise RenderError(f"shader does not compile for this scene: {error}") from None
+        elapsed = (time.perf_counter() - start) * 1000.0
+        self._programs[key] = compiled
+        return compiled, elapsed
+
+    # ---- data -------------------------------------------------------------------------------------
+
+    def _texture(self, texels: np.ndarray, width: int, what: str, dtype: str) -> moderngl.Texture:
+        rows = program.as_texture_rows(texels, width)
+        if rows.shape[0] > self.max_texture_size:
+            raise RenderError(f"{what}: {len(texels)} entries need a {width}x{rows.shape[0]} texture, over "
+                              f"this GPU's GL_MAX_TEXTURE_SIZE of {self.max_texture_size}")
+        texture = self.ctx.texture((width, rows.shape[0]), rows.shape[2], rows.tobytes(), dtype=dtype)
+        texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return texture
+
+    def _set_uniforms(self, compiled, scene: Scene, settings: RenderSettings) -> None:
+        camera = scene.camera
+        right, up, forward = camera.basis()
+        half = np.array(camera.half_extent(settings.width, settings.height))
+        values = {
+            "u_image_size": (settings.width, settings.height),
+            "u_region_origin": settings.window()[:2],
+            "u_spp": settings.spp,
+            "u_shadow_samples": settings.shadow_samples,
+            "u_min_contribution": settings.min_contribution,
+            "u_background": tuple(scene.world.background),
+            "u_ambient": tuple(scene.world.ambient),
+            "u_cam_position": tuple(camera.position),
+            "u_cam_right": tuple(right),
+            "u_cam_up": tuple(up),
+            "u_cam_forward": tuple(forward),
+            "u_cam_half_extent": tuple(half),
+            "u_cam_shift": tuple(camera.shift * 2.0 * half.max()),
+            "u_aperture_radius": camera.aperture_radius,
+            "u_focus_distance": camera.focus_distance,
+            "u_filter_table": tuple(filter_table(settings.pixel_filter, settings.filter_width)),
+        }
+        for name, value in values.items():
+            if name in compiled:  # the compiler drops uniforms a specialisation does not use
+                compiled[name].value = value
+        units = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3}
+        for name, unit in units.items():
+            if name in compiled:
+                compiled[name].value = unit
+
+    # ---- rendering --------------------------------------------------------------------------------
+
+    def render(self, scene: Scene, settings: RenderSettings, progress: ProgressCallback | None = None,
+               should_cancel: Callable[[], bool] | None = None) -> RenderResult:
+        """Render ``scene`` (validated) with ``settings``; returns the region's float32 linear RGBA.
+        ``progress(done, total, tile, tile_rgba)`` is called after each tile; ``should_cancel()`` is
+        asked before each tile and a True stops the render (the result is then marked cancelled)."""
+        scene.validate()
+        settings.validate()
+        if len(scene.spheres) == 0:
+            raise RenderError("nothing to render: the scene has no spheres")
+        spec = program.specialise(scene, settings, self.path)
+        region_x, region_y, width, height = settings.window()
+        with self._current():
+            compiled, compile_ms = self._program(spec)
+            geometry, sphere_materials = program.pack_spheres(scene)
+            resources = [
+                self._texture(geometry, spec.sphere_texture_width, "spheres", "f4"),
+                self._texture(sphere_materials, spec.sphere_texture_width, "sphere materials", "i4"),
+                self._texture(program.pack_materials(scene), spec.material_texture_width, "materials", "f4"),
+                self._texture(program.pack_lights(scene), spec.light_texture_width, "lights", "f4"),
+            ]
+            color = self.ctx.texture((width, height), 4, dtype="f4")
+            rays = self.ctx.texture((width, height), 1, dtype="u4")
+            framebuffer = self.ctx.framebuffer(color_attachments=[color, rays])
+            resources += [color, rays, framebuffer]
+            try:
+                for unit, texture in enumerate(resources[:4]):
+                    texture.use(unit)
+                self._set_uniforms(compiled, scene, settings)
+                return self._render_tiles(compiled, spec, settings, framebuffer, color, rays, compile_ms,
+                                          scene, progress, should_cancel)
+            finally:
+                for resource in resources:
+                    resource.release()
+
+    def _render_tiles(self, compiled, spec, settings, framebuffer, color, rays, compile_ms, scene,
+                      progress, should_cancel) -> RenderResult:
+        _, _, width, height = settings.window()
+        tile = settings.tile_size
+        tiles = [(x, y, min(tile, width - x), min(tile, height - y))
+                 for y in range(0, height, tile) for x in range(0, width, tile)]
+        image = np.full((height, width, 4), np.nan, dtype=np.float32)  # poison: every pixel gets written
+        ray_total = 0
+        cancelled = False
+        if spec.path == "compute":
+            color.bind_to_image(0, read=False, write=True)
+            rays.bind_to_image(1, read=False, write=True)
+        else:
+            framebuffer.use()
+            vao = self.ctx.vertex_array(compiled, [])
+        cpu_start, wall_start = time.process_time(), time.perf_counter()
+        try:
+            for done, (x, y, w, h) in enumerate(tiles, start=1):
+                if should_cancel is not None and should_cancel():
+                    cancelled = True
+                    break
+                if spec.path == "compute":
+                    compiled["u_tile_origin"].value = (x, y)
+                    compiled["u_tile_size"].value = (w, h)
+                    compiled.run((w + 7) // 8, (h + 7) // 8, 1)
+                    self.ctx.memory_barrier(moderngl.FRAMEBUFFER_BARRIER_BIT | moderngl.TEXTURE_UPDATE_BARRIER_BIT)
+                else:
+                    framebuffer.viewport = (x, y, w, h)
+                    vao.render(moderngl.TRIANGLES, vertices=3)
+                tile_rgba = np.frombuffer(framebuffer.read(viewport=(x, y, w, h), components=4, dtype="f4",
+                                                           attachment=0), dtype=np.float32).reshape(h, w, 4)
+                tile_rays = np.frombuffer(framebuffer.read(viewport=(x, y, w, h), components=1, dtype="u4",
+                                                           attachment=1), dtype=np.uint32)
+                image[y:y + h, x:x + w] = tile_rgba
+                ray_total += int(tile_rays.sum(dtype=np.uint64))
+                if progress is not None:
+                    progress(done, len(tiles), (x, y, w, h), tile_rgba)
+        finally:
+            if spec.path == "fragment":
+                vao.release()
+        render_ms = (time.perf_counter() - wall_start) * 1000.0
+        cpu_ms = (time.process_time() - cpu_start) * 1000.0
+        stats = {
+            "width": width, "height": height, "spp": settings.spp, "max_depth": settings.max_depth,
+            "min_contribution": settings.min_contribution, "shadow_samples": settings.shadow_samples,
+            "specular": settings.specular, "spheres": len(scene.spheres), "lights": len(scene.lights),
+            "path": spec.path, "device": self.device, "compile_ms": round(compile_ms, 3),
+            "render_ms": round(render_ms, 3), "cpu_ms": round(cpu_ms, 3), "rays": ray_total,
+            "rays_per_s": round(ray_total / max(render_ms / 1000.0, 1e-9), 1), "tiles": len(tiles),
+        }
+        return RenderResult(image=image, stats=stats, cancelled=cancelled)
+
+
+_shared: Renderer | None = None
+
+
+def shared_renderer() -> Renderer:
+    """A process-wide renderer, so that programs compiled for one frame serve the next."""
+    global _shared
+    if _shared is None:
+        _shared = Renderer(os.environ.get("WHITTED_GL_PATH", "auto"))
+    return _shared

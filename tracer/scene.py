@@ -1,0 +1,459 @@
+"""The tracer's scene model: plain data, validated, loadable from and savable to JSON.
+
+Units: lengths in scene units (any), angles in degrees (fields end in ``_deg``), colours linear RGB.
+Light ``strength`` is a physical quantity whose unit depends on the light type:
+point and spot: radiant intensity [W/sr]; sun: irradiance [W/m^2]; area: radiance [W/(m^2 sr)].
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Literal, Union
+
+import numpy as np
+
+
+class SceneError(ValueError):
+    """A scene (or render settings) that the tracer cannot render; the message names the element."""
+
+
+def _vec(value, n: int, where: str) -> np.ndarray:
+    array = np.asarray(value, dtype=np.float64)
+    if array.shape != (n,):
+        raise SceneError(f"{where}: expected {n} numbers, got {value!r}")
+    if not np.all(np.isfinite(array)):
+        raise SceneError(f"{where}: NaN or Inf in {array.tolist()}")
+    return array
+
+
+def _num(value, where: str, low: float | None = None, high: float | None = None,
+         low_open: bool = False) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise SceneError(f"{where}: expected a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise SceneError(f"{where}: NaN or Inf ({number})")
+    if low is not None and (number < low or (low_open and number == low)):
+        raise SceneError(f"{where}: must be {'>' if low_open else '>='} {low}, got {number}")
+    if high is not None and number > high:
+        raise SceneError(f"{where}: must be <= {high}, got {number}")
+    return number
+
+
+def _unit(value, where: str) -> np.ndarray:
+    vector = _vec(value, 3, where)
+    length = np.linalg.norm(vector)
+    if length < 1e-12:
+        raise SceneError(f"{where}: zero-length direction")
+    return vector / length
+
+
+def _colour(value, where: str) -> np.ndarray:
+    colour = _vec(value, 3, where)
+    if np.any(colour < 0):
+        raise SceneError(f"{where}: negative colour {colour.tolist()}")
+    return colour
+
+
+@dataclass
+class Camera:
+    """Pinhole or thin-lens camera. ``fov_deg`` spans ``fov_axis`` ('auto' = the image's longer side,
+    as Blender's sensor fit). ``shift`` is in units of the longer image side, as Blender's lens shift.
+    Orthographic cameras use ``ortho_scale`` (view extent along the fit axis) instead of the field of view."""
+    position: np.ndarray
+    forward: np.ndarray
+    up: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    projection: Literal["perspective", "orthographic"] = "perspective"
+    fov_deg: float = 40.0
+    fov_axis: Literal["auto", "horizontal", "vertical"] = "auto"
+    ortho_scale: float = 7.0
+    shift: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    aperture_radius: float = 0.0
+    focus_distance: float = 10.0
+
+    def validate(self) -> None:
+        w = "camera"
+        self.position = _vec(self.position, 3, f"{w}.position")
+        self.forward = _unit(self.forward, f"{w}.forward")
+        self.up = _unit(self.up, f"{w}.up")
+        if np.linalg.norm(np.cross(self.forward, self.up)) < 1e-9:
+            raise SceneError(f"{w}: up {self.up.tolist()} is parallel to forward {self.forward.tolist()}")
+        if self.projection not in ("perspective", "orthographic"):
+            raise SceneError(f"{w}.projection: unknown {self.projection!r}")
+        if self.fov_axis not in ("auto", "horizontal", "vertical"):
+            raise SceneError(f"{w}.fov_axis: unknown {self.fov_axis!r}")
+        self.fov_deg = _num(self.fov_deg, f"{w}.fov_deg", 0.0, 179.0, low_open=True)
+        self.ortho_scale = _num(self.ortho_scale, f"{w}.ortho_scale", 0.0, low_open=True)
+        self.shift = _vec(self.shift, 2, f"{w}.shift")
+        self.aperture_radius = _num(self.aperture_radius, f"{w}.aperture_radius", 0.0)
+        self.focus_distance = _num(self.focus_distance, f"{w}.focus_distance", 0.0, low_open=True)
+        if self.aperture_radius > 0 and self.projection != "perspective":
+            raise SceneError(f"{w}: depth of field needs a perspective camera")
+
+    def basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Right, up, forward: an orthonormal frame (right-handed, up re-orthogonalised)."""
+        right = np.cross(self.forward, self.up)
+        right /= np.linalg.norm(right)
+        return right, np.cross(right, self.forward), self.forward
+
+    def half_extent(self, width: int, height: int) -> tuple[float, float]:
+        """Half the view's width and height on the image plane at distance 1 (perspective) or in
+        scene units (orthographic)."""
+        full = (2.0 * math.tan(math.radians(self.fov_deg) / 2.0) if self.projection == "perspective"
+                else self.ortho_scale)
+        horizontal = self.fov_axis == "horizontal" or (self.fov_axis == "auto" and width >= height)
+        if horizontal:
+            return full / 2.0, full / 2.0 * height / width
+        return full / 2.0 * width / height, full / 2.0
+
+
+@dataclass
+class Material:
+    """The seed's coefficients. ``color`` is C (diffuse and transmission tint), ``specular_color`` Cs
+    (tints highlights and mirror reflection; F0 for conductors). ``shininess`` is the Phong exponent,
+    ``roughness`` the GGX roughness (alpha = roughness^2). ``fresnel`` picks Fr: 'dielectric' (exact,
+    from ``ior``), 'conductor' (Schlick with F0 = Cs) or 'none' (Fr = 1, the seed's plain mirror)."""
+    name: str = "material"
+    color: np.ndarray = field(default_factory=lambda: np.full(3, 0.8))
+    ka: float = 0.0
+    kd: float = 1.0
+    ks: float = 0.0
+    specular_color: np.ndarray = field(default_factory=lambda: np.ones(3))
+    shininess: float = 50.0
+    roughness: float = 0.5
+    kr: float = 0.0
+    kt: float = 0.0
+    ior: float = 1.5
+    fresnel: Literal["dielectric", "conductor", "none"] = "dielectric"
+    emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def validate(self, index: int) -> None:
+        w = f"materials[{index}] ({self.name!r})"
+        self.color = _colour(self.color, f"{w}.color")
+        self.specular_color = _colour(self.specular_color, f"{w}.specular_color")
+        self.emission = _colour(self.emission, f"{w}.emission")
+        for name in ("ka", "kd", "ks", "kr", "kt"):
+            setattr(self, name, _num(getattr(self, name), f"{w}.{name}", 0.0))
+        self.shininess = _num(self.shininess, f"{w}.shininess", 0.0)
+        self.roughness = _num(self.roughness, f"{w}.roughness", 0.0, 1.0)
+        self.ior = _num(self.ior, f"{w}.ior", 0.0, low_open=True)
+        if self.fresnel not in ("dielectric", "conductor", "none"):
+            raise SceneError(f"{w}.fresnel: unknown {self.fresnel!r}")
+
+
+@dataclass
+class Spheres:
+    """All spheres as arrays: ``centers`` (N, 3), ``radii`` (N,), ``materials`` (N,) material indices."""
+    centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    materials: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def __len__(self) -> int:
+        return len(self.radii)
+
+    def validate(self, material_count: int) -> None:
+        self.centers = np.asarray(self.centers, dtype=np.float64).reshape(-1, 3)
+        self.radii = np.asarray(self.radii, dtype=np.float64).reshape(-1)
+        self.materials = np.asarray(self.materials).reshape(-1)
+        n = len(self.centers)
+        if len(self.radii) != n or len(self.materials) != n:
+            raise SceneError(f"spheres: {n} centres, {len(self.radii)} radii, {len(self.materials)} materials")
+        if self.materials.dtype.kind not in "iu":
+            raise SceneError("spheres: material indices must be integers")
+        self.materials = self.materials.astype(np.int64)
+
+        def first(mask: np.ndarray) -> int:
+            return int(np.flatnonzero(mask)[0])
+
+        bad = ~np.all(np.isfinite(self.centers), axis=1) | ~np.isfinite(self.radii)
+        if bad.any():
+            i = first(bad)
+            raise SceneError(f"spheres[{i}]: NaN or Inf (centre {self.centers[i].tolist()}, radius {self.radii[i]})")
+        if (self.radii <= 0).any():
+            i = first(self.radii <= 0)
+            raise SceneError(f"spheres[{i}]: radius must be > 0, got {self.radii[i]}")
+        out = (self.materials < 0) | (self.materials >= material_count)
+        if out.any():
+            i = first(out)
+            raise SceneError(f"spheres[{i}]: material index {self.materials[i]} out of range "
+                             f"(scene has {material_count} materials)")
+
+
+@dataclass
+class PointLight:
+    """Isotropic point light; ``radius`` > 0 makes it a disc facing the shaded point (soft shadows)."""
+    position: np.ndarray
+    color: np.ndarray = field(default_factory=lambda: np.ones(3))
+    strength: float = 1.0  # radiant intensity, W/sr
+    radius: float = 0.0
+    type: Literal["point"] = "point"
+
+    def validate(self, w: str) -> None:
+        self.position = _vec(self.position, 3, f"{w}.position")
+        self.radius = _num(self.radius, f"{w}.radius", 0.0)
+
+
+@dataclass
+class SpotLight:
+    """Point light masked to a cone of full angle ``spot_angle_deg``; ``blend`` softens the edge as in
+    Blender (the smooth part spans blend * (1 - cos(half angle)) in cosine)."""
+    position: np.ndarray
+    direction: np.ndarray
+    color: np.ndarray = field(default_factory=lambda: np.ones(3))
+    strength: float = 1.0  # radiant intensity on the axis, W/sr
+    radius: float = 0.0
+    spot_angle_deg: float = 45.0
+    blend: float = 0.15
+    type: Literal["spot"] = "spot"
+
+    def validate(self, w: str) -> None:
+        self.position = _vec(self.position, 3, f"{w}.position")
+        self.direction = _unit(self.direction, f"{w}.direction")
+        self.radius = _num(self.radius, f"{w}.radius", 0.0)
+        self.spot_angle_deg = _num(self.spot_angle_deg, f"{w}.spot_angle_deg", 0.0, 180.0, low_open=True)
+        self.blend = _num(self.blend, f"{w}.blend", 0.0, 1.0)
+
+
+@dataclass
+class SunLight:
+    """Directional light shining along ``direction``; ``angle_deg`` is the sun's angular diameter."""
+    direction: np.ndarray
+    color: np.ndarray = field(default_factory=lambda: np.ones(3))
+    strength: float = 1.0  # irradiance on a surface facing the sun, W/m^2
+    angle_deg: float = 0.0
+    type: Literal["sun"] = "sun"
+
+    def validate(self, w: str) -> None:
+        self.direction = _unit(self.direction, f"{w}.direction")
+        self.angle_deg = _num(self.angle_deg, f"{w}.angle_deg", 0.0, 179.0)
+
+
+@dataclass
+class AreaLight:
+    """One-sided planar emitter centred at ``position`` emitting along ``direction``: a rectangle or a
+    disk (an ellipse when the sizes differ) of full extents ``size`` along ``axis_u`` and direction x axis_u."""
+    position: np.ndarray
+    direction: np.ndarray
+    axis_u: np.ndarray
+    size: np.ndarray = field(default_factory=lambda: np.ones(2))
+    shape: Literal["rectangle", "disk"] = "rectangle"
+    color: np.ndarray = field(default_factory=lambda: np.ones(3))
+    strength: float = 1.0  # radiance, W/(m^2 sr)
+    type: Literal["area"] = "area"
+
+    def validate(self, w: str) -> None:
+        self.position = _vec(self.position, 3, f"{w}.position")
+        self.direction = _unit(self.direction, f"{w}.direction")
+        axis_u = _unit(self.axis_u, f"{w}.axis_u")
+        axis_u = axis_u - self.direction * float(axis_u @ self.direction)
+        if np.linalg.norm(axis_u) < 1e-9:
+            raise SceneError(f"{w}: axis_u is parallel to direction")
+        self.axis_u = axis_u / np.linalg.norm(axis_u)
+        self.size = _vec(self.size, 2, f"{w}.size")
+        if np.any(self.size <= 0):
+            raise SceneError(f"{w}.size: must be > 0, got {self.size.tolist()}")
+        if self.shape not in ("rectangle", "disk"):
+            raise SceneError(f"{w}.shape: unknown {self.shape!r}")
+
+    def axis_v(self) -> np.ndarray:
+        return np.cross(self.direction, self.axis_u)
+
+
+Light = Union[PointLight, SpotLight, SunLight, AreaLight]
+LIGHT_TYPES: dict[str, type] = {"point": PointLight, "spot": SpotLight, "sun": SunLight, "area": AreaLight}
+
+
+@dataclass
+class World:
+    """``background`` is the radiance seen by rays that leave the scene; ``ambient`` is Ia."""
+    background: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    ambient: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def validate(self) -> None:
+        self.background = _colour(self.background, "world.background")
+        self.ambient = _colour(self.ambient, "world.ambient")
+
+
+@dataclass
+class RenderSettings:
+    """How to render. ``max_depth`` counts ray segments (1: camera rays only, no reflections);
+    a reflected or refracted ray is traced only while its weight is >= ``min_contribution`` (0: always).
+    ``region`` = (x, y, width, height) from the top-left renders a crop of the frame."""
+    width: int = 640
+    height: int = 480
+    spp: int = 1
+    max_depth: int = 5
+    min_contribution: float = 0.001
+    shadow_samples: int = 4
+    specular: Literal["phong", "ggx"] = "ggx"
+    pixel_filter: Literal["box", "blackman-harris"] = "blackman-harris"
+    filter_width: float = 1.5
+    tile_size: int = 128
+    region: tuple[int, int, int, int] | None = None
+
+    def validate(self) -> None:
+        for name, low in (("width", 1), ("height", 1), ("spp", 1), ("max_depth", 1), ("shadow_samples", 1),
+                          ("tile_size", 8)):
+            value = getattr(self, name)
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < low:
+                raise SceneError(f"render.{name}: must be an integer >= {low}, got {value!r}")
+        if self.max_depth > 32:
+            raise SceneError(f"render.max_depth: at most 32, got {self.max_depth}")
+        self.min_contribution = _num(self.min_contribution, "render.min_contribution", 0.0, 1.0)
+        if self.specular not in ("phong", "ggx"):
+            raise SceneError(f"render.specular: 'phong' or 'ggx', got {self.specular!r}")
+        if self.pixel_filter not in ("box", "blackman-harris"):
+            raise SceneError(f"render.pixel_filter: 'box' or 'blackman-harris', got {self.pixel_filter!r}")
+        self.filter_width = _num(self.filter_width, "render.filter_width", 0.0, 16.0, low_open=True)
+        if self.region is not None:
+            x, y, w, h = (int(v) for v in self.region)
+            if w < 1 or h < 1 or x < 0 or y < 0 or x + w > self.width or y + h > self.height:
+                raise SceneError(f"render.region: {self.region} is not inside {self.width}x{self.height}")
+            self.region = (x, y, w, h)
+
+    def window(self) -> tuple[int, int, int, int]:
+        return self.region or (0, 0, self.width, self.height)
+
+
+@dataclass
+class Scene:
+    camera: Camera | None
+    spheres: Spheres = field(default_factory=Spheres)
+    materials: list[Material] = field(default_factory=list)
+    lights: list[Light] = field(default_factory=list)
+    world: World = field(default_factory=World)
+
+    def validate(self) -> "Scene":
+        """Check everything; raise :class:`SceneError` naming the first bad element. Returns self."""
+        if self.camera is None:
+            raise SceneError("scene has no camera")
+        self.camera.validate()
+        for i, material in enumerate(self.materials):
+            material.validate(i)
+        self.spheres.validate(len(self.materials))
+        for i, light in enumerate(self.lights):
+            where = f"lights[{i}] ({light.type})"
+            light.color = _colour(light.color, f"{where}.color")
+            light.strength = _num(light.strength, f"{where}.strength", 0.0)
+            light.validate(where)
+        self.world.validate()
+        return self
+
+
+# ---- JSON -------------------------------------------------------------------------------------
+
+def _plain(value):
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value
+
+
+def _record(obj) -> dict:
+    return {f.name: _plain(getattr(obj, f.name)) for f in fields(obj)}
+
+
+def _build(cls, data: dict, where: str):
+    if not isinstance(data, dict):
+        raise SceneError(f"{where}: expected an object, got {type(data).__name__}")
+    known = {f.name for f in fields(cls)}
+    unknown = set(data) - known
+    if unknown:
+        raise SceneError(f"{where}: unknown field(s) {sorted(unknown)}")
+    try:
+        return cls(**data)
+    except TypeError as error:  # a required field is missing
+        raise SceneError(f"{where}: {error}") from None
+
+
+def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
+    """Build and validate a scene (and its optional ``render`` section) from JSON-like data."""
+    if not isinstance(data, dict):
+        raise SceneError("scene file: top level must be an object")
+    unknown = set(data) - {"camera", "materials", "spheres", "lights", "world", "render"}
+    if unknown:
+        raise SceneError(f"scene file: unknown section(s) {sorted(unknown)}")
+    camera_data = data.get("camera")
+    camera = None
+    if camera_data is not None:
+        camera_data = dict(camera_data)
+        if "look_at" in camera_data:
+            if "forward" in camera_data:
+                raise SceneError("camera: give either look_at or forward, not both")
+            target = _vec(camera_data.pop("look_at"), 3, "camera.look_at")
+            camera_data["forward"] = target - _vec(camera_data.get("position"), 3, "camera.position")
+        camera = _build(Camera, camera_data, "camera")
+    materials = [_build(Material, m, f"materials[{i}]") for i, m in enumerate(data.get("materials", []))]
+    names = {m.name: i for i, m in enumerate(materials)}
+    centers, radii, indices = [], [], []
+    for i, sphere in enumerate(data.get("spheres", [])):
+        if not isinstance(sphere, dict) or set(sphere) - {"center", "radius", "material"}:
+            raise SceneError(f"spheres[{i}]: expected {{center, radius, material}}, got {sphere!r}")
+        material = sphere.get("material", 0)
+        if isinstance(material, str):
+            if material not in names:
+                raise SceneError(f"spheres[{i}]: unknown material {material!r}")
+            material = names[material]
+        if not isinstance(material, int) or isinstance(material, bool):
+            raise SceneError(f"spheres[{i}].material: expected an index or a name, got {material!r}")
+        centers.append(_vec(sphere.get("center"), 3, f"spheres[{i}].center"))
+        radii.append(_num(sphere.get("radius"), f"spheres[{i}].radius"))
+        indices.append(material)
+    spheres = Spheres(np.array(centers).reshape(-1, 3), np.array(radii, dtype=np.float64),
+                      np.array(indices, dtype=np.int64))
+    lights = []
+    for i, light in enumerate(data.get("lights", [])):
+        kind = light.get("type") if isinstance(light, dict) else None
+        if kind not in LIGHT_TYPES:
+            raise SceneError(f"lights[{i}]: unknown type {kind!r} (one of {sorted(LIGHT_TYPES)})")
+        lights.append(_build(LIGHT_TYPES[kind], light, f"lights[{i}] ({kind})"))
+    world = _build(World, data.get("world", {}), "world")
+    settings = _build(RenderSettings, data.get("render", {}), "render")
+    if settings.region is not None:
+        settings.region = tuple(settings.region)
+    scene = Scene(camera, spheres, materials, lights, world).validate()
+    settings.validate()
+    return scene, settings
+
+
+def scene_to_dict(scene: Scene, settings: RenderSettings | None = None) -> dict:
+    data = {
+        "camera": _record(scene.camera),
+        "materials": [_record(m) for m in scene.materials],
+        "spheres": [{"center": c.tolist(), "radius": float(r), "material": int(m)}
+                    for c, r, m in zip(scene.spheres.centers, scene.spheres.radii, scene.spheres.materials)],
+        "lights": [_record(light) for light in scene.lights],
+        "world": _record(scene.world),
+    }
+    if settings is not None:
+        data["render"] = _plain(_record(settings))
+        if settings.region is not None:
+            data["render"]["region"] = list(settings.region)
+    return data
+
+
+def load_scene(path: str | Path) -> tuple[Scene, RenderSettings]:
+    """Load a scene JSON file; raises :class:`SceneError` for unreadable or invalid files."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except OSError as error:
+        raise SceneError(f"{path}: cannot read ({error.strerror})") from None
+    except json.JSONDecodeError as error:
+        raise SceneError(f"{path}: invalid JSON at line {error.lineno}: {error.msg}") from None
+    return scene_from_dict(data)
+
+
+def save_scene(path: str | Path, scene: Scene, settings: RenderSettings | None = None) -> None:
+    Path(path).write_text(json.dumps(scene_to_dict(scene, settings), indent=1) + "\n")
+
+
+def with_settings(settings: RenderSettings, **overrides) -> RenderSettings:
+    """A validated copy of ``settings`` with the given fields replaced (None values are ignored)."""
+    changed = replace(settings, **{k: v for k, v in overrides.items() if v is not None})
+    changed.validate()
+    return changed
