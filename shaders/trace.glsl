@@ -416,8 +416,8 @@ vec3 trace(vec3 origin, vec3 direction, uint pixel_seed, uint sample_index, out 
         if (mat.kt > 0.0) {
             float split = transmission_split(mat, cos_i, eta);
             vec3 weight = ray.weight * mat.kt * (1.0 - split) * mat.color;
-            if (worth_tracing(weight)) {
-                vec3 refracted = refract(ray.direction, n, 1.0 / eta);
+            vec3 refracted = refract(ray.direction, n, 1.0 / eta);  // zero under total internal reflection
+            if (worth_tracing(weight) && refracted != vec3(0.0)) {
                 ++top;
                 stack[top] = PendingRay(offset_origin(p, -n, sphere), normalize(refracted), weight,
                                         ray.depth + 1, ray.code * 2u + 1u);

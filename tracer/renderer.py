@@ -68,10 +68,6 @@ class Renderer:
                 self.path = path if path != "auto" else ("compute" if version >= 430 else "fragment")
                 self.max_texture_size = self.ctx.info["GL_MAX_TEXTURE_SIZE"]
                 self.device = f"{self.ctx.info['GL_RENDERER']} ({self.ctx.info['GL_VERSION']})"
-                self._vao = None
-                if self.path == "fragment":
-                    vertex = (program.SHADER_DIR / "fullscreen.vert").read_text()
-                    self._vertex_source = vertex
             finally:
                 self.ctx.__exit__(None, None, None)
         self._programs: dict[tuple, moderngl.ComputeShader | moderngl.Program] = {}
@@ -103,7 +99,8 @@ class Renderer:
             if spec.path == "compute":
                 compiled = self.ctx.compute_shader(source)
             else:
-                compiled = self.ctx.program(vertex_shader=self._vertex_source, fragment_shader=source)
+                vertex = (program.SHADER_DIR / "fullscreen.vert").read_text()
+                compiled = self.ctx.program(vertex_shader=vertex, fragment_shader=source)
         except moderngl.Error as error:
             raise RenderError(f"shader does not compile for this scene: {error}") from None
         elapsed = (time.perf_counter() - start) * 1000.0
@@ -181,13 +178,13 @@ class Renderer:
                 for unit, texture in enumerate(resources[:4]):
                     texture.use(unit)
                 self._set_uniforms(compiled, scene, settings)
-                return self._render_tiles(compiled, spec, settings, framebuffer, color, rays, compile_ms,
-                                          scene, progress, should_cancel)
+                return self._render_tiles(compiled, compile_ms > 0, spec, settings, framebuffer, color, rays,
+                                          compile_ms, scene, progress, should_cancel)
             finally:
                 for resource in resources:
                     resource.release()
 
-    def _render_tiles(self, compiled, spec, settings, framebuffer, color, rays, compile_ms, scene,
+    def _render_tiles(self, compiled, fresh, spec, settings, framebuffer, color, rays, compile_ms, scene,
                       progress, should_cancel) -> RenderResult:
         _, _, width, height = settings.window()
         tile = settings.tile_size
@@ -202,20 +199,29 @@ class Renderer:
         else:
             framebuffer.use()
             vao = self.ctx.vertex_array(compiled, [])
+
+        def dispatch(x: int, y: int, w: int, h: int) -> None:
+            if spec.path == "compute":
+                compiled["u_tile_origin"].value = (x, y)
+                compiled["u_tile_size"].value = (w, h)
+                compiled.run((w + 7) // 8, (h + 7) // 8, 1)
+                self.ctx.memory_barrier(moderngl.FRAMEBUFFER_BARRIER_BIT)
+            else:
+                framebuffer.viewport = (x, y, w, h)
+                vao.render(moderngl.TRIANGLES, vertices=3)
+
+        if fresh:  # drivers such as llvmpipe compile at the first draw: count it as compile time
+            start = time.perf_counter()
+            dispatch(0, 0, 1, 1)
+            self.ctx.finish()
+            compile_ms += (time.perf_counter() - start) * 1000.0
         cpu_start, wall_start = time.process_time(), time.perf_counter()
         try:
             for done, (x, y, w, h) in enumerate(tiles, start=1):
                 if should_cancel is not None and should_cancel():
                     cancelled = True
                     break
-                if spec.path == "compute":
-                    compiled["u_tile_origin"].value = (x, y)
-                    compiled["u_tile_size"].value = (w, h)
-                    compiled.run((w + 7) // 8, (h + 7) // 8, 1)
-                    self.ctx.memory_barrier(moderngl.FRAMEBUFFER_BARRIER_BIT | moderngl.TEXTURE_UPDATE_BARRIER_BIT)
-                else:
-                    framebuffer.viewport = (x, y, w, h)
-                    vao.render(moderngl.TRIANGLES, vertices=3)
+                dispatch(x, y, w, h)
                 tile_rgba = np.frombuffer(framebuffer.read(viewport=(x, y, w, h), components=4, dtype="f4",
                                                            attachment=0), dtype=np.float32).reshape(h, w, 4)
                 tile_rays = np.frombuffer(framebuffer.read(viewport=(x, y, w, h), components=1, dtype="u4",

@@ -138,7 +138,7 @@ class Material:
         self.emission = _colour(self.emission, f"{w}.emission")
         for name in ("ka", "kd", "ks", "kr", "kt"):
             setattr(self, name, _num(getattr(self, name), f"{w}.{name}", 0.0))
-        self.shininess = _num(self.shininess, f"{w}.shininess", 0.0)
+        self.shininess = _num(self.shininess, f"{w}.shininess", 0.0, low_open=True)
         self.roughness = _num(self.roughness, f"{w}.roughness", 0.0, 1.0)
         self.ior = _num(self.ior, f"{w}.ior", 0.0, low_open=True)
         if self.fresnel not in ("dielectric", "conductor", "none"):

@@ -1,0 +1,61 @@
+"""Command line: ``python -m tracer render SCENE.json -o OUT [options]``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .images import FORMATS, write_image
+from .renderer import RenderError, Renderer
+from .scene import SceneError, load_scene, with_settings
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m tracer", description="whitted-gl's Whitted ray tracer")
+    commands = parser.add_subparsers(dest="command", required=True)
+    render = commands.add_parser("render", help="render a scene file")
+    render.add_argument("scene", help="scene file (.json)")
+    render.add_argument("-o", "--output", required=True, help=f"output image ({', '.join(FORMATS)})")
+    render.add_argument("--width", type=int)
+    render.add_argument("--height", type=int)
+    render.add_argument("--spp", type=int, help="camera samples per pixel")
+    render.add_argument("--max-depth", type=int, help="ray segments per path (1: no reflections)")
+    render.add_argument("--min-contribution", type=float, help="skip rays whose weight is below this (0: never)")
+    render.add_argument("--shadow-samples", type=int, help="samples per light with a size, per hit")
+    render.add_argument("--specular", choices=("phong", "ggx"))
+    render.add_argument("--filter", dest="pixel_filter", choices=("box", "blackman-harris"))
+    render.add_argument("--filter-width", type=float, help="pixel filter width in pixels (Blender's filter size)")
+    render.add_argument("--tile-size", type=int)
+    render.add_argument("--path", choices=("auto", "compute", "fragment"), default="auto",
+                        help="GPU entry point (auto: compute where GL 4.3 is available)")
+    render.add_argument("--reference", action="store_true", help="render with the float64 numpy reference")
+    render.add_argument("--stats", action="store_true", help="print one JSON line of statistics")
+    return parser
+
+
+def _render(args: argparse.Namespace) -> None:
+    scene, settings = load_scene(args.scene)
+    settings = with_settings(settings, width=args.width, height=args.height, spp=args.spp,
+                             max_depth=args.max_depth, min_contribution=args.min_contribution,
+                             shadow_samples=args.shadow_samples, specular=args.specular,
+                             pixel_filter=args.pixel_filter, filter_width=args.filter_width,
+                             tile_size=args.tile_size)
+    if args.reference:
+        from .reference import render_reference
+        result = render_reference(scene, settings)
+    else:
+        result = Renderer(args.path).render(scene, settings)
+    write_image(args.output, result.image)
+    if args.stats:
+        print(json.dumps(result.stats), flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        _render(args)
+    except (SceneError, RenderError, ValueError, OSError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 1
+    return 0
