@@ -1,0 +1,393 @@
+"""The evaluated depsgraph -> the tracer's scene model (spheres, lights, camera, world, settings).
+
+Geometry comes from ``depsgraph.object_instances``, so collection instances, geometry-nodes and
+particle instances are seen as the renderer sees them. Only what the tracer models is exported; the
+rest is named in ``Export.left_out`` (and in one warning). Units: Blender units are used as they are,
+``unit_settings.scale_length`` is ignored (as Cycles ignores it for lighting), so it cannot change the
+image. See docs/blender.md for the light-unit conversions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import bpy
+
+from . import materials as material_mapping
+from .tracer_link import tracer
+
+SPHERE_TOLERANCE = 1e-3      # relative spread of vertex distances from the centre that still is a sphere
+SCALE_TOLERANCE = 1e-4       # relative: how uniform (and orthogonal) an instance's scale must be
+MIN_SPHERE_VERTICES = 12
+
+IGNORED_TYPES = {"CAMERA", "EMPTY", "LIGHT_PROBE", "SPEAKER", "ARMATURE", "LATTICE", "LIGHT"}
+
+
+@dataclass
+class Export:
+    scene: "tracer.Scene"
+    settings: "tracer.RenderSettings"
+    warnings: list = field(default_factory=list)
+    left_out: list = field(default_factory=list)      # "Name (reason)", each object once
+    frame_size: tuple = (0, 0)                         # full frame before the border crop
+
+
+# ---- spheres --------------------------------------------------------------------------------------
+
+def mesh_sphere(mesh):
+    """(local centre (3,), radius) if every vertex of ``mesh`` is at one distance from the centre of
+    its bounds (and the vertices span a sphere, not a circle or a cube), else a reason string."""
+    n = len(mesh.vertices)
+    if n < MIN_SPHERE_VERTICES:
+        return f"mesh, {n} vertices, not a sphere" if n else "empty mesh"
+    co = np.empty(n * 3, dtype=np.float64)
+    mesh.vertices.foreach_get("co", co)
+    co = co.reshape(n, 3)
+    low, high = co.min(axis=0), co.max(axis=0)
+    centre = (low + high) / 2.0
+    distances = np.linalg.norm(co - centre, axis=1)
+    radius = float(distances.max())
+    if radius <= 0:
+        return "degenerate mesh"
+    if float(distances.max() - distances.min()) > SPHERE_TOLERANCE * radius:
+        return "mesh, not a sphere"
+    if np.any(high - low < 1.5 * radius):   # a ring of vertices, a cube's corners: not spanning a sphere
+        return "mesh, not a sphere"
+    return centre, radius
+
+
+def uniform_scale(matrix: np.ndarray):
+    """The uniform scale of a 4x4 matrix's linear part, or None if it is not rotation x uniform scale."""
+    linear = matrix[:3, :3]
+    gram = linear.T @ linear
+    scale2 = float(np.trace(gram) / 3.0)
+    if scale2 <= 0:
+        return None
+    if np.max(np.abs(gram - scale2 * np.eye(3))) > 2 * SCALE_TOLERANCE * scale2:
+        return None
+    return math.sqrt(scale2)
+
+
+def _matrix(m) -> np.ndarray:
+    return np.array([list(row) for row in m], dtype=np.float64)
+
+
+def _object_material(obj):
+    for slot in obj.material_slots:
+        if slot.material is not None:
+            return slot.material
+    data = getattr(obj, "data", None)
+    for material in getattr(data, "materials", []) or []:
+        if material is not None:
+            return material
+    return None
+
+
+def _uses_several_materials(obj, mesh) -> bool:
+    distinct = {slot.material.name_full for slot in obj.material_slots if slot.material is not None}
+    if len(distinct) <= 1 or len(mesh.polygons) == 0:
+        return False
+    indices = np.empty(len(mesh.polygons), dtype=np.int32)
+    mesh.polygons.foreach_get("material_index", indices)
+    return len(np.unique(indices)) > 1
+
+
+# ---- lights ---------------------------------------------------------------------------------------
+
+def light_colour(light) -> np.ndarray:
+    colour = np.array(light.color[:3], dtype=np.float64)
+    if getattr(light, "use_temperature", False):
+        colour = colour * np.array(light.temperature_color[:3], dtype=np.float64)
+    return colour
+
+
+def light_power(light) -> float:
+    """The light's power (W) or sun strength (W/m^2), with its exposure."""
+    return float(light.energy) * 2.0 ** float(getattr(light, "exposure", 0.0))
+
+
+def convert_light(light, matrix: np.ndarray, name: str, warnings: list):
+    """One Blender light under a world matrix -> one tracer light (or None, with a warning)."""
+    position = matrix[:3, 3].copy()
+    direction = -matrix[:3, 2]                       # lights shine along their local -Z
+    colour = light_colour(light)
+    power = light_power(light)
+    for attribute, label in (("diffuse_factor", "diffuse"), ("specular_factor", "specular")):
+        value = getattr(light, attribute, 1.0)
+        if abs(value - 1.0) > 1e-6:
+            warnings.append(f"light {name!r}: {label} factor {value:g} is not modelled (1 used)")
+    if getattr(light, "use_nodes", False) and light.node_tree is not None:
+        warnings.append(f"light {name!r}: light node trees are not modelled; colour and power used")
+    if light.type == "POINT":
+        return tracer.PointLight(position=position, color=colour, strength=power / (4 * math.pi),
+                                 radius=float(light.shadow_soft_size))
+    if light.type == "SPOT":
+        return tracer.SpotLight(position=position, direction=direction, color=colour,
+                                strength=power / (4 * math.pi), radius=float(light.shadow_soft_size),
+                                spot_angle_deg=math.degrees(float(light.spot_size)),
+                                blend=float(light.spot_blend))
+    if light.type == "SUN":
+        return tracer.SunLight(direction=direction, color=colour, strength=power,
+                               angle_deg=min(math.degrees(float(light.angle)), 179.0))
+    if light.type == "AREA":
+        axis_u, axis_v = matrix[:3, 0], matrix[:3, 1]
+        scale_u, scale_v = float(np.linalg.norm(axis_u)), float(np.linalg.norm(axis_v))
+        size_u = float(light.size) * scale_u
+        square = light.shape in ("SQUARE", "DISK")
+        size_v = (float(light.size) if square else float(light.size_y)) * scale_v
+        shape = "disk" if light.shape in ("DISK", "ELLIPSE") else "rectangle"
+        area = size_u * size_v * (math.pi / 4 if shape == "disk" else 1.0)
+        spread = float(getattr(light, "spread", math.pi))
+        if spread < math.pi - 1e-4:
+            warnings.append(f"light {name!r}: area light spread {math.degrees(spread):g} deg is not "
+                            f"modelled (180 used)")
+        if not getattr(light, "normalize", True):
+            power *= area          # un-normalised: the power is per unit area
+        # Cycles: a one-sided emitter of power P over area A has radiance P / (4 A) [W/(m^2 sr)].
+        radiance = power / (4.0 * area) if area > 0 else 0.0
+        return tracer.AreaLight(position=position, direction=direction, axis_u=axis_u / max(scale_u, 1e-12),
+                                size=[size_u, size_v], shape=shape, color=colour, strength=radiance)
+    warnings.append(f"light {name!r}: type {light.type} is not supported")
+    return None
+
+
+# ---- camera ---------------------------------------------------------------------------------------
+
+def frame_size(render) -> tuple[int, int]:
+    scale = render.resolution_percentage
+    return max(1, render.resolution_x * scale // 100), max(1, render.resolution_y * scale // 100)
+
+
+def border_region(render, width: int, height: int):
+    """The border rectangle as Blender computes it, (x, y, w, h) from the top-left, or None."""
+    if not render.use_border:
+        return None
+    xmin = int(render.border_min_x * width)
+    xmax = int(render.border_max_x * width)
+    ymin = int(render.border_min_y * height)
+    ymax = int(render.border_max_y * height)
+    if xmax - xmin < 1 or ymax - ymin < 1 or (xmin, ymin, xmax, ymax) == (0, 0, width, height):
+        return None
+    return (xmin, height - ymax, xmax - xmin, ymax - ymin)
+
+
+def focus_distance(camera_object, data, position, forward) -> float:
+    dof = data.dof
+    target = dof.focus_object
+    if target is not None:
+        location = np.array(target.matrix_world.translation, dtype=np.float64)
+        return max(float((location - position) @ forward), 1e-4)
+    return max(float(dof.focus_distance), 1e-4)
+
+
+def convert_camera(camera_object, render, width: int, height: int, warnings: list) -> "tracer.Camera":
+    matrix = _matrix(camera_object.matrix_world)
+    position = matrix[:3, 3].copy()
+    forward = -matrix[:3, 2]
+    up = matrix[:3, 1]
+    forward /= np.linalg.norm(forward)
+    up /= np.linalg.norm(up)
+    data = camera_object.data
+    x_aspect = render.pixel_aspect_x * width
+    y_aspect = render.pixel_aspect_y * height
+    if abs(render.pixel_aspect_x - render.pixel_aspect_y) > 1e-6:
+        warnings.append("camera: non-square pixel aspect is not modelled (square pixels used)")
+    fit = data.sensor_fit
+    if fit == "AUTO":
+        axis, sensor = ("horizontal" if x_aspect >= y_aspect else "vertical"), data.sensor_width
+    elif fit == "HORIZONTAL":
+        axis, sensor = "horizontal", data.sensor_width
+    else:
+        axis, sensor = "vertical", data.sensor_height
+    kind = data.type
+    if kind == "PANO":
+        warnings.append("camera: panoramic cameras are not modelled; rendered as perspective")
+        kind = "PERSP"
+    camera = tracer.Camera(position=position, forward=forward, up=up, fov_axis=axis)
+    if kind == "ORTHO":
+        camera.projection = "orthographic"
+        camera.ortho_scale = float(data.ortho_scale)
+    else:
+        camera.projection = "perspective"
+        camera.fov_deg = math.degrees(2.0 * math.atan(sensor / (2.0 * data.lens)))
+    # Blender's shift is in units of the sensor-fit side; the tracer's in units of the longer side.
+    half = camera.half_extent(width, height)
+    fit_extent = half[0] if axis == "horizontal" else half[1]
+    ratio = fit_extent / max(half)
+    camera.shift = np.array([data.shift_x * ratio, data.shift_y * ratio])
+    if data.dof.use_dof:
+        if camera.projection != "perspective":
+            warnings.append("camera: depth of field needs a perspective camera; ignored")
+        else:
+            fstop = max(float(data.dof.aperture_fstop), 1e-5)
+            camera.aperture_radius = data.lens * 1e-3 / (2.0 * fstop)
+            camera.focus_distance = focus_distance(camera_object, data, position, forward)
+            if data.dof.aperture_blades >= 3:
+                warnings.append("camera: polygonal bokeh (aperture blades) is not modelled; round aperture used")
+    return camera
+
+
+# ---- world ----------------------------------------------------------------------------------------
+
+def world_background(world, warnings: list) -> np.ndarray:
+    if world is None:
+        return np.zeros(3)
+    tree = world.node_tree
+    uses_nodes = tree is not None and (bpy.app.version >= (5, 0, 0) or world.use_nodes)
+    if not uses_nodes:
+        return np.array(world.color[:3], dtype=np.float64)
+    output = material_mapping.output_node(tree, "world")
+    node = None
+    if output is not None:
+        node, _ = material_mapping._follow(output.inputs.get("Surface"))
+    if node is None:
+        return np.zeros(3)
+    if node.bl_idname != "ShaderNodeBackground":
+        warnings.append(f"world {world.name!r}: surface node '{node.name}' is not a Background node; "
+                        f"the world colour is used")
+        return np.array(world.color[:3], dtype=np.float64)
+    reader = material_mapping._Reader(node, f"world {world.name!r}", warnings)
+    colour = np.array(reader.colour("Color", default=(0.05, 0.05, 0.05)))
+    return colour * max(reader.value("Strength", default=1.0), 0.0)
+
+
+# ---- settings -------------------------------------------------------------------------------------
+
+def render_settings(scene, width: int, height: int) -> "tracer.RenderSettings":
+    props = scene.whitted_gl
+    render = scene.render
+    return tracer.RenderSettings(
+        width=width, height=height, spp=int(props.samples), max_depth=int(props.max_depth),
+        min_contribution=float(props.min_contribution), shadow_samples=int(props.shadow_samples),
+        specular=props.specular_model.lower(), pixel_filter=props.pixel_filter.lower().replace("_", "-"),
+        filter_width=max(float(render.filter_size), 0.01), tile_size=int(props.tile_size),
+        region=border_region(render, width, height))
+
+
+# ---- the whole scene ------------------------------------------------------------------------------
+
+class _Exporter:
+    def __init__(self, depsgraph):
+        self.depsgraph = depsgraph
+        self.warnings: list[str] = []
+        self.left_out: dict[str, str] = {}
+        self.materials: list = []
+        self.material_index: dict[str, int] = {}
+        self.mesh_cache: dict[int, object] = {}
+        self.centres, self.radii, self.sphere_materials = [], [], []
+        self.lights: list = []
+
+    def material(self, blender_material) -> int:
+        key = blender_material.name_full if blender_material is not None else ""
+        if key not in self.material_index:
+            self.material_index[key] = len(self.materials)
+            self.materials.append(material_mapping.convert_material(blender_material, self.warnings))
+        return self.material_index[key]
+
+    def leave_out(self, name: str, reason: str) -> None:
+        self.left_out.setdefault(name, reason)
+
+    def add_mesh(self, obj, name: str, matrix: np.ndarray) -> None:
+        mesh = obj.data
+        key = mesh.as_pointer()
+        if key not in self.mesh_cache:
+            self.mesh_cache[key] = mesh_sphere(mesh)
+        sphere = self.mesh_cache[key]
+        if isinstance(sphere, str):
+            self.leave_out(name, sphere)
+            return
+        scale = uniform_scale(matrix)
+        if scale is None:
+            self.leave_out(name, "sphere under a non-uniform scale")
+            return
+        centre, radius = sphere
+        self.centres.append(matrix[:3, :3] @ centre + matrix[:3, 3])
+        self.radii.append(radius * scale)
+        if _uses_several_materials(obj, mesh):
+            self.warnings.append(f"object {name!r}: several materials on one sphere; the first is used")
+        self.sphere_materials.append(self.material(_object_material(obj)))
+
+    def add_metaball(self, obj, name: str, matrix: np.ndarray) -> None:
+        data = obj.data
+        scale = uniform_scale(matrix)
+        balls = [e for e in data.elements if e.type == "BALL" and not e.use_negative]
+        if scale is None or len(balls) != len(data.elements):
+            self.leave_out(name, "metaball with non-ball elements or a non-uniform scale")
+            return
+        threshold = float(data.threshold)
+        material = self.material(_object_material(obj))
+        for element in balls:
+            stiffness = float(element.stiffness)
+            if stiffness <= threshold:
+                continue
+            # An isolated ball's field s (1 - d^2/R^2)^3 equals the threshold at this distance.
+            radius = float(element.radius) * math.sqrt(1.0 - (threshold / stiffness) ** (1.0 / 3.0))
+            local = np.array(element.co, dtype=np.float64)
+            self.centres.append(matrix[:3, :3] @ local + matrix[:3, 3])
+            self.radii.append(radius * scale)
+            self.sphere_materials.append(material)
+        if len(balls) > 1:
+            self.warnings.append(f"metaball {name!r}: balls are rendered as separate spheres (no blending)")
+
+    def run(self, scene, camera_object):
+        metaball_families = set()
+        for instance in self.depsgraph.object_instances:
+            obj = instance.object
+            kind = obj.type
+            if kind in IGNORED_TYPES and kind != "LIGHT":
+                continue
+            if hasattr(instance, "show_self") and not instance.show_self:
+                continue
+            original = obj.original if obj.original is not None else obj
+            name = original.name
+            matrix = _matrix(instance.matrix_world)
+            if kind == "LIGHT":
+                light = convert_light(obj.data, matrix, name, self.warnings)
+                if light is not None:
+                    self.lights.append(light)
+            elif kind == "META":
+                family = name.split(".")[0]  # a family of metaballs is evaluated through its base object
+                if family not in metaball_families:
+                    metaball_families.add(family)
+                    self.add_metaball(obj, name, matrix)
+            elif kind == "MESH" and original.type == "META":
+                continue
+            elif kind == "MESH":
+                self.add_mesh(obj, name, matrix)
+            else:
+                self.leave_out(name, kind.lower().replace("_", " "))
+        render = scene.render
+        width, height = frame_size(render)
+        if camera_object is None:
+            raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
+        camera = convert_camera(camera_object, render, width, height, self.warnings)
+        world = tracer.World(background=world_background(scene.world, self.warnings))
+        spheres = tracer.Spheres(np.array(self.centres, dtype=np.float64).reshape(-1, 3),
+                                 np.array(self.radii, dtype=np.float64),
+                                 np.array(self.sphere_materials, dtype=np.int64))
+        tracer_scene = tracer.Scene(camera=camera, spheres=spheres, materials=self.materials,
+                                    lights=self.lights, world=world)
+        settings = render_settings(scene, width, height)
+        left_out = [f"{name} ({reason})" for name, reason in sorted(self.left_out.items())]
+        warnings = list(dict.fromkeys(self.warnings))    # each warning once, in order
+        if left_out:
+            warnings.insert(0, left_out_message(left_out))
+        return Export(scene=tracer_scene.validate(), settings=settings, warnings=warnings,
+                      left_out=left_out, frame_size=(width, height))
+
+
+def left_out_message(left_out: list) -> str:
+    return (f"left out {len(left_out)} object(s) it cannot model (only spheres are rendered): "
+            + ", ".join(left_out))
+
+
+def export_scene(depsgraph, camera_object=None) -> Export:
+    """Export what ``depsgraph`` (evaluated, e.g. the render's) shows through ``camera_object``
+    (default: the scene's camera, evaluated)."""
+    scene = depsgraph.scene
+    if camera_object is None and scene.camera is not None:
+        camera_object = scene.camera.evaluated_get(depsgraph)
+    return _Exporter(depsgraph).run(scene, camera_object)

@@ -1,0 +1,300 @@
+"""Blender materials -> the tracer's :class:`Material` (see docs/blender.md for the table).
+
+The active material output for this engine is found as Cycles finds it (``get_output_node('CYCLES')``:
+an output targeting Cycles, else one targeting All), links are followed through reroutes (and muted
+nodes' pass-through), and the shader node feeding Surface is mapped. Everything that cannot be
+represented is reported in ``warnings`` (a list of strings), never silently dropped.
+"""
+
+from __future__ import annotations
+
+import math
+
+import bpy
+
+from .tracer_link import tracer
+
+Material = tracer.Material
+
+DEFAULT_GREY = (0.8, 0.8, 0.8)     # Blender/Cycles' surface for objects without a material
+SMOOTH_ROUGHNESS = 0.2             # roughness at which mirror reflection/refraction fades out
+
+
+def default_material(name: str = "default grey") -> Material:
+    return Material(name=name, color=list(DEFAULT_GREY), kd=1.0, ks=0.0, roughness=0.5,
+                    shininess=shininess_from_roughness(0.5))
+
+
+def shininess_from_roughness(roughness: float) -> float:
+    """Phong exponent whose lobe matches GGX of alpha = roughness^2 (Walter et al.: n = 2/alpha^2 - 2)."""
+    alpha = max(roughness * roughness, 1e-3)
+    return float(min(max(2.0 / (alpha * alpha) - 2.0, 1.0), 1.0e4))
+
+
+def mirror_weight(roughness: float) -> float:
+    """1 for a perfect mirror, falling linearly to 0 at SMOOTH_ROUGHNESS: Whitted's kr for a lobe."""
+    return float(min(max(1.0 - roughness / SMOOTH_ROUGHNESS, 0.0), 1.0))
+
+
+# ---- node-graph helpers ---------------------------------------------------------------------------
+
+def _follow(socket, seen=None):
+    """The node (and its output socket) that really feeds ``socket``, through reroutes and muted nodes."""
+    seen = seen if seen is not None else set()
+    while socket is not None and socket.is_linked:
+        link = socket.links[0]
+        if not link.is_valid or getattr(link, "is_muted", False):
+            return None, None
+        node = link.from_node
+        if node.as_pointer() in seen:
+            return None, None
+        seen.add(node.as_pointer())
+        if node.bl_idname == "NodeReroute":
+            socket = node.inputs[0]
+            continue
+        if node.mute:
+            passthrough = [l for l in node.internal_links if l.to_socket == link.from_socket]
+            if not passthrough:
+                return None, None
+            socket = passthrough[0].from_socket
+            continue
+        return node, link.from_socket
+    return None, None
+
+
+def output_node(node_tree, kind: str = "material"):
+    """The active output node for this engine (Cycles' rules), or None."""
+    try:
+        node = node_tree.get_output_node("CYCLES")
+    except (AttributeError, TypeError):
+        node = None
+    if node is not None:
+        return node
+    idname = "ShaderNodeOutputMaterial" if kind == "material" else "ShaderNodeOutputWorld"
+    outputs = [n for n in node_tree.nodes if n.bl_idname == idname]
+    active = [n for n in outputs if getattr(n, "is_active_output", False)]
+    return (active or outputs or [None])[0]
+
+
+class _Reader:
+    """Reads unlinked input values of one node, warning about linked ones."""
+
+    def __init__(self, node, where: str, warnings: list[str]):
+        self.node, self.where, self.warnings = node, where, warnings
+
+    def socket(self, *names):
+        for name in names:
+            socket = self.node.inputs.get(name)
+            if socket is not None:
+                return socket
+        return None
+
+    def value(self, *names, default=None):
+        socket = self.socket(*names)
+        if socket is None:
+            return default
+        if socket.is_linked:
+            self.warnings.append(f"{self.where}: input '{socket.name}' of '{self.node.name}' is linked "
+                                 f"(texture or node); its default value is used")
+        value = socket.default_value
+        if hasattr(value, "__len__"):
+            return [float(v) for v in value]
+        return float(value)
+
+    def colour(self, *names, default=(0.8, 0.8, 0.8)):
+        value = self.value(*names, default=list(default))
+        return [max(float(v), 0.0) for v in value[:3]]
+
+
+# ---- shader nodes ---------------------------------------------------------------------------------
+
+def _principled(node, name: str, warnings: list[str]) -> Material:
+    r = _Reader(node, f"material {name!r}", warnings)
+    base = r.colour("Base Color")
+    metallic = min(max(r.value("Metallic", default=0.0), 0.0), 1.0)
+    roughness = min(max(r.value("Roughness", default=0.5), 0.0), 1.0)
+    ior = max(r.value("IOR", default=1.5), 1.0001)
+    transmission = min(max(r.value("Transmission Weight", "Transmission", default=0.0), 0.0), 1.0)
+    level = max(r.value("Specular IOR Level", "Specular", default=0.5), 0.0)
+    tint = r.colour("Specular Tint", default=(1.0, 1.0, 1.0))
+    emission_colour = r.colour("Emission Color", "Emission", default=(0.0, 0.0, 0.0))
+    emission_strength = max(r.value("Emission Strength", default=1.0), 0.0)
+    emission = [c * emission_strength for c in emission_colour]
+    checks = [("Alpha", 1.0, "alpha < 1 (transparency) is not modelled: rendered opaque"),
+              ("Coat Weight", 0.0, "coat is not modelled"),
+              ("Sheen Weight", 0.0, "sheen is not modelled"),
+              ("Subsurface Weight", 0.0, "subsurface scattering is not modelled: rendered as diffuse"),
+              ("Anisotropic", 0.0, "anisotropy is not modelled"),
+              ("Thin Film Thickness", 0.0, "thin film is not modelled")]
+    for socket_name, neutral, message in checks:
+        socket = r.socket(socket_name)
+        if socket is None:
+            continue
+        value = r.value(socket_name)
+        if abs(value - neutral) > 1e-6:
+            warnings.append(f"material {name!r}: {message} ({socket_name} = {value:g})")
+    if 0.0 < metallic < 1.0:
+        warnings.append(f"material {name!r}: metallic {metallic:g} is neither 0 nor 1; "
+                        f"approximated as {'a metal' if metallic >= 0.5 else 'a dielectric'} "
+                        f"with diffuse weight {(1 - metallic) * (1 - transmission):g}")
+    if transmission > 0 and roughness > SMOOTH_ROUGHNESS:
+        warnings.append(f"material {name!r}: rough transmission (roughness {roughness:g}) is rendered "
+                        f"as clear refraction")
+    kd = (1.0 - metallic) * (1.0 - transmission)
+    smooth = mirror_weight(roughness)
+    if metallic >= 0.5:
+        return Material(name=name, color=base, kd=kd, ks=1.0, specular_color=base, roughness=roughness,
+                        shininess=shininess_from_roughness(roughness), kr=smooth, kt=0.0, ior=ior,
+                        fresnel="conductor", emission=emission)
+    ks = 2.0 * level  # Specular IOR Level 0.5 leaves the IOR's Fresnel as it is
+    kt = transmission * (1.0 - metallic)
+    # Refraction cannot be blurred: transmissive surfaces always refract (and reflect) sharply.
+    kr = ks * max(smooth, 1.0 if kt > 0 else 0.0)
+    return Material(name=name, color=base, kd=kd, ks=ks, specular_color=tint, roughness=roughness,
+                    shininess=shininess_from_roughness(roughness), kr=kr, kt=kt, ior=ior,
+                    fresnel="dielectric", emission=emission)
+
+
+def _diffuse(node, name, warnings):
+    r = _Reader(node, f"material {name!r}", warnings)
+    return Material(name=name, color=r.colour("Color"), kd=1.0, ks=0.0, roughness=0.5,
+                    shininess=shininess_from_roughness(0.5))
+
+
+def _glossy(node, name, warnings):
+    r = _Reader(node, f"material {name!r}", warnings)
+    colour = r.colour("Color")
+    roughness = min(max(r.value("Roughness", default=0.5), 0.0), 1.0)
+    return Material(name=name, color=colour, kd=0.0, ks=1.0, specular_color=colour, roughness=roughness,
+                    shininess=shininess_from_roughness(roughness), kr=mirror_weight(roughness),
+                    fresnel="none")
+
+
+def _glass(node, name, warnings):
+    r = _Reader(node, f"material {name!r}", warnings)
+    colour = r.colour("Color", default=(1.0, 1.0, 1.0))
+    roughness = min(max(r.value("Roughness", default=0.0), 0.0), 1.0)
+    if roughness > SMOOTH_ROUGHNESS:
+        warnings.append(f"material {name!r}: rough glass (roughness {roughness:g}) is rendered as clear glass")
+    ior = max(r.value("IOR", default=1.5), 1.0001)
+    return Material(name=name, color=colour, kd=0.0, ks=1.0, specular_color=[1.0, 1.0, 1.0],
+                    roughness=roughness, shininess=shininess_from_roughness(roughness), kr=1.0, kt=1.0,
+                    ior=ior, fresnel="dielectric")
+
+
+def _emission(node, name, warnings):
+    r = _Reader(node, f"material {name!r}", warnings)
+    colour = r.colour("Color", default=(1.0, 1.0, 1.0))
+    strength = max(r.value("Strength", default=1.0), 0.0)
+    return Material(name=name, color=[0.0, 0.0, 0.0], kd=0.0, ks=0.0, emission=[c * strength for c in colour])
+
+
+def _transparent(node, name, warnings):
+    warnings.append(f"material {name!r}: Transparent BSDF is not modelled; rendered as clear glass of IOR 1")
+    r = _Reader(node, f"material {name!r}", warnings)
+    return Material(name=name, color=r.colour("Color", default=(1, 1, 1)), kd=0.0, ks=0.0, kt=1.0,
+                    ior=1.0001, fresnel="dielectric")
+
+
+def _blend(a: Material, b: Material, t: float, name: str) -> Material:
+    def lerp(x, y):
+        return [(1 - t) * u + t * v for u, v in zip(x, y)]
+
+    def mix(x, y):
+        return (1 - t) * x + t * y
+
+    primary = a if t < 0.5 else b
+    return Material(name=name, color=lerp(a.color, b.color), ka=mix(a.ka, b.ka), kd=mix(a.kd, b.kd),
+                    ks=mix(a.ks, b.ks), specular_color=lerp(a.specular_color, b.specular_color),
+                    shininess=mix(a.shininess, b.shininess), roughness=mix(a.roughness, b.roughness),
+                    kr=mix(a.kr, b.kr), kt=mix(a.kt, b.kt), ior=primary.ior, fresnel=primary.fresnel,
+                    emission=lerp(a.emission, b.emission))
+
+
+_NODES = {
+    "ShaderNodeBsdfPrincipled": _principled,
+    "ShaderNodeBsdfDiffuse": _diffuse,
+    "ShaderNodeBsdfGlossy": _glossy,
+    "ShaderNodeBsdfAnisotropic": _glossy,
+    "ShaderNodeBsdfGlass": _glass,
+    "ShaderNodeBsdfRefraction": _glass,
+    "ShaderNodeEmission": _emission,
+    "ShaderNodeBsdfTransparent": _transparent,
+}
+
+
+def _shader(node, name: str, warnings: list[str], depth: int = 0) -> Material:
+    if node is None:
+        return Material(name=name, color=[0.0, 0.0, 0.0], kd=0.0, ks=0.0)  # nothing connected: black
+    if depth > 16:
+        warnings.append(f"material {name!r}: shader nodes nested too deep; default grey used")
+        return default_material(name)
+    mapper = _NODES.get(node.bl_idname)
+    if mapper is not None:
+        return mapper(node, name, warnings)
+    if node.bl_idname in ("ShaderNodeMixShader", "ShaderNodeAddShader"):
+        first, _ = _follow(node.inputs[1])
+        second, _ = _follow(node.inputs[2])
+        a = _shader(first, name, warnings, depth + 1)
+        b = _shader(second, name, warnings, depth + 1)
+        if node.bl_idname == "ShaderNodeAddShader":
+            warnings.append(f"material {name!r}: Add Shader approximated as an even mix of its inputs")
+            t = 0.5
+        else:
+            factor = node.inputs[0]
+            if factor.is_linked:
+                warnings.append(f"material {name!r}: Mix Shader factor is linked; its default "
+                                f"{factor.default_value:g} is used")
+            t = min(max(float(factor.default_value), 0.0), 1.0)
+            if 0.0 < t < 1.0:
+                warnings.append(f"material {name!r}: Mix Shader (factor {t:g}) approximated by blending "
+                                f"the coefficients of its two shaders")
+        if node.bl_idname == "ShaderNodeMixShader" and t in (0.0, 1.0):
+            return a if t == 0.0 else b
+        return _blend(a, b, t, name)
+    warnings.append(f"material {name!r}: shader node '{node.name}' ({node.bl_idname}) is not supported; "
+                    f"Blender's default grey used")
+    return default_material(name)
+
+
+def _viewport(material) -> Material:
+    colour = [float(c) for c in material.diffuse_color[:3]]
+    metallic = float(material.metallic)
+    roughness = float(material.roughness)
+    smooth = mirror_weight(roughness)
+    if metallic >= 0.5:
+        return Material(name=material.name, color=colour, kd=0.0, ks=1.0, specular_color=colour,
+                        roughness=roughness, shininess=shininess_from_roughness(roughness), kr=smooth,
+                        fresnel="conductor")
+    ks = 2.0 * float(material.specular_intensity)
+    return Material(name=material.name, color=colour, kd=1.0 - metallic, ks=ks, roughness=roughness,
+                    shininess=shininess_from_roughness(roughness), kr=ks * smooth, fresnel="dielectric",
+                    ior=1.5)
+
+
+def _uses_nodes(material) -> bool:
+    if material.node_tree is None:
+        return False
+    if bpy.app.version >= (5, 0, 0):  # use_nodes is deprecated there: materials always use nodes
+        return True
+    return bool(material.use_nodes)
+
+
+def convert_material(material, warnings: list[str]) -> Material:
+    """One Blender material (or None) -> one tracer material."""
+    if material is None:
+        return default_material()
+    name = material.name
+    if not _uses_nodes(material):
+        return _viewport(material)
+    output = output_node(material.node_tree, "material")
+    if output is None:
+        warnings.append(f"material {name!r}: no active Material Output node; viewport display colour used")
+        return _viewport(material)
+    surface = output.inputs.get("Surface")
+    node, _ = _follow(surface)
+    if node is None:
+        warnings.append(f"material {name!r}: nothing connected to the Material Output's Surface; rendered black")
+    result = _shader(node, name, warnings)
+    result.name = name
+    return result
