@@ -233,6 +233,9 @@ class Renderer:
         finally:
             if spec.path == "fragment":
                 vao.release()
+        if cancelled:  # tiles never rendered come back black and transparent
+            for x, y, w, h in tiles[done - 1:]:
+                image[y:y + h, x:x + w] = 0.0
         render_ms = (time.perf_counter() - wall_start) * 1000.0
         cpu_ms = (time.process_time() - cpu_start) * 1000.0
         stats = {

@@ -1,0 +1,64 @@
+"""python -m tracer render, end to end in a subprocess."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from tracer import Renderer, load_scene, with_settings
+from tracer.images import linear_to_srgb, read_exr
+
+ROOT = Path(__file__).resolve().parents[2]
+STATS_KEYS = {"width", "height", "spp", "spheres", "lights", "compile_ms", "render_ms", "cpu_ms", "rays",
+              "rays_per_s"}
+
+
+def run(*args):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "tracer", *map(str, args)], capture_output=True, text=True,
+                          env=env, cwd=ROOT, timeout=120)
+
+
+def test_render_png_with_stats_matches_a_direct_render(tmp_path, scenes_dir):
+    out = tmp_path / "whitted.png"
+    done = run("render", scenes_dir / "whitted.json", "-o", out, "--width", 48, "--height", 36, "--spp", 2,
+               "--max-depth", 4, "--min-contribution", 0.01, "--specular", "phong", "--stats")
+    assert done.returncode == 0, done.stderr
+    stats = json.loads(done.stdout.strip().splitlines()[-1])
+    assert STATS_KEYS <= stats.keys()
+    assert (stats["width"], stats["height"], stats["spp"], stats["spheres"], stats["lights"]) == (48, 36, 2, 6, 2)
+    assert stats["rays"] > 48 * 36 * 2 and stats["rays_per_s"] > 0
+    scene, settings = load_scene(scenes_dir / "whitted.json")
+    direct = Renderer().render(scene, with_settings(settings, width=48, height=36, spp=2, max_depth=4,
+                                                    min_contribution=0.01, specular="phong"))
+    assert direct.stats["rays"] == stats["rays"]
+    expected = np.round(linear_to_srgb(direct.image[..., :3]) * 255).astype(np.uint8)
+    np.testing.assert_array_equal(np.asarray(Image.open(out)), expected)
+
+
+def test_exr_npy_and_reference(tmp_path, scenes_dir):
+    exr, npy = tmp_path / "a.exr", tmp_path / "b.npy"
+    assert run("render", scenes_dir / "light_sun.json", "-o", exr, "--width", 24, "--height", 16).returncode == 0
+    done = run("render", scenes_dir / "light_sun.json", "-o", npy, "--width", 24, "--height", 16, "--reference",
+               "--stats")
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout)["path"] == "reference"
+    gpu, reference = read_exr(exr), np.load(npy)
+    assert gpu.shape == reference.shape == (16, 24, 4)
+    np.testing.assert_allclose(gpu, reference, rtol=1e-3, atol=1e-4)
+
+
+def test_errors_print_one_line_and_exit_non_zero(tmp_path, scenes_dir):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"camera": {"position": [0, 0, 0], "forward": [0, 1, 0]},
+                               "materials": [{}], "spheres": [{"center": [0, 3, 0], "radius": -2}]}))
+    for args in ((bad, "-o", tmp_path / "x.png"), (tmp_path / "none.json", "-o", tmp_path / "x.png"),
+                 (scenes_dir / "whitted.json", "-o", tmp_path / "x.gif")):
+        done = run("render", *args)
+        assert done.returncode == 1
+        assert done.stderr.startswith("error: ") and done.stderr.count("\n") == 1, done.stderr
+    assert "spheres[0]: radius must be > 0" in run("render", bad, "-o", tmp_path / "x.png").stderr

@@ -1,0 +1,183 @@
+"""The GPU tracer against the float64 reference, and the properties its settings must have."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from tracer import RenderError, load_scene, with_settings
+from tracer.program import specialise
+from tracer.reference import render_reference
+
+from .metrics import relative_error
+
+SMALL = dict(width=64, height=48, spp=2, shadow_samples=2)
+
+# Metric: e = |gpu - ref| / (|ref| + 0.01) per pixel, worst channel (RGBA). float32 against float64
+# agrees to ~1e-4 in the bulk; pixels on a discontinuity (silhouette, shadow edge) may flip. Bounds:
+# median e <= 1e-4, and at most 1% of pixels with e > 1e-3. Two scenes are limited by float32 itself:
+# points on a sphere of radius R carry ~2^-24 R of absolute error (6e-5 for the radius-1000 ground),
+# which the steep edge of a spot cone amplifies; next to a radius-10 000 ground, the shading point's
+# height is only known to ulp(10 000) ~ 1e-3.
+FRACTION_OVER_1E3 = {"light_spot": 0.08, "ground_contact": 0.25}
+SCENE_NAMES = ["whitted", "light_point", "light_point_soft", "light_spot", "light_sun", "light_area_rectangle",
+               "light_area_disk", "metal", "glass_tir", "camera_inside_glass", "ground_contact", "area_light",
+               "orthographic", "depth_of_field"]
+
+
+def load(scenes_dir, name, **overrides):
+    scene, settings = load_scene(scenes_dir / f"{name}.json")
+    return scene, with_settings(settings, **overrides)
+
+
+@pytest.mark.parametrize("name", SCENE_NAMES)
+def test_gpu_matches_float64_reference(renderer, scenes_dir, name):
+    scene, settings = load(scenes_dir, name, **SMALL)
+    gpu = renderer.render(scene, settings)
+    reference = render_reference(scene, settings)
+    assert gpu.image.shape == (48, 64, 4) and gpu.image.dtype == np.float32
+    assert np.all(np.isfinite(gpu.image))
+    error = relative_error(gpu.image, reference.image)
+    assert np.median(error) <= 1e-4
+    assert (error > 1e-3).mean() <= FRACTION_OVER_1E3.get(name, 0.01)
+    # The same ray tree: ray counts agree but for the few rays whose decision flips at an edge.
+    assert abs(gpu.stats["rays"] - reference.stats["rays"]) <= 1e-3 * reference.stats["rays"]
+
+
+def test_compute_and_fragment_paths_agree_bit_for_bit(scenes_dir):
+    from tracer import Renderer
+    scene, settings = load(scenes_dir, "whitted", **SMALL)
+    compute = Renderer("compute").render(scene, settings)
+    fragment = Renderer("fragment").render(scene, settings)
+    np.testing.assert_array_equal(compute.image, fragment.image)
+    assert compute.stats["rays"] == fragment.stats["rays"]
+
+
+def test_repeated_renders_are_identical_whatever_the_tiling(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "area_light", **SMALL)
+    first = compute_renderer.render(scene, settings).image
+    again = compute_renderer.render(scene, settings).image
+    retiled = compute_renderer.render(scene, with_settings(settings, tile_size=16)).image
+    np.testing.assert_array_equal(first, again)
+    np.testing.assert_array_equal(first, retiled)
+
+
+def without_bounces(scene):
+    flat = copy.deepcopy(scene)
+    for material in flat.materials:
+        material.kr = material.kt = 0.0
+    return flat
+
+
+def test_depth_one_has_no_reflections_or_refractions(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "whitted", **SMALL)
+    depth_one = compute_renderer.render(scene, with_settings(settings, max_depth=1))
+    no_mirrors = compute_renderer.render(without_bounces(scene), settings)
+    np.testing.assert_array_equal(depth_one.image, no_mirrors.image)
+    deep = compute_renderer.render(scene, settings)
+    assert not np.array_equal(deep.image, depth_one.image)  # the mirror and glass do show something
+    camera_and_shadow_rays = depth_one.stats["rays"]
+    assert deep.stats["rays"] > camera_and_shadow_rays
+
+
+def test_depth_changes_the_image_as_the_reference_does(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "glass_tir", **SMALL)
+    rays = []
+    for depth in (1, 2, 3, 5, 8):
+        depth_settings = with_settings(settings, max_depth=depth)
+        gpu = compute_renderer.render(scene, depth_settings)
+        reference = render_reference(scene, depth_settings)
+        assert (relative_error(gpu.image, reference.image) > 1e-3).mean() <= 0.01
+        rays.append(gpu.stats["rays"])
+    assert rays == sorted(rays) and len(set(rays)) == len(rays)
+
+
+def test_threshold_zero_is_the_exhaustive_tree(compute_renderer, scenes_dir):
+    """With min contribution 0 every ray of non-zero weight up to the depth limit is traced: the same
+    ray count and image as the reference's exhaustive tree; raising the threshold prunes rays and
+    moves the image away from it, each pruned ray by less than its threshold."""
+    scene, settings = load(scenes_dir, "glass_tir", **SMALL, max_depth=8)
+    exhaustive = render_reference(scene, with_settings(settings, min_contribution=0.0))
+    previous_rays, previous_error = None, -1.0
+    for threshold in (0.0, 0.01, 0.05, 0.2):
+        gpu = compute_renderer.render(scene, with_settings(settings, min_contribution=threshold))
+        error = np.abs(gpu.image[..., :3] - exhaustive.image[..., :3]).mean()
+        if threshold == 0.0:
+            assert abs(gpu.stats["rays"] - exhaustive.stats["rays"]) <= 1e-3 * exhaustive.stats["rays"]
+            assert (relative_error(gpu.image, exhaustive.image) > 1e-3).mean() <= 0.01
+        else:
+            assert gpu.stats["rays"] < previous_rays
+            assert error >= previous_error
+        previous_rays, previous_error = gpu.stats["rays"], error
+
+
+def test_specular_models_differ_and_both_match_the_reference(compute_renderer, scenes_dir):
+    images = {}
+    for model in ("phong", "ggx"):
+        scene, settings = load(scenes_dir, "whitted", **SMALL, specular=model)
+        images[model] = compute_renderer.render(scene, settings).image
+        reference = render_reference(scene, settings)
+        assert (relative_error(images[model], reference.image) > 1e-3).mean() <= 0.01
+    assert np.abs(images["phong"] - images["ggx"]).max() > 0.01
+
+
+def test_alpha_is_coverage(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "whitted", **SMALL)
+    image = compute_renderer.render(scene, settings).image
+    assert image[0, :, 3].max() == 0.0     # top row: sky only
+    assert image[-1, :, 3].min() == 1.0    # bottom row: ground only
+    assert set(np.unique(image[..., 3])) <= {0.0, 0.5, 1.0}  # 2 samples per pixel
+    np.testing.assert_allclose(image[0, :, :3], np.broadcast_to(scene.world.background, (64, 3)), rtol=1e-6)
+
+
+def test_region_is_a_crop_of_the_full_frame(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "whitted", **SMALL)
+    full = compute_renderer.render(scene, settings).image
+    crop = compute_renderer.render(scene, with_settings(settings, region=(10, 5, 30, 20))).image
+    np.testing.assert_array_equal(crop, full[5:25, 10:40])
+
+
+def test_progress_and_cancel(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "whitted", width=64, height=48, tile_size=16)
+    calls = []
+    result = compute_renderer.render(scene, settings, progress=lambda *args: calls.append(args))
+    assert [c[:2] for c in calls] == [(i, 12) for i in range(1, 13)]
+    for _, _, (x, y, w, h), tile in calls:
+        np.testing.assert_array_equal(tile, result.image[y:y + h, x:x + w])
+    assert not result.cancelled
+
+    asked = []
+    cancelled = compute_renderer.render(scene, settings, should_cancel=lambda: asked.append(1) or len(asked) > 3)
+    assert cancelled.cancelled and len(asked) == 4
+    np.testing.assert_array_equal(cancelled.image[:16, :48], result.image[:16, :48])  # three tiles
+    assert np.all(cancelled.image[:16, 48:] == 0.0) and np.all(cancelled.image[16:] == 0.0)
+
+
+def test_next_frame_reuses_the_compiled_program(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "whitted", width=32, height=24, spp=1, max_depth=4)
+    compute_renderer.render(scene, settings)
+    moved = copy.deepcopy(scene)
+    moved.spheres.centers[1] += [0.1, 0.0, 0.2]
+    moved.lights[0].position[2] += 1.0
+    second = compute_renderer.render(moved, settings)
+    assert second.stats["compile_ms"] == 0.0
+
+
+def test_specialisation_carries_only_what_the_scene_uses(scenes_dir):
+    scene, settings = load(scenes_dir, "light_point")
+    spec = specialise(scene, settings, "compute")
+    assert (spec.point, spec.spot, spec.sun, spec.area) == (1, 0, 0, 0)
+    assert not (spec.refraction or spec.reflection or spec.soft_point or spec.emission or spec.ambient)
+    assert "#define HAS_REFRACTION 0" in spec.defines() and "#define STACK_SIZE 1" in spec.defines()
+    scene, settings = load(scenes_dir, "whitted")
+    spec = specialise(scene, settings, "compute")
+    assert spec.refraction and spec.reflection and "#define STACK_SIZE 5" in spec.defines()
+    assert not specialise(scene, with_settings(settings, max_depth=1), "compute").refraction
+
+
+def test_empty_scene_is_reported(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "light_point")
+    scene.spheres.centers, scene.spheres.radii = np.zeros((0, 3)), np.zeros(0)
+    scene.spheres.materials = np.zeros(0, dtype=np.int64)
+    with pytest.raises(RenderError, match="nothing to render"):
+        compute_renderer.render(scene, settings)
