@@ -42,7 +42,7 @@ def mesh_sphere(mesh):
     its bounds (and the vertices span a sphere, not a circle or a cube), else a reason string."""
     n = len(mesh.vertices)
     if n < MIN_SPHERE_VERTICES:
-        return f"mesh, {n} vertices, not a sphere" if n else "empty mesh"
+        return f"mesh, {n} vertices, not a sphere" if n else ""
     co = np.empty(n * 3, dtype=np.float64)
     mesh.vertices.foreach_get("co", co)
     co = co.reshape(n, 3)
@@ -297,7 +297,8 @@ class _Exporter:
             self.mesh_cache[key] = mesh_sphere(mesh)
         sphere = self.mesh_cache[key]
         if isinstance(sphere, str):
-            self.leave_out(name, sphere)
+            if sphere:  # an empty mesh (e.g. an instancer's own geometry) has nothing to leave out
+                self.leave_out(name, sphere)
             return
         scale = uniform_scale(matrix)
         if scale is None:

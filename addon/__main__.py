@@ -1,0 +1,64 @@
+"""Render a .blend with the Whitted GL engine through Blender's own pipeline (the ``bpy`` module):
+
+    python -m addon FILE.blend -o OUT.png [--frame N] [--stats]
+
+Registers the engine, selects it, renders with ``bpy.ops.render.render`` and writes the image with
+Blender's colour management (``Image.save_render``); the format follows OUT's extension.
+``--stats`` prints the tracer's stats as one JSON line. Exit status 1 on any render error."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+FORMATS = {".png": "PNG", ".exr": "OPEN_EXR", ".jpg": "JPEG", ".jpeg": "JPEG", ".tif": "TIFF",
+           ".tiff": "TIFF", ".bmp": "BMP", ".hdr": "HDR"}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m addon", description=__doc__.splitlines()[0])
+    parser.add_argument("blend", help="the .blend file to render")
+    parser.add_argument("-o", "--output", required=True, help="the image to write (.png, .exr, .jpg, ...)")
+    parser.add_argument("--frame", type=int, default=None, help="the frame to render (default: current)")
+    parser.add_argument("--stats", action="store_true", help="print the tracer's stats as a JSON line")
+    args = parser.parse_args(argv)
+    output = Path(args.output)
+    file_format = FORMATS.get(output.suffix.lower())
+    if file_format is None:
+        parser.error(f"unknown image format {output.suffix!r} (one of {', '.join(sorted(FORMATS))})")
+    if not Path(args.blend).is_file():
+        print(f"error: {args.blend}: no such file", file=sys.stderr)
+        return 1
+
+    import bpy
+
+    from . import engine, register
+
+    if not hasattr(bpy.types.Scene, "whitted_gl"):
+        register()   # before loading, so that the file's engine and settings are known
+    bpy.ops.wm.open_mainfile(filepath=str(Path(args.blend).resolve()))
+    scene = bpy.context.scene
+    scene.render.engine = "WHITTED_GL"
+    if args.frame is not None:
+        scene.frame_set(args.frame)
+    engine.last_stats = {}
+    try:
+        bpy.ops.render.render(write_still=False)
+    except RuntimeError as error:
+        print(f"error: {error}".strip(), file=sys.stderr)
+        return 1
+    if not engine.last_stats or engine.last_stats.get("cancelled"):
+        print("error: the render did not complete (see the messages above)", file=sys.stderr)
+        return 1
+    output.parent.mkdir(parents=True, exist_ok=True)
+    scene.render.image_settings.file_format = file_format
+    bpy.data.images["Render Result"].save_render(str(output.resolve()), scene=scene)
+    if args.stats:
+        print(json.dumps(engine.last_stats))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
