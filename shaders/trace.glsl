@@ -96,23 +96,6 @@ ivec2 texel(int index, int width) { return ivec2(index % width, index / width); 
 
 vec4 sphere_at(int i) { return texelFetch(u_spheres, texel(i, SPHERE_TEX_WIDTH), 0); }
 
-// Ray (o, unit d) against a sphere, in the robust form (Hearn & Baker; Ray Tracing Gems ch. 7):
-// the discriminant from the perpendicular distance, and the stable quadratic roots c/q and q.
-bool intersect_sphere(vec3 o, vec3 d, vec4 sphere, out float t_near, out float t_far) {
-    vec3 f = o - sphere.xyz;
-    float b = dot(f, d);
-    vec3 perpendicular = f - b * d;
-    float r2 = sphere.w * sphere.w;
-    float discriminant = r2 - dot(perpendicular, perpendicular);
-    if (discriminant < 0.0) return false;
-    float c = dot(f, f) - r2;
-    float q = -b - (b >= 0.0 ? 1.0 : -1.0) * sqrt(discriminant);
-    float t0 = q != 0.0 ? c / q : 0.0;
-    t_near = min(t0, q);
-    t_far = max(t0, q);
-    return true;
-}
-
 // Nearest hit with t > 0; origins are offset off surfaces, so no epsilon is needed here.
 float nearest_hit(vec3 o, vec3 d, out int hit_index) {
     float best = NO_HIT;
@@ -134,17 +117,6 @@ bool occluded(vec3 o, vec3 d, float t_max) {
         if ((t0 > 0.0 && t0 < t_max) || (t1 > 0.0 && t1 < t_max)) return true;
     }
     return false;
-}
-
-// Error-bounded ray origin (after pbrt-v4): the re-projected hit point is within a few float32
-// rounding errors of the sphere, scaled by the magnitudes involved; move past that bound along the
-// normal, then one more ULP away in each component.
-vec3 offset_origin(vec3 p, vec3 n, vec4 sphere) {
-    vec3 error_bound = (abs(sphere.xyz) + sphere.w) * (8.0 * 5.9604645e-8);
-    vec3 moved = p + dot(abs(n), error_bound) * n;
-    ivec3 bits = floatBitsToInt(moved);
-    ivec3 away = ivec3(sign(n) * sign(moved));  // +1 where moving along n grows |moved|
-    return intBitsToFloat(bits + away);
 }
 
 // ---- materials and Fresnel ----------------------------------------------------------------------

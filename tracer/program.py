@@ -109,8 +109,8 @@ def specialise(scene: Scene, settings: RenderSettings, path: str) -> Specialisat
 def shader_source(spec: Specialisation) -> str:
     version = "#version 430\n" if spec.path == "compute" else "#version 330\n"
     entry = "compute.glsl" if spec.path == "compute" else "fragment.glsl"
-    return (version + spec.defines() + (SHADER_DIR / "trace.glsl").read_text()
-            + (SHADER_DIR / entry).read_text())
+    return version + spec.defines() + "".join((SHADER_DIR / name).read_text()
+                                              for name in ("geometry.glsl", "trace.glsl", entry))
 
 
 def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:
