@@ -19,6 +19,7 @@ from .tracer_link import tracer
 
 last_stats: dict = {}       # the tracer's stats for the last render in this process (for the CLI)
 last_export = None          # the last export (tests, CLI)
+cancel_hook = None          # tests: a callable(engine) -> bool asked instead of test_break()
 
 
 def to_blender_pixels(rgba: np.ndarray, background: np.ndarray, transparent: bool) -> np.ndarray:
@@ -83,10 +84,13 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
             self.update_progress(done / total)
             self.update_stats("", f"Whitted GL | tile {done}/{total}")
 
+        def should_cancel():
+            return cancel_hook(self) if cancel_hook is not None else self.test_break()
+
         try:
             renderer = tracer.shared_renderer()
             result = renderer.render(exported.scene, settings, progress=progress,
-                                     should_cancel=self.test_break)
+                                     should_cancel=should_cancel)
         except (tracer.RenderError, tracer.SceneError) as error:
             self._fail(str(error))
             return

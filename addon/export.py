@@ -146,8 +146,9 @@ def convert_light(light, matrix: np.ndarray, name: str, warnings: list):
                             f"modelled (180 used)")
         if not getattr(light, "normalize", True):
             power *= area          # un-normalised: the power is per unit area
-        # Cycles: a one-sided emitter of power P over area A has radiance P / (4 A) [W/(m^2 sr)].
-        radiance = power / (4.0 * area) if area > 0 else 0.0
+        # A one-sided Lambertian emitter of power P over area A has radiance P / (pi A) [W/(m^2 sr)]
+        # (measured against Cycles: tests/addon/test_cycles_calibration.py).
+        radiance = power / (math.pi * area) if area > 0 else 0.0
         return tracer.AreaLight(position=position, direction=direction, axis_u=axis_u / max(scale_u, 1e-12),
                                 size=[size_u, size_v], shape=shape, color=colour, strength=radiance)
     warnings.append(f"light {name!r}: type {light.type} is not supported")

@@ -1,0 +1,144 @@
+"""Helpers for the add-on tests: a registered add-on, fresh scenes, renders read back as linear RGBA."""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+import bpy
+from mathutils import Vector
+
+ROOT = Path(__file__).resolve().parents[2]
+BLEND_SCENES = ROOT / "blend_scenes"
+
+
+def ensure_registered() -> None:
+    if not hasattr(bpy.types.Scene, "whitted_gl"):
+        import addon
+        addon.register()
+
+
+def open_blend(name: str):
+    ensure_registered()
+    bpy.ops.wm.open_mainfile(filepath=str(BLEND_SCENES / f"{name}.blend"))
+    return bpy.context.scene
+
+
+def empty_scene():
+    ensure_registered()
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    return bpy.context.scene
+
+
+def look_at(obj, target) -> None:
+    direction = Vector(target) - obj.location
+    obj.rotation_euler = direction.to_track_quat("-Z", "Y").to_euler()
+
+
+def add_camera(scene, position, target, lens=35.0):
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    camera.location = position
+    camera.data.lens = lens
+    camera.data.clip_end = 5000.0
+    scene.collection.objects.link(camera)
+    look_at(camera, target)
+    scene.camera = camera
+    return camera
+
+
+def add_sphere(scene, centre, radius, material=None, name="Sphere", segments=32, rings=16):
+    import bmesh
+    mesh = bpy.data.meshes.new(name)
+    bm = bmesh.new()
+    bmesh.ops.create_uvsphere(bm, u_segments=segments, v_segments=rings, radius=radius)
+    bm.to_mesh(mesh)
+    bm.free()
+    if material is not None:
+        mesh.materials.append(material)
+    obj = bpy.data.objects.new(name, mesh)
+    obj.location = centre
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def diffuse_material(name="diffuse", colour=(0.8, 0.8, 0.8)):
+    material = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):
+        material.use_nodes = True
+    tree = material.node_tree
+    for node in list(tree.nodes):
+        tree.nodes.remove(node)
+    output = tree.nodes.new("ShaderNodeOutputMaterial")
+    shader = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    shader.inputs["Color"].default_value = (*colour, 1.0)
+    shader.inputs["Roughness"].default_value = 0.0
+    tree.links.new(shader.outputs[0], output.inputs["Surface"])
+    return material
+
+
+def black_world(scene):
+    world = bpy.data.worlds.new("World")
+    scene.world = world
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    for node in world.node_tree.nodes:
+        if node.bl_idname == "ShaderNodeBackground":
+            node.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    world.color = (0.0, 0.0, 0.0)
+    world.cycles_visibility.diffuse = False
+    return world
+
+
+def set_resolution(scene, width, height):
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+
+
+def use_cycles_direct_only(scene, samples: int) -> None:
+    """Cycles with only direct light: no bounces, no denoising, CPU, fixed seed."""
+    scene.render.engine = "CYCLES"
+    cycles = scene.cycles
+    cycles.device = "CPU"
+    cycles.samples = samples
+    cycles.use_adaptive_sampling = False
+    cycles.use_denoising = False
+    cycles.max_bounces = 0
+    cycles.diffuse_bounces = 0
+    cycles.glossy_bounces = 0
+    cycles.transmission_bounces = 0
+    cycles.transparent_max_bounces = 0
+    cycles.seed = 1
+    scene.render.threads_mode = "AUTO"
+
+
+def render(scene) -> np.ndarray:
+    """Render the scene with its engine through bpy.ops.render.render; the Combined pass as linear
+    float RGBA, row 0 at the top."""
+    bpy.ops.render.render()
+    return read_render_result(scene)
+
+
+def read_render_result(scene) -> np.ndarray:
+    import OpenEXR
+    settings = scene.render.image_settings
+    previous = settings.file_format
+    handle, name = tempfile.mkstemp(suffix=".exr")
+    os.close(handle)
+    try:
+        settings.file_format = "OPEN_EXR"
+        settings.color_depth = "32"
+        bpy.data.images["Render Result"].save_render(name, scene=scene)
+        with OpenEXR.File(name) as exr:
+            channels = exr.parts[0].channels
+            if "RGBA" in channels:
+                pixels = np.array(channels["RGBA"].pixels, dtype=np.float32)
+            else:
+                pixels = np.dstack([channels[c].pixels for c in "RGBA"]).astype(np.float32)
+    finally:
+        settings.file_format = previous
+        os.unlink(name)
+    return pixels
