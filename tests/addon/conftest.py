@@ -1,0 +1,16 @@
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("bpy", reason="the add-on tests need the bpy module (pip install bpy==5.0.1)")
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import blender_util  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _registered():
+    blender_util.ensure_registered()
+    yield
