@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 import bpy
 
 from .tracer_link import tracer
@@ -281,7 +283,14 @@ def _uses_nodes(material) -> bool:
 
 
 def convert_material(material, warnings: list[str]) -> Material:
-    """One Blender material (or None) -> one tracer material."""
+    """One Blender material (or None) -> one tracer material (colours as float64 arrays)."""
+    result = _convert(material, warnings)
+    for attribute in ("color", "specular_color", "emission"):
+        setattr(result, attribute, np.asarray(getattr(result, attribute), dtype=np.float64))
+    return result
+
+
+def _convert(material, warnings: list[str]) -> Material:
     if material is None:
         return default_material()
     name = material.name
