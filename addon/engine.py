@@ -79,6 +79,10 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
             x, y, w, h = tile
             result = self.begin_result(x, region_h - y - h, w, h, layer=layer)
             combined = result.layers[0].passes["Combined"]
+            if len(combined.rect) != w * h:
+                self.end_result(result, cancel=True)
+                raise tracer.RenderError(f"Blender's render result for tile {tile} has {len(combined.rect)} "
+                                         f"pixels, not {w * h}: border region mismatch")
             combined.rect.foreach_set(to_blender_pixels(rgba, background, transparent).ravel())
             self.end_result(result)
             self.update_progress(done / total)

@@ -166,10 +166,11 @@ def border_region(render, width: int, height: int):
     """The border rectangle as Blender computes it, (x, y, w, h) from the top-left, or None."""
     if not render.use_border:
         return None
-    xmin = int(render.border_min_x * width)
-    xmax = int(render.border_max_x * width)
-    ymin = int(render.border_min_y * height)
-    ymax = int(render.border_max_y * height)
+    def pixel(fraction, size):   # as Blender computes its border: float32 product, truncated
+        return int(np.float32(fraction) * np.float32(size))
+
+    xmin, xmax = pixel(render.border_min_x, width), pixel(render.border_max_x, width)
+    ymin, ymax = pixel(render.border_min_y, height), pixel(render.border_max_y, height)
     if xmax - xmin < 1 or ymax - ymin < 1 or (xmin, ymin, xmax, ymax) == (0, 0, width, height):
         return None
     return (xmin, height - ymax, xmax - xmin, ymax - ymin)

@@ -1,0 +1,254 @@
+"""The engine end to end through bpy.ops.render.render: equal to the tracer's own render of the
+exported scene, border renders, transparent film, errors, cancel, animation, Blender's own renders
+before and after, the panels and the command line."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import bpy
+
+import blender_util as bu
+from addon import engine, export
+from tracer import shared_renderer, with_settings
+
+ROOT = bu.ROOT
+
+
+def direct_render(exported):
+    """The tracer's render of an export, as Blender stores it (rows top first as read back)."""
+    return shared_renderer().render(exported.scene, exported.settings).image
+
+
+def small_whitted(percentage=25):
+    scene = bu.open_blend("whitted")
+    scene.render.resolution_percentage = percentage
+    scene.whitted_gl.samples = 2
+    return scene
+
+
+def test_render_equals_the_tracers_direct_render():
+    scene = small_whitted()
+    ours = bu.render(scene)
+    exported = engine.last_export
+    assert ours.shape == (120, 160, 4)
+    reference = direct_render(exported)
+    assert float(reference[..., :3].mean()) > 0.05
+    np.testing.assert_allclose(ours[..., :3], reference[..., :3], atol=1e-6)
+    assert np.all(ours[..., 3] == 1.0)            # opaque film
+
+
+def test_render_of_every_blend_scene_is_not_black():
+    for name in ("lights", "materials", "instances", "mixed"):
+        scene = bu.open_blend(name)
+        scene.render.resolution_percentage = 20
+        scene.whitted_gl.samples = 1
+        ours = bu.render(scene)
+        reference = direct_render(engine.last_export)
+        np.testing.assert_allclose(ours[..., :3], reference[..., :3], atol=1e-6, err_msg=name)
+        assert ours[..., :3].mean() > 0.02, name
+
+
+def test_transparent_film_takes_the_background_out():
+    scene = small_whitted()
+    scene.render.film_transparent = True
+    ours = bu.render(scene)
+    reference = direct_render(engine.last_export)
+    background = engine.last_export.scene.world.background
+    np.testing.assert_allclose(ours[..., 3], reference[..., 3], atol=1e-6)
+    expected = reference[..., :3] - (1 - reference[..., 3:4]) * background
+    np.testing.assert_allclose(ours[..., :3], np.maximum(expected, 0), atol=1e-5)
+    sky = reference[..., 3] == 0
+    assert sky.any() and np.all(ours[sky][:, :3] == 0.0)
+
+
+@pytest.mark.parametrize("crop,border,resolution", [
+    (True, (0.2, 0.7, 0.1, 0.6), (160, 120)), (False, (0.2, 0.7, 0.1, 0.6), (160, 120)),
+    (True, (0.13, 0.61, 0.27, 0.93), (97, 61)), (False, (0.31, 0.77, 0.05, 0.55), (97, 61)),
+    (True, (0.0, 0.35, 0.4, 1.0), (101, 67)),
+])
+def test_border_render(crop, border, resolution):
+    scene = small_whitted()
+    bu.set_resolution(scene, *resolution)
+    full = bu.render(scene)
+    scene.render.use_border = True
+    scene.render.use_crop_to_border = crop
+    (scene.render.border_min_x, scene.render.border_max_x,
+     scene.render.border_min_y, scene.render.border_max_y) = border
+    part = bu.render(scene)
+    x, y, w, h = engine.last_export.settings.region
+    region = direct_render(engine.last_export)
+    assert region.shape[:2] == (h, w)
+    if crop:
+        assert part.shape[:2] == (h, w)
+        np.testing.assert_allclose(part[..., :3], region[..., :3], atol=1e-6)
+    else:
+        assert part.shape == full.shape
+        np.testing.assert_allclose(part[y:y + h, x:x + w, :3], region[..., :3], atol=1e-6)
+    # The same pixels as the full render (the region is a crop of the same frame).
+    np.testing.assert_allclose(region[..., :3], full[y:y + h, x:x + w, :3], atol=1e-5)
+
+
+def test_unit_scale_does_not_change_the_image():
+    scene = small_whitted()
+    before = bu.render(scene)
+    scene.unit_settings.scale_length = 0.001
+    after = bu.render(scene)
+    np.testing.assert_array_equal(before, after)
+
+
+def workbench(scene):
+    scene.render.engine = "BLENDER_WORKBENCH"
+    return bu.render(scene)
+
+
+def ours(scene):
+    scene.render.engine = "WHITTED_GL"
+    image = bu.render(scene)
+    return image, direct_render(engine.last_export)
+
+
+def test_blenders_own_renders_before_and_after():
+    scene = small_whitted()
+    wb_first = workbench(scene)
+    assert wb_first[..., :3].mean() > 0.05
+    image, reference = ours(scene)                      # after Workbench: still right
+    np.testing.assert_allclose(image[..., :3], reference[..., :3], atol=1e-6)
+    wb_second = workbench(scene)                        # Workbench after us: unchanged
+    np.testing.assert_allclose(wb_second, wb_first, atol=1e-6)
+    image, reference = ours(scene)
+    np.testing.assert_allclose(image[..., :3], reference[..., :3], atol=1e-6)
+    bu.use_cycles_direct_only(scene, 4)
+    scene.render.resolution_percentage = 10
+    cycles_first = bu.render(scene)
+    image, reference = ours(scene)
+    np.testing.assert_allclose(image[..., :3], reference[..., :3], atol=1e-6)
+    scene.render.engine = "CYCLES"
+    cycles_second = bu.render(scene)                    # Cycles after us: unchanged
+    assert cycles_first[..., :3].mean() > 0.05
+    np.testing.assert_allclose(cycles_second, cycles_first, atol=1e-6)
+
+
+def test_errors_are_reported_not_black_frames():
+    scene = bu.empty_scene()
+    bu.set_resolution(scene, 32, 24)
+    scene.render.engine = "WHITTED_GL"
+    bu.add_camera(scene, (0, -5, 0), (0, 0, 0))
+    with pytest.raises(RuntimeError, match="nothing to render"):
+        bpy.ops.render.render()
+    bu.add_sphere(scene, (0, 0, 0), 1.0)
+    scene.camera = None
+    with pytest.raises(RuntimeError, match="no camera"):
+        bpy.ops.render.render()
+
+
+def test_cancel_stops_between_tiles_within_a_second_at_1080p():
+    scene = bu.open_blend("whitted")
+    bu.set_resolution(scene, 1920, 1080)
+    scene.whitted_gl.samples = 1
+    scene.whitted_gl.tile_size = 128
+    asked = []
+
+    def hook(_engine):
+        asked.append(time.perf_counter())
+        return len(asked) > 3            # "Esc" after three tiles
+
+    engine.cancel_hook = hook
+    try:
+        start = time.perf_counter()
+        bpy.ops.render.render()
+        end = time.perf_counter()
+    finally:
+        engine.cancel_hook = None
+    stats = engine.last_stats
+    assert stats["cancelled"] is True
+    assert len(asked) == 4
+    assert end - asked[-1] < 1.0, f"took {end - asked[-1]:.2f} s to stop after the cancel"
+    assert end - start < 60
+
+
+def test_animation_reexports_and_reuses_programs():
+    scene = small_whitted(percentage=10)
+    ball = next(o for o in scene.objects if "red" in o.name)
+    scene.frame_set(1)
+    ball.location = (2.6, 1.6, 0.7)
+    ball.keyframe_insert("location", frame=1)
+    ball.location = (2.6, 1.6, 2.0)
+    ball.keyframe_insert("location", frame=2)
+    scene.whitted_gl.max_depth = 5
+    scene.whitted_gl.keyframe_insert("max_depth", frame=1)   # the settings are animatable
+    scene.whitted_gl.samples = 1
+    scene.whitted_gl.keyframe_insert("samples", frame=1)
+    scene.whitted_gl.samples = 3
+    scene.whitted_gl.keyframe_insert("samples", frame=2)
+    scene.frame_set(1)
+    bpy.ops.render.render()
+    first = engine.last_export
+    first_stats = engine.last_stats
+    scene.frame_set(2)
+    bpy.ops.render.render()
+    second = engine.last_export
+    assert engine.last_stats["compile_ms"] == 0.0           # the same program serves frame 2
+    assert (first_stats["spp"], engine.last_stats["spp"]) == (1, 3)
+    heights = sorted(c[2] for c in first.scene.spheres.centers), sorted(c[2] for c in second.scene.spheres.centers)
+    assert 2.0 in [round(z, 4) for z in heights[1]] and 2.0 not in [round(z, 4) for z in heights[0]]
+
+
+def test_panels_and_settings():
+    import bl_ui  # noqa: F401
+    for name in ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_color_management", "DATA_PT_lens",
+                 "DATA_PT_camera", "CYCLES_LIGHT_PT_light", "CYCLES_MATERIAL_PT_surface",
+                 "CYCLES_WORLD_PT_surface", "CYCLES_CAMERA_PT_dof"):
+        panel = getattr(bpy.types, name)
+        assert "WHITTED_GL" in panel.COMPAT_ENGINES, name
+    assert "WHITTED_GL" in bpy.types.WHITTED_GL_PT_settings.COMPAT_ENGINES
+    settings = bpy.types.Scene.bl_rna.properties["whitted_gl"].fixed_type
+    for prop in ("max_depth", "min_contribution", "samples", "shadow_samples", "specular_model", "tile_size"):
+        assert prop in settings.properties and settings.properties[prop].is_animatable, prop
+
+
+def test_unregister_removes_the_engine_and_panels():
+    import addon
+    addon.unregister()
+    try:
+        assert "WHITTED_GL" not in bpy.types.RENDER_PT_format.COMPAT_ENGINES
+        assert not hasattr(bpy.types.Scene, "whitted_gl")
+    finally:
+        addon.register()
+    assert "WHITTED_GL" in bpy.types.RENDER_PT_format.COMPAT_ENGINES
+
+
+def run_cli(*args):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "addon", *args], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_command_line_render(tmp_path):
+    from PIL import Image
+    out = tmp_path / "mixed.png"
+    done = run_cli(str(bu.BLEND_SCENES / "mixed.blend"), "-o", str(out), "--frame", "1", "--stats")
+    assert done.returncode == 0, done.stderr + done.stdout
+    stats = json.loads([line for line in done.stdout.splitlines() if line.startswith("{")][-1])
+    assert stats["spheres"] == 3 and stats["frame"] == 1 and stats["width"] == 320
+    assert "left out 3 object(s)" in done.stdout
+    image = np.asarray(Image.open(out))
+    assert image.shape[:2] == (180, 320) and image[..., :3].mean() > 5
+
+
+def test_command_line_errors(tmp_path):
+    done = run_cli(str(tmp_path / "missing.blend"), "-o", str(tmp_path / "x.png"))
+    assert done.returncode == 1 and "no such file" in done.stderr
+    scene = bu.empty_scene()
+    scene.render.engine = "WHITTED_GL"
+    bu.add_camera(scene, (0, -5, 0), (0, 0, 0))
+    empty = tmp_path / "empty.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(empty), copy=True)
+    done = run_cli(str(empty), "-o", str(tmp_path / "x.png"))
+    assert done.returncode == 1 and "nothing to render" in done.stderr
+    assert not (tmp_path / "x.png").exists()
