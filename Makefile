@@ -25,3 +25,7 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) renders dist
+
+# The Blender extension zips (one per platform) in dist/, wheels cached in dist/wheels.
+addon: $(STAMP)
+	$(PY) -m addon.package
