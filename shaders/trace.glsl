@@ -96,15 +96,99 @@ ivec2 texel(int index, int width) { return ivec2(index % width, index / width); 
 
 vec4 sphere_at(int i) { return texelFetch(u_spheres, texel(i, SPHERE_TEX_WIDTH), 0); }
 
-// Nearest hit with t > 0; origins are offset off surfaces, so no epsilon is needed here.
+bool hit_in_range(vec3 o, vec3 d, int i, float t_max, out float t) {
+    float t0, t1;
+    if (!intersect_sphere(o, d, sphere_at(i), t0, t1)) return false;
+    t = t0 > 0.0 ? t0 : t1;
+    return t > 0.0 && t < t_max;
+}
+
+#if ACCEL_BVH
+uniform sampler2D u_bvh;  // two texels per node, see tracer/bvh.py
+
+vec4 bvh_texel(int index) { return texelFetch(u_bvh, texel(index, BVH_TEX_WIDTH), 0); }
+
+// Slab test against a node's box: the entry distance, or NO_HIT if the ray misses it before t_max.
+// 1/d has no infinities (safe_inverse), so there is no NaN from 0 * inf.
+float box_entry(vec3 o, vec3 inv_d, int node, float t_max) {
+    vec4 lo = bvh_texel(2 * node);
+    vec4 hi = bvh_texel(2 * node + 1);
+    vec3 t0 = (lo.xyz - o) * inv_d;
+    vec3 t1 = (hi.xyz - o) * inv_d;
+    vec3 near = min(t0, t1);
+    vec3 far = max(t0, t1);
+    float t_enter = max(max(near.x, near.y), max(near.z, 0.0));
+    float t_exit = min(min(far.x, far.y), far.z) * 1.0000004;  // pbrt: 1 + 2 gamma(3) for rounding
+    return t_enter <= t_exit && t_enter < t_max ? t_enter : NO_HIT;
+}
+
+vec3 safe_inverse(vec3 d) {
+    vec3 tiny = vec3(1e-30);
+    return 1.0 / mix(d, sign(d + 1e-38) * tiny, lessThan(abs(d), tiny));
+}
+
+// Nearest hit through the BVH. Both children's boxes are tested at their parent; the nearer is
+// visited first and the farther waits on the stack with its entry distance, skipped if a closer hit
+// has been found meanwhile. `any_hit` stops at the first hit below t_max (shadow rays).
+float traverse(vec3 o, vec3 d, float t_max, bool any_hit, out int hit_index) {
+    vec3 inv_d = safe_inverse(d);
+    float best = t_max;
+    hit_index = -1;
+    int stack_node[BVH_STACK_SIZE];
+    float stack_entry[BVH_STACK_SIZE];
+    int top = -1;
+    int node = box_entry(o, inv_d, 0, best) < NO_HIT ? 0 : -1;
+    while (node >= 0) {
+        vec4 a = bvh_texel(2 * node);
+        vec4 b = bvh_texel(2 * node + 1);
+        node = -1;
+        if (a.w > 0.0) {
+            int first = int(b.w);
+            for (int i = first; i < first + int(a.w); ++i) {
+                float t;
+                if (hit_in_range(o, d, i, best, t)) {
+                    best = t;
+                    hit_index = i;
+                    if (any_hit) return best;
+                }
+            }
+        } else {
+            int left = int(b.w);
+            float t_left = box_entry(o, inv_d, left, best);
+            float t_right = box_entry(o, inv_d, left + 1, best);
+            bool left_first = t_left <= t_right;
+            float t_near = min(t_left, t_right);
+            float t_far = max(t_left, t_right);
+            if (t_far < NO_HIT) {
+                ++top;
+                stack_node[top] = left_first ? left + 1 : left;
+                stack_entry[top] = t_far;
+            }
+            if (t_near < NO_HIT) node = left_first ? left : left + 1;
+        }
+        while (node < 0 && top >= 0) {
+            if (stack_entry[top] < best) node = stack_node[top];
+            --top;
+        }
+    }
+    return best;
+}
+
+float nearest_hit(vec3 o, vec3 d, out int hit_index) { return traverse(o, d, NO_HIT, false, hit_index); }
+
+bool occluded(vec3 o, vec3 d, float t_max) {
+    int ignored;
+    traverse(o, d, t_max, true, ignored);
+    return ignored >= 0;
+}
+#else
+// Brute force: every sphere, nearest hit with t > 0 (origins are offset off surfaces, so no epsilon).
 float nearest_hit(vec3 o, vec3 d, out int hit_index) {
     float best = NO_HIT;
     hit_index = -1;
     for (int i = 0; i < N_SPHERES; ++i) {
-        float t0, t1;
-        if (!intersect_sphere(o, d, sphere_at(i), t0, t1)) continue;
-        float t = t0 > 0.0 ? t0 : t1;
-        if (t > 0.0 && t < best) { best = t; hit_index = i; }
+        float t;
+        if (hit_in_range(o, d, i, best, t)) { best = t; hit_index = i; }
     }
     return best;
 }
@@ -112,12 +196,12 @@ float nearest_hit(vec3 o, vec3 d, out int hit_index) {
 // Shadow rays: every object, transparent or not, blocks the light. Any hit in (0, t_max) will do.
 bool occluded(vec3 o, vec3 d, float t_max) {
     for (int i = 0; i < N_SPHERES; ++i) {
-        float t0, t1;
-        if (!intersect_sphere(o, d, sphere_at(i), t0, t1)) continue;
-        if ((t0 > 0.0 && t0 < t_max) || (t1 > 0.0 && t1 < t_max)) return true;
+        float t;
+        if (hit_in_range(o, d, i, t_max, t)) return true;
     }
     return false;
 }
+#endif
 
 // ---- materials and Fresnel ----------------------------------------------------------------------
 

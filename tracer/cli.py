@@ -8,14 +8,16 @@ import sys
 
 from .images import FORMATS, write_image
 from .renderer import RenderError, Renderer
-from .scene import SceneError, load_scene, with_settings
+from .nff import load_nff
+from .scene import SceneError, load_scene, save_scene, with_settings
+from .sphereflake import FLOOR_NOTE, sphereflake
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m tracer", description="whitted-gl's Whitted ray tracer")
     commands = parser.add_subparsers(dest="command", required=True)
     render = commands.add_parser("render", help="render a scene file")
-    render.add_argument("scene", help="scene file (.json)")
+    render.add_argument("scene", help="scene file (.json, or .nff: Eric Haines' Neutral File Format)")
     render.add_argument("-o", "--output", required=True, help=f"output image ({', '.join(FORMATS)})")
     render.add_argument("--width", type=int)
     render.add_argument("--height", type=int)
@@ -27,20 +29,37 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--filter", dest="pixel_filter", choices=("box", "blackman-harris"))
     render.add_argument("--filter-width", type=float, help="pixel filter width in pixels (Blender's filter size)")
     render.add_argument("--tile-size", type=int)
+    render.add_argument("--accel", choices=("auto", "bvh", "none"),
+                        help="brute force or a BVH over the spheres (auto: by the measured crossover)")
     render.add_argument("--path", choices=("auto", "compute", "fragment"), default="auto",
                         help="GPU entry point (auto: compute where GL 4.3 is available)")
     render.add_argument("--reference", action="store_true", help="render with the float64 numpy reference")
     render.add_argument("--stats", action="store_true", help="print one JSON line of statistics")
+    flake = commands.add_parser("sphereflake", help="write the SPD 'balls' sphereflake scene")
+    flake.add_argument("--level", type=int, default=4, help="recursion depth (4: 7,381 spheres)")
+    flake.add_argument("-o", "--output", required=True, help="scene file to write (.json)")
     return parser
 
 
+def _sphereflake(args: argparse.Namespace) -> None:
+    scene, settings = sphereflake(args.level)
+    save_scene(args.output, scene, settings)
+    print(f"note: {FLOOR_NOTE}", file=sys.stderr)
+    print(f"wrote {args.output}: {len(scene.spheres)} spheres")
+
+
 def _render(args: argparse.Namespace) -> None:
-    scene, settings = load_scene(args.scene)
+    if args.scene.lower().endswith(".nff"):
+        scene, settings, notes = load_nff(args.scene)
+        for note in notes:
+            print(f"note: {note}", file=sys.stderr)
+    else:
+        scene, settings = load_scene(args.scene)
     settings = with_settings(settings, width=args.width, height=args.height, spp=args.spp,
                              max_depth=args.max_depth, min_contribution=args.min_contribution,
                              shadow_samples=args.shadow_samples, specular=args.specular,
                              pixel_filter=args.pixel_filter, filter_width=args.filter_width,
-                             tile_size=args.tile_size)
+                             tile_size=args.tile_size, accel=args.accel)
     if args.reference:
         from .reference import render_reference
         result = render_reference(scene, settings)
@@ -54,7 +73,7 @@ def _render(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        _render(args)
+        (_render if args.command == "render" else _sphereflake)(args)
     except (SceneError, RenderError, ValueError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1

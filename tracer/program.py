@@ -21,6 +21,11 @@ MATERIAL_TEXELS = 5
 LIGHT_TEXELS = {"point": 2, "spot": 3, "sun": 2, "area": 4}
 FRESNEL_KINDS = {"dielectric": 0, "conductor": 1, "none": 2}
 MAX_TEXTURE_WIDTH = 4096
+BVH_STACK_SIZE = 64
+# From this many spheres on, 'auto' traverses a BVH instead of testing every sphere. Measured on
+# llvmpipe (2 cores), CPU time, random scenes at 256x192, depth 5: at 64 spheres the BVH took 1.08x
+# the brute-force time, at 128 spheres 0.68x.
+BVH_CROSSOVER = 96
 
 
 @dataclass(frozen=True)
@@ -42,6 +47,7 @@ class Specialisation:
     orthographic: bool
     depth_of_field: bool
     max_depth: int
+    accel: str                # "bvh" or "none"
     sphere_texture_width: int
     material_texture_width: int
     light_texture_width: int
@@ -59,7 +65,8 @@ class Specialisation:
             "HAS_AMBIENT": int(self.ambient), "SPECULAR_NONE": 0, "SPECULAR_PHONG": 1, "SPECULAR_GGX": 2,
             "SPECULAR_MODEL": {"none": 0, "phong": 1, "ggx": 2}[self.specular],
             "ORTHOGRAPHIC": int(self.orthographic), "DEPTH_OF_FIELD": int(self.depth_of_field),
-            "MAX_DEPTH": self.max_depth,
+            "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
+            "BVH_STACK_SIZE": BVH_STACK_SIZE, "BVH_TEX_WIDTH": MAX_TEXTURE_WIDTH,
             # Depth-first with at most two children per hit leaves one pending sibling per level.
             "STACK_SIZE": self.max_depth if self.refraction else 1,
             "SPHERE_TEX_WIDTH": self.sphere_texture_width, "MATERIAL_TEX_WIDTH": self.material_texture_width,
@@ -81,13 +88,20 @@ def used_materials(scene: Scene) -> list:
     return [scene.materials[i] for i in np.unique(scene.spheres.materials)]
 
 
+def choose_accel(sphere_count: int, requested: str) -> str:
+    if requested != "auto":
+        return requested
+    return "bvh" if sphere_count >= BVH_CROSSOVER else "none"
+
+
 def specialise(scene: Scene, settings: RenderSettings, path: str) -> Specialisation:
     materials = used_materials(scene)
+    accel = choose_accel(len(scene.spheres), settings.accel)
     bounces = settings.max_depth > 1
     kinds = {kind: [light for light in scene.lights if light.type == kind] for kind in LIGHT_TEXELS}
     return Specialisation(
         path=path,
-        spheres=len(scene.spheres),
+        spheres=len(scene.spheres) if accel == "none" else 0,  # the BVH's loops do not depend on it
         point=len(kinds["point"]), spot=len(kinds["spot"]), sun=len(kinds["sun"]), area=len(kinds["area"]),
         soft_point=any(light.radius > 0 for light in kinds["point"]),
         soft_spot=any(light.radius > 0 for light in kinds["spot"]),
@@ -100,7 +114,8 @@ def specialise(scene: Scene, settings: RenderSettings, path: str) -> Specialisat
         orthographic=scene.camera.projection == "orthographic",
         depth_of_field=scene.camera.aperture_radius > 0,
         max_depth=settings.max_depth,
-        sphere_texture_width=texture_width(len(scene.spheres)),
+        accel=accel,
+        sphere_texture_width=MAX_TEXTURE_WIDTH if accel == "bvh" else texture_width(len(scene.spheres)),
         material_texture_width=texture_width(len(scene.materials) * MATERIAL_TEXELS),
         light_texture_width=texture_width(sum(LIGHT_TEXELS[light.type] for light in scene.lights)),
     )
@@ -122,10 +137,12 @@ def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:
     return padded.reshape(rows, width, channels)
 
 
-def pack_spheres(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+def pack_spheres(scene: Scene, order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Sphere texels (centre, radius) and material indices, in ``order`` (the BVH's) if given."""
     spheres = scene.spheres
-    geometry = np.concatenate([spheres.centers, spheres.radii[:, None]], axis=1).astype(np.float32)
-    return geometry, spheres.materials.astype(np.int32)[:, None]
+    order = np.arange(len(spheres)) if order is None else order
+    geometry = np.concatenate([spheres.centers[order], spheres.radii[order, None]], axis=1).astype(np.float32)
+    return geometry, spheres.materials[order].astype(np.int32)[:, None]
 
 
 def pack_materials(scene: Scene) -> np.ndarray:

@@ -8,6 +8,7 @@ can cancel between tiles.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 import time
@@ -19,6 +20,7 @@ import moderngl
 import numpy as np
 
 from . import program
+from .bvh import BVH, build_bvh
 from .glstate import preserve_host_context
 from .sampling import filter_table
 from .scene import RenderSettings, Scene
@@ -71,6 +73,7 @@ class Renderer:
             finally:
                 self.ctx.__exit__(None, None, None)
         self._programs: dict[tuple, moderngl.ComputeShader | moderngl.Program] = {}
+        self._bvh_cache: tuple[bytes, BVH] | None = None
 
     @contextmanager
     def _current(self):
@@ -143,7 +146,7 @@ class Renderer:
         for name, value in values.items():
             if name in compiled:  # the compiler drops uniforms a specialisation does not use
                 compiled[name].value = value
-        units = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3}
+        units = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4}
         for name, unit in units.items():
             if name in compiled:
                 compiled[name].value = unit
@@ -161,28 +164,48 @@ class Renderer:
             raise RenderError("nothing to render: the scene has no spheres")
         spec = program.specialise(scene, settings, self.path)
         region_x, region_y, width, height = settings.window()
+        bvh, bvh_build_ms = self._bvh(scene) if spec.accel == "bvh" else (None, 0.0)
+        geometry, sphere_materials = program.pack_spheres(scene, None if bvh is None else bvh.order)
+        data = [(geometry, spec.sphere_texture_width, "spheres", "f4"),
+                (sphere_materials, spec.sphere_texture_width, "sphere materials", "i4"),
+                (program.pack_materials(scene), spec.material_texture_width, "materials", "f4"),
+                (program.pack_lights(scene), spec.light_texture_width, "lights", "f4")]
+        if bvh is not None:
+            data.append((bvh.nodes, program.MAX_TEXTURE_WIDTH, "BVH nodes", "f4"))
+        scene_stats = {"accel": spec.accel, "bvh_build_ms": round(bvh_build_ms, 3),
+                       "bvh_nodes": 0 if bvh is None else bvh.node_count,
+                       "gpu_scene_bytes": sum(texels.nbytes for texels, *_ in data)}
         with self._current():
             compiled, compile_ms = self._program(spec)
-            geometry, sphere_materials = program.pack_spheres(scene)
-            resources = [
-                self._texture(geometry, spec.sphere_texture_width, "spheres", "f4"),
-                self._texture(sphere_materials, spec.sphere_texture_width, "sphere materials", "i4"),
-                self._texture(program.pack_materials(scene), spec.material_texture_width, "materials", "f4"),
-                self._texture(program.pack_lights(scene), spec.light_texture_width, "lights", "f4"),
-            ]
+            resources = [self._texture(*entry) for entry in data]
+            for unit, texture in enumerate(resources):
+                texture.use(unit)
             color = self.ctx.texture((width, height), 4, dtype="f4")
             rays = self.ctx.texture((width, height), 1, dtype="u4")
             framebuffer = self.ctx.framebuffer(color_attachments=[color, rays])
             resources += [color, rays, framebuffer]
             try:
-                for unit, texture in enumerate(resources[:4]):
-                    texture.use(unit)
                 self._set_uniforms(compiled, scene, settings)
-                return self._render_tiles(compiled, compile_ms > 0, spec, settings, framebuffer, color, rays,
-                                          compile_ms, scene, progress, should_cancel)
+                result = self._render_tiles(compiled, compile_ms > 0, spec, settings, framebuffer, color, rays,
+                                            compile_ms, scene, progress, should_cancel)
             finally:
                 for resource in resources:
                     resource.release()
+        result.stats.update(scene_stats)
+        return result
+
+    def _bvh(self, scene: Scene) -> tuple[BVH, float]:
+        """The BVH for the scene's spheres and its build time (0 when the geometry is unchanged)."""
+        spheres = scene.spheres
+        digest = hashlib.blake2b(spheres.centers.tobytes() + spheres.radii.tobytes(), digest_size=16).digest()
+        if self._bvh_cache is not None and self._bvh_cache[0] == digest:
+            return self._bvh_cache[1], 0.0
+        try:
+            bvh = build_bvh(spheres.centers, spheres.radii)
+        except ValueError as error:
+            raise RenderError(f"cannot build a BVH over {len(spheres)} spheres: {error}") from None
+        self._bvh_cache = (digest, bvh)
+        return bvh, bvh.build_ms
 
     def _render_tiles(self, compiled, fresh, spec, settings, framebuffer, color, rays, compile_ms, scene,
                       progress, should_cancel) -> RenderResult:

@@ -282,7 +282,8 @@ class World:
 class RenderSettings:
     """How to render. ``max_depth`` counts ray segments (1: camera rays only, no reflections);
     a reflected or refracted ray is traced only while its weight is >= ``min_contribution`` (0: always).
-    ``region`` = (x, y, width, height) from the top-left renders a crop of the frame."""
+    ``region`` = (x, y, width, height) from the top-left renders a crop of the frame. ``accel`` picks
+    brute force or a BVH over the spheres ('auto': the BVH from a measured sphere count on)."""
     width: int = 640
     height: int = 480
     spp: int = 1
@@ -294,6 +295,7 @@ class RenderSettings:
     filter_width: float = 1.5
     tile_size: int = 128
     region: tuple[int, int, int, int] | None = None
+    accel: Literal["auto", "bvh", "none"] = "auto"
 
     def validate(self) -> None:
         for name, low in (("width", 1), ("height", 1), ("spp", 1), ("max_depth", 1), ("shadow_samples", 1),
@@ -309,6 +311,8 @@ class RenderSettings:
         if self.pixel_filter not in ("box", "blackman-harris"):
             raise SceneError(f"render.pixel_filter: 'box' or 'blackman-harris', got {self.pixel_filter!r}")
         self.filter_width = _num(self.filter_width, "render.filter_width", 0.0, 16.0, low_open=True)
+        if self.accel not in ("auto", "bvh", "none"):
+            raise SceneError(f"render.accel: 'auto', 'bvh' or 'none', got {self.accel!r}")
         if self.region is not None:
             x, y, w, h = (int(v) for v in self.region)
             if w < 1 or h < 1 or x < 0 or y < 0 or x + w > self.width or y + h > self.height:
