@@ -276,3 +276,35 @@ def test_light_colour_temperature_exposure_and_scaled_area():
     assert area.strength == pytest.approx(200.0 / (math.pi * 3.0), rel=1e-6)
     np.testing.assert_allclose(area.color, (1.0, 0.5, 0.25), rtol=1e-6)
     np.testing.assert_allclose(area.direction, (0, 0, -1), atol=1e-6)
+
+
+def test_particle_instances_of_a_sphere():
+    scene = bu.empty_scene()
+    bu.add_camera(scene, (0, -10, 3), (0, 0, 0))
+    ball = bu.add_sphere(scene, (0, 0, -50), 0.1, bu.diffuse_material(), "Ball")
+    import bmesh
+    mesh = bpy.data.meshes.new("Emitter")
+    bm = bmesh.new()
+    bmesh.ops.create_grid(bm, x_segments=4, y_segments=4, size=2.0)
+    bm.to_mesh(mesh)
+    bm.free()
+    emitter = bpy.data.objects.new("Emitter", mesh)
+    scene.collection.objects.link(emitter)
+    modifier = emitter.modifiers.new("Particles", "PARTICLE_SYSTEM")
+    settings = modifier.particle_system.settings
+    settings.type = "HAIR"
+    settings.count = 7
+    settings.render_type = "OBJECT"
+    settings.instance_object = ball
+    settings.particle_size = 2.0
+    settings.hair_length = 1.0            # hair instances are scaled by the hair length too
+    settings.use_rotation_instance = False
+    emitter.show_instancer_for_render = False
+    emitter.show_instancer_for_viewport = False
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    result = exported(depsgraph)
+    on_grid = [c for c, r in zip(result.scene.spheres.centers, result.scene.spheres.radii) if abs(c[2]) < 1e-3]
+    assert len(on_grid) == 7
+    radii = [r for c, r in zip(result.scene.spheres.centers, result.scene.spheres.radii) if abs(c[2]) < 1e-3]
+    np.testing.assert_allclose(radii, 0.2, rtol=1e-4)      # particle size 2 x radius 0.1
+    assert all(abs(c[0]) <= 2.0 + 1e-6 and abs(c[1]) <= 2.0 + 1e-6 for c in on_grid)
