@@ -12,8 +12,9 @@ layout(std430, binding = 0) readonly buffer Samples { vec4 samples[]; };   // 3 
 layout(std430, binding = 1) writeonly buffer Results { vec4 results[]; };  // N_METHODS vec4 per sample
 uniform int u_count;
 uniform vec4 u_spheres[N_SCENE_SPHERES];
+uniform float u_control_offset;  // method 5, a control for the counting: a fixed push along n
 
-const int N_METHODS = 5;  // the order of OFFSET_METHODS in tests/bench/stability.py
+const int N_METHODS = 6;  // the order of OFFSET_METHODS + [CONTROL_METHOD] in tests/bench/stability.py
 const float FIXED_EPSILON = 1e-4;      // the seed-style constant t_min, in scene units
 const float RELATIVE_EPSILON = 5e-4;   // pbrt-v2's sphere: t_min = 5e-4 * t_hit of the incoming ray
 
@@ -68,7 +69,8 @@ void main() {
         else if (m == 1) { origin = unprojected; t_min = RELATIVE_EPSILON * t; }
         else if (m == 2) origin = projected;
         else if (m == 3) origin = offset_ray_ulp(projected, n);
-        else origin = offset_origin(projected, n, sphere);
+        else if (m == 4) origin = offset_origin(projected, n, sphere);
+        else origin = projected + u_control_offset * n;
         bool self_blocked = false, other_blocked = false;
         for (int k = 0; k < N_SCENE_SPHERES; ++k) {
             bool b = blocks(origin, l, u_spheres[k], t_min);

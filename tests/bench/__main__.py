@@ -7,7 +7,7 @@ Benchmarks are not tests: nothing here asserts a time.
 import importlib
 import sys
 
-BENCHMARKS = ["paths"]
+BENCHMARKS = ["paths", "stability"]
 
 
 def main(names: list[str]) -> None:
