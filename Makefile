@@ -29,3 +29,9 @@ clean:
 # The Blender extension zips (one per platform) in dist/, wheels cached in dist/wheels.
 addon: $(STAMP)
 	$(PY) -m addon.package
+
+# A real blender binary: Debian trixie's Blender 4.3.2 in a chroot (dist/blender-trixie, made on first
+# use with mmdebstrap, ~1.3 GB; needs root) installs the extension, batch-renders, and checks brightness
+# against Cycles.
+test-blender: addon
+	bash tests/addon/blender_chroot.sh

@@ -1,6 +1,10 @@
 """Build the committed .blend scenes (run in bpy from the project root):
 
     PYTHONPATH=. .venv/bin/python blend_scenes/build.py [NAME ...]
+    blender -b --python blend_scenes/build.py -- [NAME ...]     # with the extension installed
+
+The committed files are saved by bpy 5.0.1, and Blender 4.x cannot read 5.0 files. For 4.2-4.5, rebuild
+them with that Blender (the second form), as `make test-blender` does for Debian's 4.3.2.
 
 Every scene is described here as plain data (``SCENES``): the tests in tests/addon read the same
 descriptions as the reference that the add-on's export must reproduce from the saved .blend files.
@@ -274,9 +278,9 @@ def add_left_out(spec):
 def build(name: str, path: Path) -> None:
     import bpy
     spec = SCENES[name]
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    import addon
-    if not hasattr(bpy.types.Scene, "whitted_gl"):
+    bpy.ops.wm.read_homefile(use_empty=True)  # keeps the preferences: enabled add-ons stay
+    if not hasattr(bpy.types.Scene, "whitted_gl"):   # not installed as an extension: the checkout's
+        import addon
         addon.register()
     setup_scene(spec)
     materials = {key: make_material(key, value) for key, value in spec["materials"].items()}
@@ -313,4 +317,5 @@ def main(argv) -> None:
 
 if __name__ == "__main__":
     sys.path.insert(0, str(HERE.parent))
-    main(sys.argv[1:])
+    main(sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else
+         [] if "bpy" in sys.modules and sys.argv[0].endswith("blender") else sys.argv[1:])

@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# make test-blender: a real `blender` binary (Debian trixie's Blender 4.3.2, Python 3.13) in a chroot
+# installs the extension zip from `make addon`, renders a .blend headless with the documented batch
+# command, and checks the engine's brightness against Cycles. Needs root (chroot, mounts) and,
+# the first time, network access to Debian's archive (the chroot is about 1.1 GB, ~3 minutes).
+set -euo pipefail
+ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
+CHROOT="${BLENDER_CHROOT:-$ROOT/dist/blender-trixie}"
+ZIP="$(ls "$ROOT"/dist/whitted_gl-*-linux_x64.zip | tail -1)"
+
+# Debian's blender uses the system Python 3.13, which has no numpy unless python3-numpy is installed
+# (official Blender builds bundle numpy).
+if [ ! -x "$CHROOT/usr/bin/blender" ]; then
+    rm -rf "$CHROOT"
+    mmdebstrap --variant=apt --include=blender,python3-numpy,libegl1,libegl-mesa0,libgl1 trixie "$CHROOT"
+elif ! chroot "$CHROOT" /usr/bin/python3 -c "import numpy" 2>/dev/null; then
+    chroot "$CHROOT" /usr/bin/env -i PATH=/usr/bin:/bin:/usr/sbin:/sbin DEBIAN_FRONTEND=noninteractive \
+        sh -c "apt-get update -qq && apt-get install -y -qq python3-numpy"
+fi
+
+WORK="$CHROOT/tmp/whitted-gl"
+rm -rf "$WORK"
+mkdir -p "$WORK/user"
+cp "$ZIP" "$WORK/whitted_gl.zip"
+cp "$ROOT/blend_scenes/build.py" "$WORK/"
+cp "$ROOT/tests/addon/chroot_check.py" "$WORK/"
+
+mounted=()
+cleanup() { for m in "${mounted[@]}"; do umount "$m" || true; done; }
+trap cleanup EXIT
+for fs in proc dev; do
+    if ! mountpoint -q "$CHROOT/$fs"; then
+        mount --bind "/$fs" "$CHROOT/$fs" && mounted=("$CHROOT/$fs" "${mounted[@]}")
+    fi
+done
+
+run() {
+    chroot "$CHROOT" /usr/bin/env -i HOME=/tmp/whitted-gl PATH=/usr/bin:/bin LANG=C.UTF-8 \
+        BLENDER_USER_RESOURCES=/tmp/whitted-gl/user "$@"
+}
+run blender --version | head -1
+run blender -b --command extension install-file -r user_default -e /tmp/whitted-gl/whitted_gl.zip
+# Blender 4.3 cannot read the 5.0 .blend files: build the Whitted scene with this Blender.
+run blender -b --python-exit-code 1 --python /tmp/whitted-gl/build.py -- whitted
+# The batch command from docs/blender.md (the file's resolution, 640x480).
+run blender -b /tmp/whitted-gl/whitted.blend --engine WHITTED_GL --render-output //out_ --render-frame 1
+test -s "$WORK/out_0001.png" || { echo "FAIL: no out_0001.png"; exit 1; }
+run blender -b --python-exit-code 1 --python /tmp/whitted-gl/chroot_check.py -- /tmp/whitted-gl/out_0001.png
+echo "make test-blender: OK"

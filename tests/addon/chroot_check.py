@@ -1,0 +1,132 @@
+"""Run by a real `blender` binary (make test-blender: Debian trixie's Blender 4.3.2) with the extension
+installed: check it is enabled, the batch render it follows wrote a non-black image, and the engine's
+brightness matches Cycles (denoising off: the Debian build has no OpenImageDenoise) for each light type.
+
+    blender -b --python-exit-code 1 --python chroot_check.py -- BATCH_RENDER.png
+"""
+
+import math
+import os
+import sys
+import tempfile
+
+import bpy
+from mathutils import Vector
+
+MODULE = "bl_ext.user_default.whitted_gl"
+
+
+def fail(message):
+    print(f"FAIL: {message}")
+    sys.exit(1)
+
+
+def pixels_of(path):
+    image = bpy.data.images.load(path)
+    values = list(image.pixels)
+    bpy.data.images.remove(image)
+    return values
+
+
+def mean_rgb(values):
+    total = sum(v for i, v in enumerate(values) if i % 4 != 3)
+    return total / (len(values) * 3 / 4)
+
+
+def render_mean(scene):
+    bpy.ops.render.render()
+    handle, path = tempfile.mkstemp(suffix=".exr")
+    os.close(handle)
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    bpy.data.images["Render Result"].save_render(path, scene=scene)
+    value = mean_rgb(pixels_of(path))
+    os.unlink(path)
+    return value
+
+
+def sphere(scene, centre, radius, material, segments):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=segments // 2, radius=radius, location=centre)
+    obj = bpy.context.object
+    obj.data.materials.append(material)
+    for polygon in obj.data.polygons:
+        polygon.use_smooth = True
+
+
+def lit_scene(kind):
+    bpy.ops.wm.read_homefile(use_empty=True)  # keeps the preferences: enabled add-ons stay
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 64, 48, 100
+    world = bpy.data.worlds.new("World")
+    scene.world = world
+    world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Color"].default_value = (0, 0, 0, 1)
+    world.cycles_visibility.diffuse = False
+    material = bpy.data.materials.new("diffuse")
+    material.use_nodes = True
+    tree = material.node_tree
+    tree.nodes.clear()
+    out = tree.nodes.new("ShaderNodeOutputMaterial")
+    bsdf = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (0.8, 0.7, 0.6, 1)
+    tree.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    sphere(scene, (0, 0, 0), 2.0, material, 128)
+    sphere(scene, (1.0, -2.2, 1.6), 0.4, material, 64)
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    camera.data.lens = 40
+    camera.location = (0, -8, 3)
+    camera.rotation_euler = (Vector((0, 0, 0)) - camera.location).to_track_quat("-Z", "Y").to_euler()
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    light = bpy.data.lights.new("Light", kind)
+    obj = bpy.data.objects.new("Light", light)
+    scene.collection.objects.link(obj)
+    obj.visible_camera = False
+    if kind == "POINT":
+        obj.location, light.energy, light.shadow_soft_size = (2, -4, 4), 500.0, 0.1
+    elif kind == "SPOT":
+        obj.location, light.energy, light.shadow_soft_size = (1, -4, 5), 1500.0, 0.1
+        obj.rotation_euler = (-obj.location).to_track_quat("-Z", "Y").to_euler()
+        light.spot_size, light.spot_blend = math.radians(30), 0.3
+    elif kind == "SUN":
+        light.energy, light.angle = 3.0, math.radians(4)
+        obj.rotation_euler = Vector((-0.3, 0.6, -1)).to_track_quat("-Z", "Y").to_euler()
+    else:
+        obj.location, light.energy, light.shape, light.size, light.size_y = (2, -4, 4), 400.0, "RECTANGLE", 1.5, 0.7
+        obj.rotation_euler = (-obj.location).to_track_quat("-Z", "Y").to_euler()
+    return scene
+
+
+def main():
+    args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    print(f"Blender {bpy.app.version_string}, Python {sys.version.split()[0]}")
+    if MODULE not in [a.module for a in bpy.context.preferences.addons]:
+        fail(f"{MODULE} is not enabled")
+    if args:
+        value = mean_rgb(pixels_of(args[0]))
+        print(f"batch render {args[0]}: mean {value:.4f}")
+        if value < 0.05:
+            fail("the batch render is (nearly) black")
+    failures = []
+    for kind in ("POINT", "SPOT", "SUN", "AREA"):
+        scene = lit_scene(kind)
+        scene.render.engine = "CYCLES"
+        scene.cycles.device = "CPU"
+        scene.cycles.samples = 256
+        scene.cycles.use_adaptive_sampling = False
+        scene.cycles.use_denoising = False
+        scene.cycles.max_bounces = 0
+        cycles = render_mean(scene)
+        scene.render.engine = "WHITTED_GL"
+        scene.whitted_gl.samples = 16
+        scene.whitted_gl.shadow_samples = 16
+        ours = render_mean(scene)
+        ratio = ours / cycles
+        print(f"RATIO {kind.lower()}: {ratio:.4f} (ours {ours:.4f}, Cycles {cycles:.4f})")
+        if abs(ratio - 1) > 0.02:
+            failures.append(kind)
+    if failures:
+        fail(f"brightness differs from Cycles by more than 2% for {failures}")
+    print("OK")
+
+
+main()
