@@ -50,6 +50,14 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         self.update_stats("", f"Error: {message}")
 
     def render(self, depsgraph):
+        try:
+            self._render(depsgraph)
+        except Exception as error:  # a bug: still say so in the render's status, never a blank frame
+            import traceback
+            traceback.print_exc()
+            self._fail(f"internal error: {type(error).__name__}: {error}")
+
+    def _render(self, depsgraph):
         global last_stats, last_export
         scene = depsgraph.scene
         self.update_stats("", "Whitted GL | exporting")

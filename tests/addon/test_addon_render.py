@@ -252,3 +252,14 @@ def test_command_line_errors(tmp_path):
     done = run_cli(str(empty), "-o", str(tmp_path / "x.png"))
     assert done.returncode == 1 and "nothing to render" in done.stderr
     assert not (tmp_path / "x.png").exists()
+
+
+def test_an_internal_error_is_reported(monkeypatch):
+    scene = small_whitted(percentage=10)
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(export, "export_scene", broken)
+    with pytest.raises(RuntimeError, match="internal error: ZeroDivisionError: boom"):
+        bpy.ops.render.render()
