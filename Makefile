@@ -18,7 +18,7 @@ test: $(STAMP)
 
 render: $(STAMP)
 	mkdir -p renders
-	$(PY) -m tracer render tests/scenes/whitted.json -o renders/whitted.png --stats
+	$(PY) -m addon blend_scenes/whitted.blend -o renders/whitted.png --stats
 
 bench: $(STAMP)
 	$(PY) -m tests.bench

@@ -11,6 +11,7 @@ ZIP="$(ls "$ROOT"/dist/whitted_gl-*-linux_x64.zip | tail -1)"
 # Debian's blender uses the system Python 3.13, which has no numpy unless python3-numpy is installed
 # (official Blender builds bundle numpy).
 if [ ! -x "$CHROOT/usr/bin/blender" ]; then
+    command -v mmdebstrap >/dev/null || { apt-get update -qq && apt-get install -y -qq mmdebstrap; }
     rm -rf "$CHROOT"
     mmdebstrap --variant=apt --include=blender,python3-numpy,libegl1,libegl-mesa0,libgl1 trixie "$CHROOT"
 elif ! chroot "$CHROOT" /usr/bin/python3 -c "import numpy" 2>/dev/null; then
