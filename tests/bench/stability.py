@@ -10,8 +10,12 @@
   sun elevations down to grazing. Counts acne (a lit point shadowed by its own sphere) and leaks (a
   point in the ball's contact shadow that comes out lit), judged in float64.
 
-Writes tests/bench/results/stability_intersection.{png,json} and stability_offsets.{png,json}. The
-tests in tests/tracer/test_stability.py call the same measurements and hold the tracer to them.
+* Fuzz (item 4): the random scenes of tests/tracer/test_fuzz.py over FUZZ_SURVEY_SEEDS seeds, GPU
+  against the float64 reference: the numbers behind the fuzz test's bound.
+
+Writes tests/bench/results/stability_intersection.{png,json}, stability_offsets.{png,json} and
+fuzz.json. The tests in tests/tracer/test_stability.py and test_fuzz.py call the same measurements and
+hold the tracer to them.
 """
 
 from __future__ import annotations
@@ -230,6 +234,16 @@ def summarise_intersection(result: dict) -> dict:
     tracer = _row(result, "tracer", 1e6)["max_relative_error_t"]
     geometric = _row(result, "geometric", 1e6)["max_relative_error_t"]
     summary["geometric_over_tracer_error_at_1e6"] = geometric / tracer if tracer else None
+    g, t = _row(result, "geometric", 1e6), _row(result, "tracer", 1e6)
+    summary["statement"] = (
+        f"At distance/radius 1e6 the tracer's robust form keeps the relative error of t at "
+        f"{t['max_relative_error_t']:.2g} (max over all radii) and misses no ray through the sphere's disk; "
+        f"the seed's geometric method reaches {g['max_relative_error_t']:.2g}, "
+        f"{summary['geometric_over_tracer_error_at_1e6']:.0f} times more, its hit points up to "
+        f"{g['max_error_t_in_radii']:.0f} radii off, and it decides hit/miss wrongly for "
+        f"{100 * g['decision_error_rate_across']:.0f}% of the rays through the disk and "
+        f"{100 * g['decision_error_rate_silhouette']:.0f}% of those near the silhouette "
+        f"(tracer: {100 * t['decision_error_rate_across']:.0f}% and {100 * t['decision_error_rate_silhouette']:.0f}%).")
     return summary
 
 
@@ -463,6 +477,27 @@ def _device() -> str:
         return f"{ctx.info['GL_RENDERER']} ({ctx.info['GL_VERSION']})"
 
 
+FUZZ_SURVEY_SEEDS = 300
+
+
+def fuzz_survey(seeds: int = FUZZ_SURVEY_SEEDS) -> dict:
+    """The fuzz test's random scenes (tests/tracer/test_fuzz.py) over many seeds: the numbers its bound
+    was chosen from."""
+    from tests.tracer.test_fuzz import FUZZ_BOUND, fuzz_errors
+    from tracer import Renderer
+
+    renderer = Renderer("compute")
+    runs = [fuzz_errors(renderer, seed) for seed in range(seeds)]
+    quantiles = {key: {f"p{q}": float(np.percentile([r[key] for r in runs], q)) for q in (50, 90, 99, 100)}
+                 for key in ("median", "over_1e-2", "max", "coverage")}
+    return {"seeds": seeds, "bound": FUZZ_BOUND, "all_finite": all(r["finite"] for r in runs),
+            "within_bound": sum(r["median"] <= FUZZ_BOUND["median"] and r["over_1e-2"] <= FUZZ_BOUND["over_1e-2"]
+                                for r in runs),
+            "quantiles_over_scenes": quantiles, "runs": runs,
+            "metric": "per pixel, worst channel of |gpu - ref| / (|ref| + 0.01); per scene its median, "
+                      "the fraction of pixels over 1e-2, and the max"}
+
+
 def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     device = _device()
@@ -487,3 +522,11 @@ def main() -> None:
         totals = offsets["totals_per_scale"][name]
         print(f"{name:22} " + " ".join(f"{totals['acne'][f'{s:g}']:>4}/{totals['leaks'][f'{s:g}']:<3}"
                                        for s in SCALES))
+
+    fuzz = fuzz_survey()
+    fuzz["device"] = device
+    (RESULTS / "fuzz.json").write_text(json.dumps(fuzz, indent=1) + "\n")
+    q = fuzz["quantiles_over_scenes"]
+    print(f"fuzz: {fuzz['seeds']} scenes, all finite: {fuzz['all_finite']}, within the bound: "
+          f"{fuzz['within_bound']}; worst scene median {q['median']['p100']:.2e}, worst fraction over 1e-2 "
+          f"{q['over_1e-2']['p100']:.3f}, worst pixel {q['max']['p100']:.3g}")
