@@ -24,11 +24,15 @@ from .metrics import relative_error
 
 FUZZ_SEEDS = list(range(20))
 
-# Metric as in test_render.py: per pixel, worst channel of |gpu - ref| / (|ref| + 0.01). Bounds (chosen
-# from 300 seeds, see the report in tests/bench/results/fuzz.json): the median pixel within 1e-4 and
-# at most 10% of pixels over 1e-2 (at 16x12 one pixel is 0.5%: a silhouette or shadow edge that flips
-# in float32, or float32's own limit beside a sphere 1e4 times larger than its neighbour).
-FUZZ_BOUND = {"median": 1e-4, "over_1e-2": 0.10}
+# Metric as in test_render.py: per pixel, worst channel of |gpu - ref| / (|ref| + 0.01). Bound, for
+# every scene: the median pixel within 2e-3 and at most 5% of pixels over 1e-2 (at 16x12 one pixel is
+# 0.5%). Over 300 seeds (tests/bench/results/fuzz.json, `make bench`) the worst scene median was 8.8e-4
+# and the worst fraction over 1e-2 was 2.1%; 90% of scenes have medians under 2e-6. What reaches the
+# bound is float32 itself: a scene's data rounded to float32 (a sphere of radius 0.9 at 4500 from the
+# origin moves by ulp(4500) = 5e-4 of its radius), points on a ground sphere 1e5 times larger than the
+# camera's distance, and chaotic paths (a camera inside a mirror sphere with small spheres in it), where
+# single pixels flip (worst pixel error 100: kept out of the bound).
+FUZZ_BOUND = {"median": 2e-3, "over_1e-2": 0.05}
 
 
 def pytest_generate_tests(metafunc):  # noqa: D103  (collected by pytest from this module)
