@@ -384,10 +384,15 @@ def offset_samples(scale: float, elevation_deg: float, seed: int) -> dict:
         rows = on == which
         b, c = _shadow_verdict64(p64[rows], sun32[rows].astype(np.float64), other[rows][0])
         blocked[rows], clear[rows] = b, c
+    # Length of the refracted ray's path through its sphere (IOR 1.5), where it should hit: -2 (f, d_t).
+    cos_i = -np.einsum("ij,ij->i", d64, n64)
+    cos_t = np.sqrt(1.0 - (1.0 - cos_i ** 2) / 1.5 ** 2)
+    refracted = d64 / 1.5 + (cos_i / 1.5 - cos_t)[:, None] * n64
+    chord = -2.0 * np.einsum("ij,ij->i", p64 - centre, _unit(refracted))
     records = np.zeros((len(chosen), 3, 4), dtype=np.float32)
     records[:, 0, :3], records[:, 1, :3], records[:, 2, :3] = origin[chosen], direction[chosen], sun32
     return {"records": records, "spheres": spheres.astype(np.float32), "on": on, "lit_side": lit_side,
-            "blocked": blocked, "clear": clear, "rho": np.linalg.norm((p64 - contact)[:, :2], axis=1) / scale}
+            "blocked": blocked, "clear": clear, "chord": chord, "rho": np.linalg.norm((p64 - contact)[:, :2], axis=1) / scale}
 
 
 def measure_offsets(scales=SCALES, elevations=SUN_ELEVATIONS_DEG, seed: int = 6) -> dict:
@@ -397,14 +402,18 @@ def measure_offsets(scales=SCALES, elevations=SUN_ELEVATIONS_DEG, seed: int = 6)
     the sphere it starts on (a convex sphere never shadows its own lit side). leak: float64 says the
     ball surely blocks the sun (a ground point in its contact shadow), yet nothing blocks the shadow ray.
     false_shadow (reported, not required): float64 says surely clear, the shadow ray is blocked by the
-    other sphere (an origin pushed into the ball near the contact)."""
+    other sphere (an origin pushed into the ball near the contact). refraction_self_hits / _lost
+    (reported): the refracted ray, started inside by the method, hits its own entry point (t under half
+    the float64 path through the sphere) or finds no hit at all."""
     rows = []
     for si, scale in enumerate(scales):
         for ei, elevation in enumerate(elevations):
             s = offset_samples(scale, elevation, seed * 1000 + si * 10 + ei)
-            gpu = run_test_shader("stability_offsets.glsl", s["records"], len(OFFSET_METHODS) + 1,
-                                  {"u_spheres": s["spheres"], "u_control_offset": np.float32(2.5 * scale)},
-                                  "#define N_SCENE_SPHERES 2\n")
+            methods = len(OFFSET_METHODS) + 1
+            both = run_test_shader("stability_offsets.glsl", s["records"], 2 * methods,
+                                   {"u_spheres": s["spheres"], "u_control_offset": np.float32(2.5 * scale)},
+                                   "#define N_SCENE_SPHERES 2\n")
+            gpu, inner = both[:, :methods], both[:, methods:, 0]
             if np.isnan(gpu).any():
                 raise RuntimeError("the offsets shader left results unwritten (NaN poison survived)")
             same_hit = gpu[:, 0, 0] == s["on"]      # float32 and float64 agree on the sphere seen
@@ -419,10 +428,15 @@ def measure_offsets(scales=SCALES, elevations=SUN_ELEVATIONS_DEG, seed: int = 6)
                 other_blocked = gpu[:, m, 3] > 0.5
                 row[name] = {"acne": int((lit & self_blocked).sum()),
                              "leaks": int((contact & ~self_blocked & ~other_blocked).sum()),
-                             "false_shadow": int((gate & s["clear"] & other_blocked).sum())}
+                             "false_shadow": int((gate & s["clear"] & other_blocked).sum()),
+                             # the refracted ray hits its own entry (well short of the far side) or nothing
+                             "refraction_self_hits": int((same_hit & (inner[:, m] >= 0)
+                                                          & (inner[:, m] < 0.5 * s["chord"])).sum()),
+                             "refraction_lost": int((same_hit & (inner[:, m] < 0)).sum())}
             rows.append(row)
     totals = {name: {kind: {f"{scale:g}": sum(r[name][kind] for r in rows if r["scale"] == scale)
-                            for scale in scales} for kind in ("acne", "leaks", "false_shadow")}
+                            for scale in scales} for kind in ("acne", "leaks", "false_shadow", "refraction_self_hits",
+                                                "refraction_lost")}
               for name in OFFSET_METHODS + [CONTROL_METHOD]}
     return {"rows": rows, "totals_per_scale": totals, "scales": list(scales), "sun_elevations_deg": list(elevations),
             "methods": {
@@ -435,7 +449,13 @@ def measure_offsets(scales=SCALES, elevations=SUN_ELEVATIONS_DEG, seed: int = 6)
                 CONTROL_METHOD: "not a method: re-projected, pushed 2.5 s along n (checks that leaks are counted)"},
             "scene": f"ball of radius s on a ground sphere of radius {GROUND_RATIO:g} s, sun light; "
                      f"{BALL_SAMPLES} ball and {GROUND_SAMPLES} ground camera rays per scale and elevation",
-            "seed": seed}
+            "seed": seed,
+            "note": "Leaks are rare for closed spheres: the shadow test accepts either root beyond t_min, so a "
+                    "ray that starts in the crease, or inside the ball, is still blocked by the ball's far "
+                    "side; only a t_min longer than the whole chord (fixed epsilon at scale 1e-3) or an origin "
+                    "pushed through the ball (the control) lets light through. The error-bounded offset "
+                    "makes the lit side safe with a factor 4 to spare: 2 ULPs instead of 8 still gives zero "
+                    "acne here, 1 ULP does not."}
 
 
 def offsets_chart(result: dict, path: Path) -> None:
@@ -443,10 +463,11 @@ def offsets_chart(result: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
     markers = dict(zip(OFFSET_METHODS, "os^vD"))
     for ax, kind, title in ((axes[0], "acne", "Acne: lit points shadowed by their own sphere"),
-                            (axes[1], "leaks", "Leaks: contact-shadow points that come out lit")):
+                            (axes[1], "leaks", "Leaks: contact-shadow points that come out lit"),
+                            (axes[2], "refraction_self_hits", "Refracted rays that hit their own entry")):
         for name in OFFSET_METHODS:
             counts = [result["totals_per_scale"][name][kind][f"{s:g}"] for s in result["scales"]]
             ax.plot(result["scales"], counts, "-" + markers[name], ms=4, label=name,
@@ -456,12 +477,14 @@ def offsets_chart(result: dict, path: Path) -> None:
             ax.plot(result["scales"], counts, "--", color="grey", label="control: pushed through the ball")
         ax.set_xscale("log")
         ax.set_yscale("symlog", linthresh=1)
+        ax.set_ylim(-0.3, 3e3)
         ax.set(xlabel="scene scale (ball radius)", title=title)
     lit = sum(r["lit_samples"] for r in result["rows"]) // len(result["scales"])
     shadow = sum(r["contact_shadow_samples"] for r in result["rows"]) // len(result["scales"])
     axes[0].set_ylabel(f"count per scale (~{lit} lit samples)")
     axes[1].set_ylabel(f"count per scale (~{shadow} contact-shadow samples)")
-    axes[1].legend(fontsize=8)
+    axes[2].set_ylabel("count per scale (every sample refracts)")
+    axes[1].legend(fontsize=8, loc="center right")
     fig.suptitle("Shadow-ray origins in float32 GLSL (llvmpipe), sun elevations "
                  + ", ".join(f"{e:g}" for e in result["sun_elevations_deg"]) + " deg pooled", fontsize=9)
     fig.tight_layout()

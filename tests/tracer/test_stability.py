@@ -74,16 +74,19 @@ def test_tracer_offset_has_no_acne_and_no_leaks_at_any_scale(offsets):
         assert row["lit_samples"] > 100 and row["samples"] > 500
         assert row[stability.TRACER_OFFSET]["acne"] == 0, row
         assert row[stability.TRACER_OFFSET]["leaks"] == 0, row
+        assert row[stability.TRACER_OFFSET]["refraction_self_hits"] == 0, row  # glass: inward offsets too
+        assert row[stability.TRACER_OFFSET]["refraction_lost"] == 0, row
     # Contact-shadow samples exist wherever the sun is not grazing.
     assert all(row["contact_shadow_samples"] > 20 for row in offsets["rows"] if row["sun_elevation_deg"] >= 5)
 
 
 def test_acne_and_leaks_are_detected(offsets):
-    """The counts can fail: re-projection alone gives acne at every scale, and origins pushed through the
-    ball (the control) leak at every scale."""
+    """The counts can fail: re-projection alone gives acne and refracted rays that hit their own entry at
+    every scale, and origins pushed through the ball (the control) leak at every scale."""
     totals = offsets["totals_per_scale"]
     for scale in stability.SCALES:
         assert totals["reprojection"]["acne"][f"{scale:g}"] > 0
+        assert totals["reprojection"]["refraction_self_hits"][f"{scale:g}"] > 0
         assert totals[stability.CONTROL_METHOD]["leaks"][f"{scale:g}"] > 0
     assert totals["fixed_epsilon"]["acne"]["100000"] > 0  # a fixed epsilon is too small at large scales
 
