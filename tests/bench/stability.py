@@ -454,8 +454,8 @@ def measure_offsets(scales=SCALES, elevations=SUN_ELEVATIONS_DEG, seed: int = 6)
                     "ray that starts in the crease, or inside the ball, is still blocked by the ball's far "
                     "side; only a t_min longer than the whole chord (fixed epsilon at scale 1e-3) or an origin "
                     "pushed through the ball (the control) lets light through. The error-bounded offset "
-                    "makes the lit side safe with a factor 4 to spare: 2 ULPs instead of 8 still gives zero "
-                    "acne here, 1 ULP does not."}
+                    "makes the lit side safe with a factor 4 to spare: a bound of 2 instead of 8 unit roundoffs "
+                    "(times |centre| + radius) still gives zero acne here, 1 does not."}
 
 
 def offsets_chart(result: dict, path: Path) -> None:

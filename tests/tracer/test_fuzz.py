@@ -158,3 +158,20 @@ def test_random_scene(compute_renderer, fuzz_seed):
     assert result["alpha_ok"], result
     assert result["median"] <= FUZZ_BOUND["median"], result
     assert result["over_1e-2"] <= FUZZ_BOUND["over_1e-2"], result
+
+
+def test_fixed_seeds_cover_every_kind():
+    """The seeds every run checks include every material kind, light kind and camera kind."""
+    materials, lights, cameras = set(), set(), set()
+    for seed in FUZZ_SEEDS:
+        scene, _ = random_scene(seed)
+        used = {int(i) for i in scene.spheres.materials}
+        materials |= {scene.materials[i].name.rstrip("0123456789") for i in used}
+        for light in scene.lights:
+            sized = getattr(light, "radius", 0) > 0 or getattr(light, "angle_deg", 0) > 0
+            lights.add(f"{light.type}{' sized' if sized else ''}" if light.type != "area" else f"area {light.shape}")
+        cameras.add("thin_lens" if scene.camera.aperture_radius > 0 else scene.camera.projection)
+    assert materials == {"diffuse", "phong", "mirror", "conductor", "glass", "emissive", "ambient"}
+    assert lights == {"point", "point sized", "spot", "spot sized", "sun", "sun sized", "area rectangle",
+                      "area disk"}
+    assert cameras == {"perspective", "orthographic", "thin_lens"}
