@@ -8,8 +8,8 @@
   sphere, the integer-ULP offset of Ray Tracing Gems ch. 6 and the tracer's error-bounded offset, run by
   shaders/stability_offsets.glsl on a ball resting on a ground sphere, over scene scales 1e-3..1e5 and
   sun elevations down to grazing. Counts acne (a lit point shadowed by its own sphere) and leaks (a
-  point in the ball's contact shadow that comes out lit), judged in float64.
-
+  point in the ball's contact shadow that comes out lit), judged in float64, and refracted rays started
+  inside a sphere that hit their own entry point.
 * Fuzz (item 4): the random scenes of tests/tracer/test_fuzz.py over FUZZ_SURVEY_SEEDS seeds, GPU
   against the float64 reference: the numbers behind the fuzz test's bound.
 
@@ -40,8 +40,8 @@ RAYS_SILHOUETTE = 32  # per (ratio, radius): impact parameter r (1 +/- delta), d
 
 OFFSET_METHODS = ["fixed_epsilon", "relative_epsilon", "reprojection", "ulp_offset", "error_bounded"]
 TRACER_OFFSET = "error_bounded"  # what shaders/geometry.glsl's offset_origin implements
-# Not a method: origins pushed 2.5 ball radii along n, through the ball, so contact shadows must leak
-# (and near-contact lit ground must be falsely shadowed); the tests use it to show leaks are counted.
+# Not a method: origins pushed 2.5 ball radii along n, through the ball, so contact shadows must leak;
+# the tests use it to show that leaks are counted.
 CONTROL_METHOD = "control_push_through"
 SCALES = [10.0 ** e for e in range(-3, 6)]                   # scene scale 1e-3 .. 1e5
 SUN_ELEVATIONS_DEG = [45.0, 5.0, 0.5, 0.05]
@@ -100,8 +100,8 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 
 def _perpendicular(u: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    w = _unit(np.cross(u, rng.normal(size=u.shape)))
-    return w
+    """Random unit vectors perpendicular to the rows of u."""
+    return _unit(np.cross(u, rng.normal(size=u.shape)))
 
 
 def intersection_queries(seed: int = 4) -> dict:
@@ -291,7 +291,7 @@ def contact_scene(scale: float) -> np.ndarray:
 
 def _hemisphere(n: np.ndarray, rng: np.random.Generator, min_cos: float) -> np.ndarray:
     """Random unit vectors v with v.n >= min_cos, cos log-uniform (grazing views well represented)."""
-    t, b = _perpendicular(n, rng), None
+    t = _perpendicular(n, rng)
     b = np.cross(n, t)
     cos = 10.0 ** rng.uniform(math.log10(min_cos), 0.0, size=len(n))
     sin = np.sqrt(1.0 - cos ** 2)
@@ -353,7 +353,7 @@ def offset_samples(scale: float, elevation_deg: float, seed: int) -> dict:
     phi = rng.uniform(0.0, 2.0 * math.pi, size=len(rho))
     contact = ball[:3] - [0.0, 0.0, scale]
     radial = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=1)
-    n_ground = _unit(contact + rho[:, None] * radial - ground[:3] + [0.0, 0.0, 0.0])
+    n_ground = _unit(contact + rho[:, None] * radial - ground[:3])
     p_ground = ground[:3] + ground[3] * n_ground
     points = np.concatenate([p_ball, p_ground])
     normals = np.concatenate([n_ball, n_ground])
