@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
 
 from tracer import scene_from_dict
 from tracer.reference import render_reference
