@@ -7,7 +7,7 @@ Benchmarks are not tests: nothing here asserts a time.
 import importlib
 import sys
 
-BENCHMARKS = ["paths", "stability"]
+BENCHMARKS = ["paths", "stability", "speed_vs_accuracy"]
 
 
 def main(names: list[str]) -> None:
