@@ -26,6 +26,7 @@ uniform float u_filter_table[FILTER_TABLE_SIZE];  // inverse CDF of the 1D pixel
 
 const float PI = 3.14159265358979;
 const float NO_HIT = 3.0e38;
+const float SINGULAR_ALPHA2 = 2e-10;  // Cycles' BSDF_ROUGHNESS_SQ_THRESH (alpha_x * alpha_y)
 
 // ---- hashing and low-discrepancy sampling (mirrored bit for bit in tracer/sampling.py) ----------
 
@@ -277,7 +278,13 @@ vec3 light_response(Material mat, vec3 n, vec3 v, vec3 l, vec3 irradiance_perp) 
 #elif SPECULAR_MODEL == SPECULAR_GGX
     // GGX (Trowbridge-Reitz) with separable Smith masking; the diffuse keeps what the specular
     // layer's Fresnel leaves (view direction), as Blender's Principled BSDF layers them.
+    // A singular lobe has no highlight from a light sample: Cycles gives a microfacet closure with
+    // alpha_x * alpha_y <= 2e-10 (roughness <= 0.00376) no evaluation at all (bsdf_microfacet_eval_flag,
+    // BSDF_ROUGHNESS_SQ_THRESH), so a point light never shows in it; evaluated here, alpha's clamp would
+    // put the delta peak into one pixel at ~1e5 times the lobe's mean.
     float cos_v = max(dot(n, v), 1e-6);
+    if (mat.fresnel_kind == FRESNEL_DIELECTRIC) diffuse *= 1.0 - mat.ks * fresnel_dielectric(cos_v, mat.ior);
+    if (mat.roughness * mat.roughness * mat.roughness * mat.roughness <= SINGULAR_ALPHA2) return diffuse;
     vec3 h = normalize(l + v);
     float alpha = max(mat.roughness * mat.roughness, 1e-3);
     float a2 = alpha * alpha;
@@ -288,7 +295,6 @@ vec3 light_response(Material mat, vec3 n, vec3 v, vec3 l, vec3 irradiance_perp) 
     float g_v = 2.0 * cos_v / (cos_v + sqrt(a2 + (1.0 - a2) * cos_v * cos_v));
     vec3 f = reflectance(mat, dot(h, v), mat.ior);
     vec3 specular = mat.ks * irradiance_perp * f * (distribution * g_l * g_v / (4.0 * cos_v));
-    if (mat.fresnel_kind == FRESNEL_DIELECTRIC) diffuse *= 1.0 - mat.ks * fresnel_dielectric(cos_v, mat.ior);
 #else
     vec3 specular = vec3(0.0);
 #endif

@@ -19,6 +19,7 @@ from .scene import AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunL
 
 FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR, FRESNEL_NONE = 0, 1, 2
 F64_ERROR = 8.0 * 2.0 ** -53  # the shader's error bound, with float64's unit roundoff
+SINGULAR_ALPHA2 = 2e-10  # Cycles' BSDF_ROUGHNESS_SQ_THRESH: alpha_x * alpha_y at or under it is a delta lobe
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -136,6 +137,10 @@ class ReferenceRenderer:
             lobe = np.maximum(_dot(r, v), 0.0) ** m.shininess[mat]
             return diffuse + (m.ks[mat] * lobe)[:, None] * m.specular_color[mat] * ii
         cos_v = np.maximum(_dot(n, v), 1e-6)
+        dielectric = m.fresnel[mat] == FRESNEL_DIELECTRIC
+        layer = np.where(dielectric, 1.0 - m.ks[mat] * fresnel_dielectric(cos_v, m.ior[mat]), 1.0)
+        # Cycles evaluates no microfacet lobe with alpha_x * alpha_y <= 2e-10 (singular): no highlight.
+        singular = m.roughness[mat] ** 4 <= SINGULAR_ALPHA2
         h = _normalize(l + v)
         alpha = np.maximum(m.roughness[mat] ** 2, 1e-3)
         a2 = alpha * alpha
@@ -145,9 +150,8 @@ class ReferenceRenderer:
         g_l = 2.0 * cos_l / (cos_l + np.sqrt(a2 + (1.0 - a2) * cos_l * cos_l))
         g_v = 2.0 * cos_v / (cos_v + np.sqrt(a2 + (1.0 - a2) * cos_v * cos_v))
         f = self._reflectance(mat, _dot(h, v), m.ior[mat])
-        specular = irradiance_perp * f * (m.ks[mat] * distribution * g_l * g_v / (4.0 * cos_v))[:, None]
-        dielectric = m.fresnel[mat] == FRESNEL_DIELECTRIC
-        layer = np.where(dielectric, 1.0 - m.ks[mat] * fresnel_dielectric(cos_v, m.ior[mat]), 1.0)
+        lobe = np.where(singular, 0.0, m.ks[mat] * distribution * g_l * g_v / (4.0 * cos_v))
+        specular = irradiance_perp * f * lobe[:, None]
         return diffuse * layer[:, None] + specular
 
     def _reflectance(self, mat, cos_i, eta):

@@ -181,3 +181,28 @@ def test_empty_scene_is_reported(compute_renderer, scenes_dir):
     scene.spheres.materials = np.zeros(0, dtype=np.int64)
     with pytest.raises(RenderError, match="nothing to render"):
         compute_renderer.render(scene, settings)
+
+
+def test_singular_lobe_shows_no_point_light_highlight(compute_renderer, scenes_dir):
+    """As in Cycles, a GGX lobe with alpha^2 <= 2e-10 (roughness <= 0.00376) is a delta: a point light
+    gives it no highlight (it used to put ~1e5 times the lobe's mean into one pixel). Just above the
+    threshold the highlight is back, on the GPU and in the reference alike."""
+    scene, settings = load(scenes_dir, "light_point", **SMALL, specular="ggx")
+    for material in scene.materials:
+        material.kd, material.ks, material.kr, material.kt = 0.0, 1.0, 0.0, 0.0
+        material.fresnel = "none"
+    images = {}
+    for roughness in (0.0, 0.003, 0.01):
+        shiny = copy.deepcopy(scene)
+        for material in shiny.materials:
+            material.roughness = roughness
+        images[roughness] = compute_renderer.render(shiny, settings).image
+        reference = render_reference(shiny, settings).image
+        assert (relative_error(images[roughness], reference) > 1e-3).mean() <= 0.01
+    dark = copy.deepcopy(scene)
+    for material in dark.materials:
+        material.ks = 0.0
+    black = compute_renderer.render(dark, settings).image
+    np.testing.assert_array_equal(images[0.0], black)
+    np.testing.assert_array_equal(images[0.003], black)
+    assert images[0.01][..., :3].max() > black[..., :3].max() + 0.1
