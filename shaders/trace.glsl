@@ -2,7 +2,6 @@
 // The host prepends "#version", then #defines describing what the scene uses (see tracer/program.py);
 // code for features a scene lacks is compiled out.
 
-uniform sampler2D u_spheres;      // per sphere: centre.xyz, radius
 uniform isampler2D u_sphere_material;
 uniform sampler2D u_materials;    // MATERIAL_TEXELS texels per material
 uniform sampler2D u_lights;       // per light type, see tracer/program.py
@@ -95,7 +94,16 @@ void orthonormal_basis(vec3 n, out vec3 t, out vec3 b) {
 
 ivec2 texel(int index, int width) { return ivec2(index % width, index / width); }
 
+// Per sphere: centre.xyz, radius. The compute path reads spheres and BVH nodes from storage
+// buffers: plain loads, much cheaper on llvmpipe than texel fetches when neighbouring pixels' rays
+// diverge through the BVH. GL 3.3 (the fragment path) has only textures.
+#if STORAGE_BUFFERS
+layout(std430, binding = 0) readonly buffer SphereData { vec4 sphere_data[]; };
+vec4 sphere_at(int i) { return sphere_data[i]; }
+#else
+uniform sampler2D u_spheres;
 vec4 sphere_at(int i) { return texelFetch(u_spheres, texel(i, SPHERE_TEX_WIDTH), 0); }
+#endif
 
 bool hit_in_range(vec3 o, vec3 d, int i, float t_max, out float t) {
     float t0, t1;
@@ -105,17 +113,20 @@ bool hit_in_range(vec3 o, vec3 d, int i, float t_max, out float t) {
 }
 
 #if ACCEL_BVH
-uniform sampler2D u_bvh;  // two texels per node, see tracer/bvh.py
-
+// Four texels per interior node: both children, see tracer/bvh.py.
+#if STORAGE_BUFFERS
+layout(std430, binding = 1) readonly buffer BvhData { vec4 bvh_data[]; };
+vec4 bvh_texel(int index) { return bvh_data[index]; }
+#else
+uniform sampler2D u_bvh;
 vec4 bvh_texel(int index) { return texelFetch(u_bvh, texel(index, BVH_TEX_WIDTH), 0); }
+#endif
 
-// Slab test against a node's box: the entry distance, or NO_HIT if the ray misses it before t_max.
+// Slab test: the entry distance into the box, or NO_HIT if the ray misses it before t_max.
 // 1/d has no infinities (safe_inverse), so there is no NaN from 0 * inf.
-float box_entry(vec3 o, vec3 inv_d, int node, float t_max) {
-    vec4 lo = bvh_texel(2 * node);
-    vec4 hi = bvh_texel(2 * node + 1);
-    vec3 t0 = (lo.xyz - o) * inv_d;
-    vec3 t1 = (hi.xyz - o) * inv_d;
+float box_entry(vec3 o, vec3 inv_d, vec3 lo, vec3 hi, float t_max) {
+    vec3 t0 = (lo - o) * inv_d;
+    vec3 t1 = (hi - o) * inv_d;
     vec3 near = min(t0, t1);
     vec3 far = max(t0, t1);
     float t_enter = max(max(near.x, near.y), max(near.z, 0.0));
@@ -128,47 +139,65 @@ vec3 safe_inverse(vec3 d) {
     return 1.0 / mix(d, sign(d + 1e-38) * tiny, lessThan(abs(d), tiny));
 }
 
-// Nearest hit through the BVH. Both children's boxes are tested at their parent; the nearer is
-// visited first and the farther waits on the stack with its entry distance, skipped if a closer hit
-// has been found meanwhile. `any_hit` stops at the first hit below t_max (shadow rays).
+// Nearest hit through the BVH, in the "while-while" form (Aila & Laine 2009): descend through
+// interior nodes until this ray holds a leaf, then test the leaf's spheres. On SIMD hardware that runs
+// neighbouring rays in lock-step (llvmpipe, GPUs) the rays then test leaves together instead of each
+// leaf test stalling the others. A visit fetches one record (both children's boxes); the nearer child
+// is taken, the farther waits on the stack with its entry distance and is skipped if a closer hit has
+// been found by then. `any_hit` stops at the first hit below t_max (shadow rays).
 float traverse(vec3 o, vec3 d, float t_max, bool any_hit, out int hit_index) {
     vec3 inv_d = safe_inverse(d);
     float best = t_max;
     hit_index = -1;
-    int stack_node[BVH_STACK_SIZE];
+    int stack_link[BVH_STACK_SIZE];    // a record (interior) or a first sphere (leaf)
+    int stack_count[BVH_STACK_SIZE];   // spheres in a leaf, 0 for a record
     float stack_entry[BVH_STACK_SIZE];
     int top = -1;
-    int node = box_entry(o, inv_d, 0, best) < NO_HIT ? 0 : -1;
-    while (node >= 0) {
-        vec4 a = bvh_texel(2 * node);
-        vec4 b = bvh_texel(2 * node + 1);
-        node = -1;
-        if (a.w > 0.0) {
-            int first = int(b.w);
-            for (int i = first; i < first + int(a.w); ++i) {
-                float t;
-                if (hit_in_range(o, d, i, best, t)) {
-                    best = t;
-                    hit_index = i;
-                    if (any_hit) return best;
-                }
-            }
-        } else {
-            int left = int(b.w);
-            float t_left = box_entry(o, inv_d, left, best);
-            float t_right = box_entry(o, inv_d, left + 1, best);
+    int link = 0;       // the item in hand: record 0 (the root) to start with
+    int count = 0;
+    bool holding = true;
+    while (holding) {
+        while (holding && count == 0) {  // descend to a leaf
+            vec4 l0 = bvh_texel(4 * link), l1 = bvh_texel(4 * link + 1);
+            vec4 r0 = bvh_texel(4 * link + 2), r1 = bvh_texel(4 * link + 3);
+            float t_left = box_entry(o, inv_d, l0.xyz, l1.xyz, best);
+            float t_right = box_entry(o, inv_d, r0.xyz, r1.xyz, best);
             bool left_first = t_left <= t_right;
-            float t_near = min(t_left, t_right);
-            float t_far = max(t_left, t_right);
+            vec4 near_lo = left_first ? l0 : r0, near_hi = left_first ? l1 : r1;
+            vec4 far_lo = left_first ? r0 : l0, far_hi = left_first ? r1 : l1;
+            float t_near = min(t_left, t_right), t_far = max(t_left, t_right);
             if (t_far < NO_HIT) {
                 ++top;
-                stack_node[top] = left_first ? left + 1 : left;
+                stack_link[top] = int(far_hi.w);
+                stack_count[top] = max(int(far_lo.w), 0);
                 stack_entry[top] = t_far;
             }
-            if (t_near < NO_HIT) node = left_first ? left : left + 1;
+            holding = t_near < NO_HIT;
+            if (holding) {
+                link = int(near_hi.w);
+                count = max(int(near_lo.w), 0);
+            }
+            while (!holding && top >= 0) {
+                holding = stack_entry[top] < best;
+                link = stack_link[top];
+                count = stack_count[top];
+                --top;
+            }
         }
-        while (node < 0 && top >= 0) {
-            if (stack_entry[top] < best) node = stack_node[top];
+        if (!holding) break;
+        for (int i = link; i < link + count; ++i) {
+            float t;
+            if (hit_in_range(o, d, i, best, t)) {
+                best = t;
+                hit_index = i;
+                if (any_hit) return best;
+            }
+        }
+        holding = false;
+        while (!holding && top >= 0) {
+            holding = stack_entry[top] < best;
+            link = stack_link[top];
+            count = stack_count[top];
             --top;
         }
     }
@@ -262,6 +291,19 @@ float transmission_split(Material mat, float cos_i, float eta) {
     return 0.0;
 }
 
+// Directional albedo of a dielectric GGX specular layer (what it reflects of uniform light from all
+// directions, seen from cos_v): Karis' analytic fit to the split-sum table (Schlick Fresnel with F0 from
+// the IOR, after Lazarov 2013). Blender's Principled BSDF gives its diffuse base 1 - this albedo, not
+// 1 - F(cos_v): under a rough layer far less is taken from the base at grazing angles.
+float specular_albedo(float cos_v, float roughness, float ior) {
+    float f0 = (ior - 1.0) / (ior + 1.0);
+    f0 *= f0;
+    vec4 r = roughness * vec4(-1.0, -0.0275, -0.572, 0.022) + vec4(1.0, 0.0425, 1.04, -0.04);
+    float a004 = min(r.x * r.x, exp2(-9.28 * cos_v)) * r.x + r.y;
+    vec2 ab = vec2(-1.04, 1.04) * a004 + r.zw;
+    return clamp(f0 * ab.x + ab.y, 0.0, 1.0);
+}
+
 // ---- direct lighting ----------------------------------------------------------------------------
 
 uint g_rays;  // every ray traced for the current pixel
@@ -283,7 +325,7 @@ vec3 light_response(Material mat, vec3 n, vec3 v, vec3 l, vec3 irradiance_perp) 
     // BSDF_ROUGHNESS_SQ_THRESH), so a point light never shows in it; evaluated here, alpha's clamp would
     // put the delta peak into one pixel at ~1e5 times the lobe's mean.
     float cos_v = max(dot(n, v), 1e-6);
-    if (mat.fresnel_kind == FRESNEL_DIELECTRIC) diffuse *= 1.0 - mat.ks * fresnel_dielectric(cos_v, mat.ior);
+    if (mat.fresnel_kind == FRESNEL_DIELECTRIC) diffuse *= 1.0 - mat.ks * specular_albedo(cos_v, mat.roughness, mat.ior);
     if (mat.roughness * mat.roughness * mat.roughness * mat.roughness <= SINGULAR_ALPHA2) return diffuse;
     vec3 h = normalize(l + v);
     float alpha = max(mat.roughness * mat.roughness, 1e-3);

@@ -2,10 +2,13 @@
 
 All nodes of one tree level are split together with vectorised numpy (segmented reductions over a
 permutation in which every node owns a contiguous range), so Python runs once per level, not per node.
-The flat layout read by the shader, two RGBA32F texels per node:
-  texel 0: bounds min xyz, w = sphere count (leaf) or -(split axis + 1) (interior)
-  texel 1: bounds max xyz, w = first sphere (leaf) or left child (interior; the right child follows it)
 Spheres are reordered so that every leaf's spheres are contiguous.
+
+The shader reads one record of four RGBA32F texels per interior node, holding both children, so that
+a visit tests both children's boxes with the texels it has fetched anyway:
+  texels 0, 1: left child's bounds min xyz, w = sphere count (leaf) or -1; bounds max xyz,
+               w = first sphere (leaf) or the child's record (interior)
+  texels 2, 3: the same for the right child
 """
 
 from __future__ import annotations
@@ -23,14 +26,37 @@ TRAVERSAL_COST = 1.0    # SAH: cost of visiting a node, relative to one ray-sphe
 
 @dataclass
 class BVH:
-    nodes: np.ndarray    # (2 * node_count, 4) float32 texels
+    """Nodes in breadth-first order, an interior node's children next to each other."""
+    lo: np.ndarray       # (nodes, 3) float32 bounds, rounded outward
+    hi: np.ndarray
+    count: np.ndarray    # spheres in a leaf; 0 for an interior node
+    link: np.ndarray     # a leaf's first sphere slot, or an interior node's left child
     order: np.ndarray    # sphere index in the scene for each BVH sphere slot
     depth: int
     build_ms: float = 0.0
 
     @property
     def node_count(self) -> int:
-        return len(self.nodes) // 2
+        return len(self.lo)
+
+    def texels(self) -> np.ndarray:
+        """The shader's layout: (4 * records, 4) float32, a record per interior node (see above)."""
+        interior = np.flatnonzero(self.count == 0)
+        if len(interior) == 0:  # a single leaf: a root record with it on the left and, on the right,
+            far = 3.0e38        # a point box so far away that every ray misses it before NO_HIT
+            record = np.array([[*self.lo[0], self.count[0]], [*self.hi[0], self.link[0]],
+                               [far, far, far, -1.0], [far, far, far, 0.0]])
+            return record.astype(np.float32)
+        record_of = np.full(len(self.lo), -1)
+        record_of[interior] = np.arange(len(interior))
+        texels = np.empty((len(interior), 4, 4), dtype=np.float32)
+        for side, child in enumerate((self.link[interior], self.link[interior] + 1)):
+            leaf = self.count[child] > 0
+            texels[:, 2 * side, :3] = self.lo[child]
+            texels[:, 2 * side, 3] = np.where(leaf, self.count[child], -1)
+            texels[:, 2 * side + 1, :3] = self.hi[child]
+            texels[:, 2 * side + 1, 3] = np.where(leaf, self.link[child], record_of[child])
+        return texels.reshape(-1, 4)
 
 
 def _outward(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -53,7 +79,7 @@ def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
     order = np.arange(n)
     # Nodes of the current level: contiguous ranges [first, first + count) of `order`.
     level_first, level_count = np.array([0]), np.array([n])
-    node_lo, node_hi, node_w, node_link = [], [], [], []   # per level, later concatenated
+    node_lo, node_hi, node_count, node_link = [], [], [], []   # per level, later concatenated
     level_base = 0   # index of the first node of the current level
     depth = 0
     while len(level_first):
@@ -116,19 +142,16 @@ def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
         next_base = level_base + k
         node_lo.append(lo32)
         node_hi.append(hi32)
-        node_w.append(np.where(leaf, level_count, -(best_axis + 1)).astype(np.float32))
-        node_link.append(np.where(leaf, level_first, next_base + 2 * interior_index).astype(np.float32))
+        node_count.append(np.where(leaf, level_count, 0))
+        node_link.append(np.where(leaf, level_first, next_base + 2 * interior_index))
         # Children of interior nodes, in the order their parents appear.
         first = level_first[interior]
         counts_left = left_count[interior]
         level_first = np.stack([first, first + counts_left], axis=1).ravel()
         level_count = np.stack([counts_left, level_count[interior] - counts_left], axis=1).ravel()
         level_base = next_base
-    lo = np.concatenate(node_lo)
-    hi = np.concatenate(node_hi)
-    nodes = np.empty((2 * len(lo), 4), dtype=np.float32)
-    nodes[0::2, :3], nodes[0::2, 3] = lo, np.concatenate(node_w)
-    nodes[1::2, :3], nodes[1::2, 3] = hi, np.concatenate(node_link)
     if len(order) >= 2 ** 24:
         raise ValueError("BVH indices must stay below 2^24 to be exact in float32 texels")
-    return BVH(nodes=nodes, order=order, depth=depth, build_ms=(time.perf_counter() - start) * 1000.0)
+    return BVH(lo=np.concatenate(node_lo), hi=np.concatenate(node_hi), count=np.concatenate(node_count),
+               link=np.concatenate(node_link), order=order, depth=depth,
+               build_ms=(time.perf_counter() - start) * 1000.0)

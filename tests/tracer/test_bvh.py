@@ -54,18 +54,22 @@ def test_layout_covers_every_sphere_once_and_boxes_contain_them():
     centers = rng.normal(size=(5000, 3)) * 10.0 ** rng.uniform(-2, 2, (5000, 1))
     radii = 10.0 ** rng.uniform(-3, 0, 5000)
     bvh = build_bvh(centers, radii)
-    lo, hi = bvh.nodes[0::2, :3], bvh.nodes[1::2, :3]
-    count, link = bvh.nodes[0::2, 3], bvh.nodes[1::2, 3]
+    lo, hi, count, link = bvh.lo, bvh.hi, bvh.count, bvh.link
     assert sorted(bvh.order) == list(range(5000))
     leaves = np.flatnonzero(count > 0)
     assert count[leaves].sum() == 5000
     for node in leaves:
-        members = bvh.order[int(link[node]):int(link[node] + count[node])]
+        members = bvh.order[link[node]:link[node] + count[node]]
         assert np.all(lo[node] <= centers[members] - radii[members, None])
         assert np.all(hi[node] >= centers[members] + radii[members, None])
-    interior = np.flatnonzero(count < 0)
-    for child in (link[interior].astype(int), link[interior].astype(int) + 1):
+    interior = np.flatnonzero(count == 0)
+    for child in (link[interior], link[interior] + 1):
         assert np.all(lo[child] >= lo[interior]) and np.all(hi[child] <= hi[interior])
+    # The shader's records: both children of every interior node, leaves inlined.
+    texels = bvh.texels().reshape(-1, 4, 4)
+    assert len(texels) == len(interior)
+    np.testing.assert_array_equal(texels[:, 0, :3], lo[link[interior]])
+    np.testing.assert_array_equal(texels[:, 3, :3], hi[link[interior] + 1])
 
 
 @pytest.mark.parametrize("level, count", [(0, 1), (1, 10), (2, 91), (4, 7381)])

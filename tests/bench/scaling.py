@@ -1,0 +1,115 @@
+"""Benchmark: render time, rays/s and BVH build time against the sphere count, brute force and BVH.
+
+Sphereflake levels 1..6 (10 to 597,871 spheres) at 512x512, depth 5, one sample per pixel; brute force
+runs up to level 4 (7,381 spheres: about a minute here; level 5 would take over ten). Small random
+scenes (16..512 spheres, 256x192) locate the crossover that `--accel auto` uses. Runs of the two
+methods alternate; CPU time (llvmpipe's threads included) is the figure compared, wall time beside it.
+Writes tests/bench/results/scaling.json and scaling.png.
+"""
+
+import json
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+
+from tracer import Camera, Material, PointLight, RenderSettings, Renderer, Scene, Spheres, World, with_settings
+from tracer.bvh import build_bvh
+from tracer.program import BVH_CROSSOVER
+from tracer.sphereflake import sphereflake
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+RESULTS = Path(__file__).parent / "results"
+LEVELS = range(1, 7)
+BRUTE_FORCE_MAX_LEVEL = 4
+CROSSOVER_COUNTS = (16, 32, 64, 128, 256, 512)
+
+
+def random_scene(count: int, seed: int = 7) -> Scene:
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform(-4, 4, (count, 3)) * [1, 1, 0.5] + [0, 8, 0]
+    radii = rng.uniform(0.05, 0.4, count)
+    return Scene(Camera(position=np.zeros(3), forward=np.array([0.0, 1.0, 0.0]), fov_deg=70.0),
+                 Spheres(centers, radii, np.zeros(count, dtype=np.int64)),
+                 [Material(color=np.array([0.8, 0.5, 0.3]), ks=0.3, kr=0.3, fresnel="none")],
+                 [PointLight(position=np.array([3.0, 2.0, 6.0]), strength=60.0)],
+                 World(background=np.array([0.2, 0.3, 0.5]))).validate()
+
+
+def timed(renderer: Renderer, scene: Scene, settings: RenderSettings, repeats: int) -> dict:
+    renderer.render(scene, with_settings(settings, width=16, height=16))  # compile, build the BVH
+    runs = [renderer.render(scene, settings).stats for _ in range(repeats)]
+    best = min(runs, key=lambda stats: stats["cpu_ms"])
+    return {key: best[key] for key in ("render_ms", "cpu_ms", "rays", "rays_per_s", "bvh_nodes", "gpu_scene_bytes")}
+
+
+def main() -> None:
+    renderer = Renderer("compute")
+    flakes = []
+    for level in LEVELS:
+        scene, settings = sphereflake(level)
+        settings = with_settings(settings, width=512, height=512, max_depth=5)
+        row = {"level": level, "spheres": len(scene.spheres)}
+        row["bvh"] = timed(renderer, scene, with_settings(settings, accel="bvh"), repeats=2)
+        row["bvh_build_ms"] = build_bvh(scene.spheres.centers, scene.spheres.radii).build_ms
+        if level <= BRUTE_FORCE_MAX_LEVEL:
+            row["brute_force"] = timed(renderer, scene, with_settings(settings, accel="none"), repeats=1)
+            per_ray = (row["brute_force"]["cpu_ms"] / row["brute_force"]["rays"]) / (row["bvh"]["cpu_ms"] / row["bvh"]["rays"])
+            row["bvh_speedup_cpu_per_ray"] = per_ray
+            row["bvh_speedup_cpu_per_frame"] = row["brute_force"]["cpu_ms"] / row["bvh"]["cpu_ms"]
+        row["gpu_bytes_per_sphere"] = row["bvh"]["gpu_scene_bytes"] / row["spheres"]
+        flakes.append(row)
+        print(f"level {level}: {row['spheres']:>7} spheres  bvh {row['bvh']['cpu_ms']:9.1f} ms cpu  "
+              f"{row['bvh']['rays_per_s'] / 1e6:6.2f} Mrays/s  build {row['bvh_build_ms']:8.1f} ms"
+              + (f"  brute {row['brute_force']['cpu_ms']:9.1f} ms cpu  speed-up/ray {row['bvh_speedup_cpu_per_ray']:.1f}x"
+                 if "brute_force" in row else ""), flush=True)
+
+    crossover = []
+    for count in CROSSOVER_COUNTS:
+        scene = random_scene(count)
+        settings = RenderSettings(width=256, height=192, spp=1, shadow_samples=1, max_depth=5)
+        pair = {accel: timed(renderer, scene, with_settings(settings, accel=accel), repeats=3)["cpu_ms"]
+                for accel in ("none", "bvh")}
+        crossover.append({"spheres": count, "brute_force_cpu_ms": pair["none"], "bvh_cpu_ms": pair["bvh"],
+                          "bvh_over_brute_force": pair["bvh"] / pair["none"]})
+        print(f"random {count:4} spheres: bvh/brute force CPU time {pair['bvh'] / pair['none']:.2f}", flush=True)
+    level4, level6 = flakes[3], flakes[5]
+    summary = {
+        "level4_bvh_speedup_cpu_per_ray": level4["bvh_speedup_cpu_per_ray"],
+        "level4_bvh_speedup_cpu_per_frame": level4["bvh_speedup_cpu_per_frame"],
+        "level6_over_level4_cpu_per_frame": level6["bvh"]["cpu_ms"] / level4["bvh"]["cpu_ms"],
+        "crossover_spheres_in_use": BVH_CROSSOVER,
+    }
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "scaling.json").write_text(json.dumps({
+        "device": renderer.device, "image": "512x512, depth 5, 1 spp (sphereflake)", "summary": summary,
+        "sphereflake": flakes, "crossover_random_256x192": crossover}, indent=1) + "\n")
+    _chart(flakes)
+    print(f"level 4: BVH {summary['level4_bvh_speedup_cpu_per_ray']:.1f}x brute force per ray "
+          f"({summary['level4_bvh_speedup_cpu_per_frame']:.1f}x per frame); level 6 / level 4 frame time "
+          f"{summary['level6_over_level4_cpu_per_frame']:.2f}")
+
+
+def _chart(flakes: list) -> None:
+    figure, (time_axis, rate_axis, build_axis) = plt.subplots(1, 3, figsize=(15, 4.5))
+    n = [row["spheres"] for row in flakes]
+    brute = [row for row in flakes if "brute_force" in row]
+    time_axis.loglog(n, [row["bvh"]["cpu_ms"] / 1000 for row in flakes], "o-", label="BVH")
+    time_axis.loglog([row["spheres"] for row in brute], [row["brute_force"]["cpu_ms"] / 1000 for row in brute],
+                     "s-", label="brute force")
+    time_axis.set(xlabel="spheres", ylabel="CPU seconds per frame", title="Sphereflake 512×512, depth 5")
+    rate_axis.loglog(n, [row["bvh"]["rays_per_s"] for row in flakes], "o-", label="BVH")
+    rate_axis.loglog([row["spheres"] for row in brute], [row["brute_force"]["rays_per_s"] for row in brute],
+                     "s-", label="brute force")
+    rate_axis.set(xlabel="spheres", ylabel="rays per second (wall)", title="Throughput")
+    build_axis.loglog(n, [row["bvh_build_ms"] / 1000 for row in flakes], "o-", label="build")
+    build_axis.loglog(n, np.array(n) * flakes[-1]["bvh_build_ms"] / 1000 / n[-1], ":", label="linear in N")
+    build_axis.set(xlabel="spheres", ylabel="seconds", title="BVH build (numpy)")
+    for axis in (time_axis, rate_axis, build_axis):
+        axis.grid(True, which="both", alpha=0.3)
+        axis.legend()
+    figure.tight_layout()
+    figure.savefig(RESULTS / "scaling.png", dpi=110)
+    plt.close(figure)
