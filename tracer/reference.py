@@ -61,6 +61,15 @@ def fresnel_schlick(f0: np.ndarray, cos_i: np.ndarray) -> np.ndarray:
     return f0 + (1.0 - f0) * m ** 5
 
 
+def specular_albedo(cos_v: np.ndarray, roughness: np.ndarray, ior: np.ndarray) -> np.ndarray:
+    """Directional albedo of a dielectric GGX layer seen from cos_v (Karis' fit of the split-sum table,
+    Schlick Fresnel with F0 from the IOR): the part of the base that Principled's layering takes away."""
+    f0 = ((ior - 1.0) / (ior + 1.0)) ** 2
+    r = roughness[:, None] * np.array([-1.0, -0.0275, -0.572, 0.022]) + np.array([1.0, 0.0425, 1.04, -0.04])
+    a004 = np.minimum(r[:, 0] ** 2, np.exp2(-9.28 * cos_v)) * r[:, 0] + r[:, 1]
+    return np.clip(f0 * (-1.04 * a004 + r[:, 2]) + (1.04 * a004 + r[:, 3]), 0.0, 1.0)
+
+
 class _Materials:
     """Material properties as arrays indexed by material id."""
 
@@ -138,7 +147,7 @@ class ReferenceRenderer:
             return diffuse + (m.ks[mat] * lobe)[:, None] * m.specular_color[mat] * ii
         cos_v = np.maximum(_dot(n, v), 1e-6)
         dielectric = m.fresnel[mat] == FRESNEL_DIELECTRIC
-        layer = np.where(dielectric, 1.0 - m.ks[mat] * fresnel_dielectric(cos_v, m.ior[mat]), 1.0)
+        layer = np.where(dielectric, 1.0 - m.ks[mat] * specular_albedo(cos_v, m.roughness[mat], m.ior[mat]), 1.0)
         # Cycles evaluates no microfacet lobe with alpha_x * alpha_y <= 2e-10 (singular): no highlight.
         singular = m.roughness[mat] ** 4 <= SINGULAR_ALPHA2
         h = _normalize(l + v)
