@@ -121,6 +121,49 @@ SCENES = {
 }
 
 
+# ---- the sphereflake: 7,381 instances of one sphere mesh --------------------------------------------
+
+FLAKE_LEVEL = 4
+# The tracer's sphereflake material (tracer/sphereflake.py: colour (1, 0.75, 0.33), Kd = Ks = 0.5, roughness
+# 0.3) as a Principled BSDF, as far as the add-on's mapping (docs/blender.md) allows; see FLAKE_MATERIAL_NOTE.
+FLAKE_MATERIAL = dict(kind="principled", base=(1.0, 0.75, 0.33), roughness=0.3, specular=0.5)
+FLAKE_MATERIAL_NOTE = (
+    "Principled BSDF, base colour (1, 0.75, 0.33) and roughness 0.3 as the tracer's sphereflake material. "
+    "The mapping gives a dielectric kd = 1 (the SPD's Kd = 0.5 would need metallic 0.5, which the mapping "
+    "turns into a full-strength metal: further off), a Fresnel-weighted GGX highlight instead of the SPD's "
+    "white Ks = 0.5, and no mirror ray (roughness 0.3 > 0.2): in Cycles the same material reflects its "
+    "neighbours blurred at F0 = 0.04, which the tracer leaves out.")
+
+
+def sphereflake_spec(level: int = FLAKE_LEVEL) -> dict:
+    """tracer.sphereflake(level) as a scene description: the spheres are instanced on points (geometry
+    nodes), the lights, camera (45 degrees, square frame) and background are the tracer's."""
+    from tracer.sphereflake import sphereflake
+    scene, settings = sphereflake(level)
+    eye = [float(v) for v in scene.camera.position]
+    lens = 18.0 / math.tan(math.radians(scene.camera.fov_deg) / 2.0)   # 36 mm sensor, AUTO fit, square
+    return dict(
+        resolution=(settings.width, settings.height),
+        camera=dict(position=tuple(eye), look_at=(0.0, 0.0, 0.0), lens=lens),
+        world=dict(color=tuple(float(v) for v in scene.world.background), strength=1.0),
+        materials={"flake": FLAKE_MATERIAL},
+        spheres=[(tuple(float(v) for v in c), float(r), "flake")
+                 for c, r in zip(scene.spheres.centers, scene.spheres.radii)],
+        instance_spheres=dict(segments=128, rings=64),
+        lights=[dict(type="POINT", name=f"Light {i}", location=tuple(float(v) for v in light.position),
+                     energy=float(light.strength) * 4 * math.pi, radius=0.0)
+                for i, light in enumerate(scene.lights)],
+        whitted_gl=dict(samples=4, max_depth=settings.max_depth),
+    )
+
+
+try:
+    SCENES["sphereflake"] = sphereflake_spec()
+except ModuleNotFoundError as error:   # build.py copied alone (make test-blender): no tracer to import
+    if error.name != "tracer":
+        raise
+
+
 # ---- building them in bpy ---------------------------------------------------------------------------
 
 def _look_rotation(position, target):
@@ -262,6 +305,50 @@ def add_geometry_nodes(spec, material):
     return holder
 
 
+def add_instanced_spheres(spheres, materials, segments: int, rings: int):
+    """Every sphere as an instance of one smooth UV sphere of radius 1 (geometry nodes: Instance on
+    Points, scaled by a point attribute "radius"), one points object per material."""
+    import bpy
+    import numpy as np
+    holders = []
+    for material_name in dict.fromkeys(m for _, _, m in spheres):
+        chosen = [(c, r) for c, r, m in spheres if m == material_name]
+        mesh = bpy.data.meshes.new(f"Sphere points {material_name}")
+        mesh.vertices.add(len(chosen))
+        mesh.vertices.foreach_set("co", np.array([c for c, _ in chosen], dtype=np.float32).ravel())
+        radius = mesh.attributes.new("radius", "FLOAT", "POINT")
+        radius.data.foreach_set("value", np.array([r for _, r in chosen], dtype=np.float32))
+        mesh.update()
+        holder = bpy.data.objects.new(f"Spheres {material_name}", mesh)
+        bpy.context.scene.collection.objects.link(holder)
+        tree = bpy.data.node_groups.new(f"Sphere instances {material_name}", "GeometryNodeTree")
+        tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+        tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+        nodes, links = tree.nodes, tree.links
+        group_in, group_out = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+        sphere = nodes.new("GeometryNodeMeshUVSphere")
+        sphere.inputs["Segments"].default_value = segments
+        sphere.inputs["Rings"].default_value = rings
+        sphere.inputs["Radius"].default_value = 1.0
+        smooth = nodes.new("GeometryNodeSetShadeSmooth")
+        set_material = nodes.new("GeometryNodeSetMaterial")
+        set_material.inputs["Material"].default_value = materials[material_name]
+        attribute = nodes.new("GeometryNodeInputNamedAttribute")
+        attribute.data_type = "FLOAT"
+        attribute.inputs["Name"].default_value = "radius"
+        instance = nodes.new("GeometryNodeInstanceOnPoints")
+        links.new(sphere.outputs["Mesh"], smooth.inputs["Geometry"])
+        links.new(smooth.outputs["Geometry"], set_material.inputs["Geometry"])
+        links.new(group_in.outputs[0], instance.inputs["Points"])
+        links.new(set_material.outputs["Geometry"], instance.inputs["Instance"])
+        links.new(attribute.outputs["Attribute"], instance.inputs["Scale"])
+        links.new(instance.outputs["Instances"], group_out.inputs[0])
+        modifier = holder.modifiers.new("Spheres", "NODES")
+        modifier.node_group = tree
+        holders.append(holder)
+    return holders
+
+
 def add_left_out(spec):
     import bpy
     if spec["kind"] == "cube":
@@ -284,10 +371,15 @@ def build(name: str, path: Path) -> None:
         addon.register()
     setup_scene(spec)
     materials = {key: make_material(key, value) for key, value in spec["materials"].items()}
-    for i, (centre, radius, material) in enumerate(spec["spheres"]):
-        add_sphere(f"Sphere.{i:02d} {material}", centre, radius, materials[material])
+    if "instance_spheres" in spec:
+        add_instanced_spheres(spec["spheres"], materials, **spec["instance_spheres"])
+    else:
+        for i, (centre, radius, material) in enumerate(spec["spheres"]):
+            add_sphere(f"Sphere.{i:02d} {material}", centre, radius, materials[material])
     for light in spec["lights"]:
         add_light(light)
+    for key, value in spec.get("whitted_gl", {}).items():
+        setattr(bpy.context.scene.whitted_gl, key, value)
     if "collection" in spec:
         info = spec["collection"]
         collection = bpy.data.collections.new(info["name"])   # not linked to the scene: instanced only

@@ -7,7 +7,7 @@ Benchmarks are not tests: nothing here asserts a time.
 import importlib
 import sys
 
-BENCHMARKS = ["paths", "stability", "speed_vs_accuracy"]
+BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "cycles_sphereflake"]
 
 
 def main(names: list[str]) -> None:
