@@ -22,9 +22,9 @@ LIGHT_TEXELS = {"point": 2, "spot": 3, "sun": 2, "area": 4}
 FRESNEL_KINDS = {"dielectric": 0, "conductor": 1, "none": 2}
 MAX_TEXTURE_WIDTH = 4096
 BVH_STACK_SIZE = 64
-# From this many spheres on, 'auto' traverses a BVH instead of testing every sphere. Measured on
-# llvmpipe (2 cores), CPU time, random scenes at 256x192, depth 5: at 64 spheres the BVH took 1.08x
-# the brute-force time, at 128 spheres 0.68x.
+# From this many spheres on, 'auto' traverses a BVH instead of testing every sphere: the crossover
+# `make bench` measures on llvmpipe (tests/bench/results/scaling.json, CPU time, random scenes at
+# 256x192, depth 5): the BVH took 1.01x the brute-force time at 64 spheres, 0.60x at 128.
 BVH_CROSSOVER = 96
 
 

@@ -100,10 +100,13 @@ def _chart(flakes: list) -> None:
     time_axis.loglog([row["spheres"] for row in brute], [row["brute_force"]["cpu_ms"] / 1000 for row in brute],
                      "s-", label="brute force")
     time_axis.set(xlabel="spheres", ylabel="CPU seconds per frame", title="Sphereflake 512×512, depth 5")
-    rate_axis.loglog(n, [row["bvh"]["rays_per_s"] for row in flakes], "o-", label="BVH")
-    rate_axis.loglog([row["spheres"] for row in brute], [row["brute_force"]["rays_per_s"] for row in brute],
+    def per_cpu_second(stats: dict) -> float:
+        return stats["rays"] / (stats["cpu_ms"] / 1000.0)
+
+    rate_axis.loglog(n, [per_cpu_second(row["bvh"]) for row in flakes], "o-", label="BVH")
+    rate_axis.loglog([row["spheres"] for row in brute], [per_cpu_second(row["brute_force"]) for row in brute],
                      "s-", label="brute force")
-    rate_axis.set(xlabel="spheres", ylabel="rays per second (wall)", title="Throughput")
+    rate_axis.set(xlabel="spheres", ylabel="rays per CPU second", title="Throughput (CPU time: load-independent)")
     build_axis.loglog(n, [row["bvh_build_ms"] / 1000 for row in flakes], "o-", label="build")
     build_axis.loglog(n, np.array(n) * flakes[-1]["bvh_build_ms"] / 1000 / n[-1], ":", label="linear in N")
     build_axis.set(xlabel="spheres", ylabel="seconds", title="BVH build (numpy)")
