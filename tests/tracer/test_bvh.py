@@ -22,8 +22,10 @@ def random_scene(seed: int, count: int) -> Scene:
 
 
 ORDER_DEPENDENT = pytest.mark.xfail(strict=True, reason=(
-    "open: with 2 camera samples, brute force over 2000 overlapping spheres already changes with the "
-    "order of the spheres (about 20 of 3072 pixels), so the BVH's reordering cannot match it exactly"))
+    "open: with 2 camera samples, depth 4, and both mirrors and glass among 2000 overlapping spheres, "
+    "brute force itself changes in ~20 of 3072 pixels with the order of the spheres (and the compute and "
+    "fragment paths differ there too); without glass or without mirrors the images are identical. "
+    "'precise' on the intersection does not change it."))
 
 
 @pytest.mark.parametrize("seed, count, spp", [(1, 40, 2), (2, 300, 2), (3, 2000, 1),
