@@ -8,7 +8,8 @@ of one smooth UV sphere (128 x 64), its three point lights, camera and backgroun
 * Tracer: the WHITTED_GL engine through bpy.ops.render.render (the add-on exports the evaluated scene to
   the tracer; its stats must say accel == "bvh"), the .blend's engine settings (4 samples, depth 5,
   GGX). Timed: the render operator's wall and CPU time (export included) and the tracer's own render_ms /
-  cpu_ms (tracing and read-back), median of REPEATS runs after a warm-up (shader compile, BVH build).
+  cpu_ms (tracing and read-back), after a warm-up (shader compile, BVH build); medians of its runs, one
+  before each Cycles render, so that load from other users of the machine falls on both alike.
 * Cycles: CPU, light paths matched to Whitted transport: diffuse bounces 0, glossy (and transmission)
   bounces = max depth - 1 = 4 (the tracer's depth counts the camera ray), caustics off, no denoising, no
   adaptive sampling, fixed seed, threads AUTO (both renderers use the machine's 2 cores).
@@ -27,6 +28,7 @@ of one smooth UV sphere (128 x 64), its three point lights, camera and backgroun
   samples x pixels / time is given too. Cycles' time per frame is split by a least-squares line over the
   ladder, time = setup + N x per-sample time (setup: scene sync, BVH build); "sampling" rates use the slope.
 * Speed-up = Cycles' time at equal quality / the tracer's time (operator wall, CPU, and tracing only).
+  The machine is shared: CPU time (this process's, all threads) is the figure least moved by others' load.
 
 Writes results/cycles_sphereflake.json and .png (error against time, and the three images) and prints the
 table that README.md's "Sphereflake against Cycles" section shows. Asserts no time.
@@ -52,7 +54,7 @@ SIZE = 256                       # square frame, as the SPD scene
 CONVERGED_SAMPLES = 1024
 CYCLES_SAMPLES = [1, 2, 4, 8, 16, 32, 64]
 TRACER_SAMPLES = [1, 4, 16, 64]  # the sweep for the chart; 4 is the engine's setting in the .blend
-REPEATS = 3
+REPEATS = 5                      # Cycles ladder repeats; the tracer runs once before each Cycles render
 
 
 def relative_mse(image: np.ndarray, reference: np.ndarray) -> float:
@@ -150,13 +152,16 @@ def measure() -> dict:
     tracer_runs = {n: [] for n in sorted(set(TRACER_SAMPLES) | {engine_samples})}
     cycles_runs = {n: [] for n in CYCLES_SAMPLES}
     tracer_images, cycles_images = {}, {}
-    for repeat in range(REPEATS):
-        for samples in tracer_runs:
-            if samples == engine_samples or repeat == 0:       # the sweep's other points: once (chart)
-                image, wall, cpu, stats = tracer_run(samples)
-                tracer_images[samples] = image
-                tracer_runs[samples].append((wall, cpu, stats))
+    for samples in tracer_runs:                                # the sweep, once each (chart, error floor)
+        if samples != engine_samples:
+            image, wall, cpu, stats = tracer_run(samples)
+            tracer_images[samples] = image
+            tracer_runs[samples].append((wall, cpu, stats))
+    for repeat in range(REPEATS):                              # the engine's setting before every Cycles run
         for samples in CYCLES_SAMPLES:
+            image, wall, cpu, stats = tracer_run(engine_samples)
+            tracer_images[engine_samples] = image
+            tracer_runs[engine_samples].append((wall, cpu, stats))
             image, wall, cpu = cycles_run(samples)
             cycles_images[samples] = image
             cycles_runs[samples].append((wall, cpu))
@@ -251,6 +256,13 @@ def measure() -> dict:
             "cycles_sampling_cpu_s": equal_n * float(cpu_slope),
             "speedup_sampling_cpu_vs_tracer_render_cpu": equal_n * float(cpu_slope) / at_engine["render_cpu_s"],
             "speedup_op_wall_vs_tracer_render": c_wall / at_engine["render_s"]})
+    # Every tracer point at equal quality (operator wall time): where the tracer stops being the faster.
+    walls = [p["op_wall_s"] for p in cycles_points]
+    for p in tracer_points:
+        n_eq = _crossing(p["error"], CYCLES_SAMPLES, errors)
+        p["equal_quality_cycles_samples"] = n_eq
+        p["equal_quality_speedup_op_wall"] = (_log_interp(n_eq, CYCLES_SAMPLES, walls) / p["op_wall_s"]
+                                              if n_eq else None)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "cycles_sphereflake.json").write_text(json.dumps(result, indent=1) + "\n")
     chart(result, tracer_images[engine_samples], cycles_images, converged, RESULTS / "cycles_sphereflake.png")
@@ -302,25 +314,48 @@ def chart(result: dict, tracer_image, cycles_images: dict, converged, path: Path
 
 
 def table(result: dict) -> str:
-    eq, t = result["equal_quality"], next(p for p in result["tracer"]
-                                          if p["samples"] == result["engine_settings"]["samples"])
-    fit = result["cycles_fit"]
-    lines = [f"sphereflake 4, {result['size'][0]}x{result['size'][1]}, {result['spheres']} spheres, "
-             f"{result['device']}, Blender {result['blender']}",
-             f"tracer  {t['samples']} spp: {t['rays_per_s'] / 1e6:.3f} M rays/s ({t['rays']} rays), "
-             f"{t['camera_samples_per_s'] / 1e3:.0f} k camera samples/s; operator {t['op_wall_s']:.2f} s wall, "
-             f"{t['op_cpu_s']:.2f} s CPU; tracing {t['render_s']:.2f} s, error {t['error']:.4g}",
-             f"tracer CLI sphereflake(4) 512x512 1 spp Phong: "
-             f"{result['tracer_direct_sphereflake4']['rays_per_s'] / 1e6:.3f} M rays/s",
-             f"Cycles sampling rate {fit['sampling_camera_samples_per_s'] / 1e3:.0f} k camera samples/s "
-             f"({fit['sampling_camera_samples_per_cpu_s'] / 1e3:.0f} k per CPU s), setup {fit['setup_wall_s']:.2f} s"]
-    if eq.get("cycles_samples"):
-        lines.append(f"equal quality: Cycles {eq['cycles_samples']:.2f} spp, {eq['cycles_op_wall_s']:.2f} s wall, "
-                     f"{eq['cycles_op_cpu_s']:.2f} s CPU; speed-up wall {eq['speedup_op_wall']:.2f}x, "
-                     f"CPU {eq['speedup_op_cpu']:.2f}x, sampling only {eq['speedup_sampling_vs_tracer_render']:.2f}x "
-                     f"(CPU {eq['speedup_sampling_cpu_vs_tracer_render_cpu']:.2f}x)")
-    else:
-        lines.append(f"equal quality: {eq['note']}")
+    """The README's table (Markdown) from a result."""
+    eq, fit = result["equal_quality"], result["cycles_fit"]
+    t = next(p for p in result["tracer"] if p["samples"] == result["engine_settings"]["samples"])
+    near = {p["samples"]: p for p in result["cycles"]}
+    if not eq.get("cycles_samples"):
+        return f"equal quality: {eq['note']}"
+    n = eq["cycles_samples"]
+    below = max(k for k in near if k <= n)
+    above = min(k for k in near if k >= n)
+    pixels = result["pixels"]
+    rows = [
+        ("samples per pixel", f"{t['samples']} (the .blend's engine setting)",
+         f"{n:.1f} (equal quality; interpolated between {below} and {above})"),
+        (f"error: relative MSE against Cycles {result['converged']['samples']} spp", f"{t['error']:.4f}",
+         f"{t['error']:.4f} ({below} spp: {near[below]['error']:.4f}, {above} spp: {near[above]['error']:.4f})"),
+        ("rays/s", f"{t['rays_per_s'] / 1e6:.2f} M ({t['rays']:,} rays: camera and shadow; the material has no mirror ray)",
+         "not reported by Cycles"),
+        ("camera samples/s (pixels × spp / time)",
+         f"{t['camera_samples_per_s'] / 1e3:.0f} k (tracing)",
+         f"{fit['sampling_camera_samples_per_s'] / 1e3:.0f} k (sampling: slope over 1–64 spp); "
+         f"{pixels * n / eq['cycles_op_wall_s'] / 1e3:.0f} k end to end"),
+        ("time per frame, render operator, wall", f"{t['op_wall_s']:.2f} s (export {t['export_s']:.2f} s)",
+         f"{eq['cycles_op_wall_s']:.2f} s (setup {fit['setup_wall_s']:.2f} s)"),
+        ("time per frame, render operator, CPU", f"{t['op_cpu_s']:.2f} s", f"{eq['cycles_op_cpu_s']:.2f} s"),
+        ("tracing only, wall / CPU", f"{t['render_s']:.2f} s / {t['render_cpu_s']:.2f} s",
+         f"{eq['cycles_sampling_wall_s']:.2f} s / {eq['cycles_sampling_cpu_s']:.2f} s (spp × slope)"),
+        ("**speed-up at equal quality** (Cycles time / tracer time)",
+         f"**{eq['speedup_op_wall']:.2f}× wall, {eq['speedup_op_cpu']:.2f}× CPU**",
+         f"tracing only: {eq['speedup_sampling_vs_tracer_render']:.2f}× wall, "
+         f"{eq['speedup_sampling_cpu_vs_tracer_render_cpu']:.2f}× CPU"),
+    ]
+    lines = ["| | tracer (WHITTED_GL, llvmpipe) | Cycles CPU |", "|---|---|---|"]
+    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
+    sweep = ", ".join(f"{p['samples']} spp: {p['error']:.4f}, "
+                      + (f"{p['equal_quality_speedup_op_wall']:.2f}×" if p["equal_quality_speedup_op_wall"]
+                         else "no crossing") for p in result["tracer"])
+    d = result["tracer_direct_sphereflake4"]
+    lines += ["", f"Tracer sweep (one run each but 4 spp; error, speed-up at equal quality, wall): {sweep}.",
+              f"The CLI's own sphereflake(4) scene ({d['width']}×{d['height']}, {d['spp']} spp, depth "
+              f"{d['max_depth']}, {d['specular']}): {d['rays_per_s'] / 1e6:.2f} M rays/s.",
+              f"Load average (1, 5, 15 min) before {', '.join(f'{v:.1f}' for v in result['load_avg_before'])}, "
+              f"after {', '.join(f'{v:.1f}' for v in result['load_avg_after'])}."]
     return "\n".join(lines)
 
 
