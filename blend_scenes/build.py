@@ -8,6 +8,8 @@ them with that Blender (the second form), as `make test-blender` does for Debian
 
 Every scene is described here as plain data (``SCENES``): the tests in tests/addon read the same
 descriptions as the reference that the add-on's export must reproduce from the saved .blend files.
+``sphereflake`` is tracer.sphereflake(4) (7,381 spheres) built as geometry-nodes instances of one sphere
+mesh (``instance_spheres``); it needs the tracer importable and is skipped where build.py runs alone.
 """
 
 from __future__ import annotations
