@@ -148,12 +148,20 @@ def _principled(node, name: str, warnings: list[str]) -> Material:
         return Material(name=name, color=base, kd=kd, ks=1.0, specular_color=base, roughness=roughness,
                         shininess=shininess_from_roughness(roughness), kr=smooth, kt=0.0, ior=ior,
                         fresnel="conductor", emission=emission)
-    ks = 2.0 * level  # Specular IOR Level 0.5 leaves the IOR's Fresnel as it is
     kt = transmission * (1.0 - metallic)
+    ks = 2.0 * level  # Specular IOR Level 0.5 leaves the IOR's Fresnel as it is
+    fresnel_ior = ior
+    if kt == 0.0 and level > 0.0:
+        # As Cycles does: the level scales F0 = ((ior - 1)/(ior + 1))^2 by 2 * level and the Fresnel is
+        # that of the IOR giving this F0, so grazing reflection still reaches 1 (ks * F would stop at ks).
+        # An opaque surface uses its IOR for nothing else. (Glass keeps its IOR for refraction: ks = 2s.)
+        f0 = min(((ior - 1.0) / (ior + 1.0)) ** 2 * ks, 0.999)
+        fresnel_ior = (1.0 + math.sqrt(f0)) / (1.0 - math.sqrt(f0))
+        ks = 1.0
     # Refraction cannot be blurred: transmissive surfaces always refract (and reflect) sharply.
     kr = ks * max(smooth, 1.0 if kt > 0 else 0.0)
     return Material(name=name, color=base, kd=kd, ks=ks, specular_color=tint, roughness=roughness,
-                    shininess=shininess_from_roughness(roughness), kr=kr, kt=kt, ior=ior,
+                    shininess=shininess_from_roughness(roughness), kr=kr, kt=kt, ior=fresnel_ior,
                     fresnel="dielectric", emission=emission)
 
 

@@ -14,10 +14,10 @@ class WhittedGLSceneSettings(bpy.types.PropertyGroup):
         precision=4, step=0.01)
     samples: IntProperty(
         name="Samples", description="Camera samples per pixel (anti-aliasing, depth of field)",
-        default=4, min=1, max=65536)
+        default=8, min=1, max=65536)
     shadow_samples: IntProperty(
         name="Shadow Samples", description="Shadow rays per sized light (soft shadows) per camera sample",
-        default=4, min=1, max=1024)
+        default=1, min=1, max=1024)
     specular_model: EnumProperty(
         name="Specular", description="Highlight model",
         items=[("GGX", "GGX", "Microfacet highlights (as Cycles' Principled BSDF)"),

@@ -51,8 +51,14 @@ def test_specular_level_and_tint():
     material, _, _ = node_material("ShaderNodeBsdfPrincipled", Specular_IOR_Level=0.25,
                                    Specular_Tint=(1.0, 0.5, 0.5, 1.0), Roughness=0.0)
     m, _ = convert(material)
-    assert m.ks == pytest.approx(0.5) and m.kr == pytest.approx(0.5)
+    # Cycles' Specular IOR Level: F0 of the IOR (1.5: 0.04) times 2 * level, as the Fresnel of another IOR.
+    assert m.ks == pytest.approx(1.0) and m.kr == pytest.approx(1.0)
+    assert ((m.ior - 1) / (m.ior + 1)) ** 2 == pytest.approx(0.04 * 0.5, rel=1e-4)
     np.testing.assert_allclose(m.specular_color, (1.0, 0.5, 0.5), rtol=1e-6)
+    material, _, _ = node_material("ShaderNodeBsdfPrincipled", Specular_IOR_Level=0.5, IOR=1.45)
+    assert convert(material)[0].ior == pytest.approx(1.45) and convert(material)[0].ks == pytest.approx(1.0)
+    material, _, _ = node_material("ShaderNodeBsdfPrincipled", Specular_IOR_Level=0.0)
+    assert convert(material)[0].ks == 0.0
 
 
 @pytest.mark.parametrize("socket,value,phrase", [

@@ -1,35 +1,47 @@
-"""Benchmark (issue 4, speed against accuracy; a first measurement, not the full study): time per frame
-against error for the tracer's settings and for Cycles' sample counts, on three committed .blend scenes.
+"""Benchmark (issue 4, speed against accuracy): time per frame against error for the tracer's settings
+and for Cycles' sample counts, on three committed .blend scenes, with an error budget of the bias.
 
-Everything runs in this process: bpy loads the scene, Cycles renders it on the CPU with light paths
-matched to Whitted transport (no diffuse bounces, glossy and transmission bounces = max depth - 1,
-caustics off, no denoising, no adaptive sampling), and the add-on's export gives the tracer the same
-scene. Renders are small (160 px wide) because the machine is shared.
+Everything runs in this process: bpy loads the scene, the add-on's export gives the tracer the scene
+(analytic spheres), and Cycles renders it on the CPU with light paths matched to Whitted transport: no
+diffuse bounces, glossy and transmission bounces = the engine's max depth - 1, caustics off, no
+denoising, no adaptive sampling, the world lighting no surface (diffuse visibility off in the .blend).
+Renders are small (160 px wide) because the machine is shared.
 
-* Physical truth: Cycles at CONVERGED_SAMPLES, rendered once and cached in
-  tests/bench/results/speed_vs_accuracy_<scene>_cycles.npz (delete it to re-render).
-* Model truth: the float64 reference (tracer.reference) at MODEL_TRUTH: depth 12 and no threshold, but
-  only 16 samples per pixel (float64 numpy is slow), with the tracer's own sample positions: the
-  16-spp tracer point shares its samples and shows only the float32 and depth part, and points of more
-  samples carry the truth's own noise.
-* Points: Cycles at 1..1024 samples; the tracer swept one setting at a time from the engine's defaults
-  (max depth, min contribution, samples per pixel, shadow samples, specular model).
-* Error: relative MSE, mean over pixels and RGB of (x - ref)^2 / (ref^2 + 0.01), on linear radiance.
-  FLIP (NVIDIA's flip-evaluator) is not installed here and is not computed.
-* Time: wall and CPU seconds (llvmpipe's and Cycles' threads run in this process); the tracer's is
-  its render_ms (tracing and read-back, compile excluded), Cycles' the render operator's call.
-
-* Error budget of the engine defaults against Cycles: the worst pixels' share, and the error without
-  highlights on smooth surfaces (see measure_scene), at the default and at 64 samples.
-
-Writes speed_vs_accuracy.png and speed_vs_accuracy.json. Not done (see the JSON's "not_done"): FLIP,
-a converged model truth, the causes of the remaining bias, and choosing the engine defaults on the front.
+Physical truth: Cycles at CONVERGED_SAMPLES on the same scene as the tracer sees it, rendered once and
+cached in tests/bench/results/speed_vs_accuracy_<scene>_cycles.npz (delete it to re-render; the .blend as it is,
+also at CONVERGED_SAMPLES, in ..._<scene>_blend_cycles.npz). Two things
+of the .blend's are changed in memory for it (the error budget measures both):
+* the spheres: the .blend holds 32x16 UV spheres (96x48 for the ground, whose top is then a cone of 2 m
+  over 65 m), which the tracer replaces by exact spheres; Cycles gets fine meshes (192x96, and a 512x600
+  polar cap of 0.2 rad for ground spheres), within 1e-4 of a radius.
+* the world: it is seen only along camera rays and singular (mirror and refraction) paths, as in
+  Whitted transport (Background strength x max(Is Camera Ray, Is Singular Ray)); in the .blend it also
+  lights the rough glossy lobes, which the tracer does not model.
+Model truth: the float64 reference (tracer.reference) at MODEL_TRUTH on MODEL_WIDTH-wide images; the
+tracer points against it are rendered (and timed) at that size.
+Points: Cycles at 1..1024 samples; the tracer swept one setting at a time from the engine panel's
+defaults (addon/properties.py) plus samples x shadow-samples combinations.
+Errors, both on the RGB of the images:
+* relative MSE: mean over pixels and channels of (x - ref)^2 / (ref^2 + 0.01), linear radiance;
+* mean FLIP (NVIDIA's flip-evaluator, LDR-FLIP at its default 67 pixels per degree) on the images as a
+  display shows them with the plain sRGB transform: linear RGB clipped to [0, 1], sRGB-encoded (not
+  Blender's AgX view transform).
+Times: wall and CPU seconds (llvmpipe's and Cycles' threads run in this process); the tracer's is its
+render_ms (tracing and read-back, compile excluded), Cycles' the render operator's call. Runs are
+interleaved: the tracer's settings round-robin, and a tracer-defaults run beside every Cycles run, so
+the speed ratios are of neighbouring runs.
+Equal-quality speed-up: Cycles' time to reach the tracer's error (log-log interpolation along its curve)
+over the tracer's time.
+Error budget (per scene, Cycles variants at BUDGET_SAMPLES): the converged tracer (64 spp, 16 shadow
+samples, no threshold) against the physical truth, and the change of that error with one cause switched
+back on or off at a time (see budget()).
 """
 
 from __future__ import annotations
 
 import copy
 import json
+import math
 import statistics
 import sys
 import time
@@ -41,20 +53,55 @@ ROOT = Path(__file__).resolve().parents[2]
 RESULTS = Path(__file__).parent / "results"
 SCENES = {"whitted": "whitted.blend", "lights": "lights.blend", "instances": "instances.blend"}
 WIDTH = 160
+MODEL_WIDTH = 40
 CONVERGED_SAMPLES = 4096
+BUDGET_SAMPLES = 256
 CYCLES_SAMPLES = [1, 2, 4, 8, 16, 32, 64, 128, 256, 1024]
-MODEL_TRUTH = dict(spp=16, shadow_samples=16, max_depth=12, min_contribution=0.0)
+CYCLES_REPEATS = 2          # for counts up to 64
+MODEL_TRUTH = dict(spp=256, shadow_samples=16, max_depth=12, min_contribution=0.0)
+CONVERGED_TRACER = dict(spp=64, shadow_samples=16, min_contribution=0.0)
 SWEEPS = {"max_depth": [1, 2, 3, 5, 8, 12], "min_contribution": [0.0, 0.001, 0.01, 0.1],
-          "spp": [1, 2, 4, 16, 64], "shadow_samples": [1, 4, 16, 64], "specular": ["phong", "ggx"]}
+          "spp": [1, 2, 4, 8, 16, 32, 64], "shadow_samples": [1, 2, 4, 16, 64], "specular": ["phong", "ggx"]}
+COMBOS = [dict(spp=s, shadow_samples=k) for s in (1, 2, 4, 8, 16) for k in (1, 2, 4) if s * k <= 32]
 TRACER_REPEATS = 3
-SMOOTH = 0.05  # roughness below which the error budget drops the specular lobe (see measure_scene)
+TRUTH_VARIANT = "fine meshes, Whitted world"
+PANEL = {"max_depth": "max_depth", "min_contribution": "min_contribution", "samples": "spp",
+         "shadow_samples": "shadow_samples", "specular_model": "specular", "pixel_filter": "pixel_filter"}
 
+
+# ---- errors ---------------------------------------------------------------------------------------
 
 def relative_mse(image: np.ndarray, reference: np.ndarray) -> float:
     a = np.asarray(image, dtype=np.float64)[..., :3]
     b = np.asarray(reference, dtype=np.float64)[..., :3]
     return float(np.mean((a - b) ** 2 / (b * b + 0.01)))
 
+
+def srgb(image: np.ndarray) -> np.ndarray:
+    """What FLIP sees: linear RGB clipped to [0, 1], encoded with the sRGB transfer function."""
+    x = np.clip(np.asarray(image, dtype=np.float64)[..., :3], 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * x ** (1 / 2.4) - 0.055).astype(np.float32)
+
+
+def mean_flip(image: np.ndarray, reference: np.ndarray) -> float:
+    import flip_evaluator
+    _, mean, _ = flip_evaluator.evaluate(srgb(reference), srgb(image), "LDR", inputsRGB=True,
+                                         applyMagma=False)
+    return float(mean)
+
+
+def errors(image, physical=None, model=None) -> dict:
+    if not np.all(np.isfinite(image)):
+        raise RuntimeError("non-finite pixels in a benchmark image")
+    out = {}
+    if physical is not None:
+        out.update(error=relative_mse(image, physical), flip=mean_flip(image, physical))
+    if model is not None:
+        out.update(error_model=relative_mse(image, model), flip_model=mean_flip(image, model))
+    return out
+
+
+# ---- Blender side ---------------------------------------------------------------------------------
 
 def _blender():
     sys.path.insert(0, str(ROOT / "tests" / "addon"))
@@ -72,7 +119,109 @@ def _open(bpy, bu, name: str):
     scene = bpy.context.scene
     height = round(WIDTH * scene.render.resolution_y / scene.render.resolution_x)
     bu.set_resolution(scene, WIDTH, height)
+    props = scene.whitted_gl  # the engine panel's defaults, whatever the .blend stores
+    for prop in PANEL:
+        setattr(props, prop, props.bl_rna.properties[prop].default)
     return scene
+
+
+def _uv_sphere(radius: float, segments: int, rings: int, theta_max: float = math.pi):
+    """Vertices and faces of a UV sphere about the origin (poles on z), or of its polar cap up to
+    theta_max, wound counter-clockwise seen from outside."""
+    full = theta_max >= math.pi - 1e-9
+    thetas = np.linspace(0.0, theta_max, rings + 1)[1:]
+    thetas = thetas[:-1] if full else thetas
+    phis = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
+    t, p = np.meshgrid(thetas, phis, indexing="ij")
+    ring = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], axis=-1).reshape(-1, 3)
+    verts = np.vstack([[0.0, 0.0, 1.0], ring] + ([[0.0, 0.0, -1.0]] if full else [])) * radius
+
+    def at(i, j):
+        return 1 + i * segments + (j % segments)
+    faces = [(0, at(0, j), at(0, j + 1)) for j in range(segments)]
+    faces += [(at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1))
+              for i in range(len(thetas) - 1) for j in range(segments)]
+    if full:
+        bottom = len(verts) - 1
+        faces += [(bottom, at(len(thetas) - 1, j + 1), at(len(thetas) - 1, j)) for j in range(segments)]
+    return verts, faces
+
+
+def refine_spheres(bpy, segments: int = 192, cap_segments: int = 512, cap_rings: int = 600,
+                   cap_angle: float = 0.2) -> int:
+    """Replace every sphere-shaped mesh by a fine UV sphere (ground spheres, radius > 100: a polar cap of
+    cap_angle rad, which holds all that is seen of them) and give geometry-nodes ico spheres 6 subdivisions.
+    Run after the tracer's export (which fits spheres to whole meshes). Returns how many were changed."""
+    changed = 0
+    for mesh in list(bpy.data.meshes):
+        n = len(mesh.vertices)
+        if n < 12:
+            continue
+        co = np.empty(n * 3)
+        mesh.vertices.foreach_get("co", co)
+        co = co.reshape(-1, 3)
+        centre = 0.5 * (co.min(axis=0) + co.max(axis=0))
+        distance = np.linalg.norm(co - centre, axis=1)
+        radius = float(distance.max())
+        if radius <= 0.0 or distance.min() < 0.99 * radius:
+            continue
+        if radius > 100.0:
+            verts, faces = _uv_sphere(radius, cap_segments, cap_rings, cap_angle)
+        else:
+            verts, faces = _uv_sphere(radius, segments, segments // 2)
+        materials = list(mesh.materials)
+        mesh.clear_geometry()
+        mesh.from_pydata([tuple(v) for v in verts + centre], [], faces)
+        mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
+        mesh.update()
+        mesh.materials.clear()
+        for material in materials:
+            mesh.materials.append(material)
+        changed += 1
+    for tree in bpy.data.node_groups:
+        for node in tree.nodes:
+            if node.bl_idname == "GeometryNodeMeshIcoSphere":
+                node.inputs["Subdivisions"].default_value = 6
+                changed += 1
+    return changed
+
+
+def whitted_world(scene) -> None:
+    """The world seen only by camera rays and singular paths: Background strength x max(Is Camera Ray,
+    Is Singular Ray). Light sampling of the world and rough glossy bounces then see black."""
+    tree = scene.world.node_tree
+    background = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    path = tree.nodes.new("ShaderNodeLightPath")
+    either = tree.nodes.new("ShaderNodeMath")
+    either.operation = "MAXIMUM"
+    strength = tree.nodes.new("ShaderNodeMath")
+    strength.operation = "MULTIPLY"
+    strength.inputs[1].default_value = background.inputs["Strength"].default_value
+    tree.links.new(path.outputs["Is Camera Ray"], either.inputs[0])
+    tree.links.new(path.outputs["Is Singular Ray"], either.inputs[1])
+    tree.links.new(either.outputs[0], strength.inputs[0])
+    tree.links.new(strength.outputs[0], background.inputs["Strength"])
+
+
+def no_specular_layer(bpy) -> None:
+    """Specular IOR Level 0 on every dielectric, opaque Principled BSDF: no specular layer at all."""
+    for material in bpy.data.materials:
+        if material.node_tree is None:
+            continue
+        for node in material.node_tree.nodes:
+            if (node.bl_idname == "ShaderNodeBsdfPrincipled" and node.inputs["Metallic"].default_value < 0.5
+                    and node.inputs["Transmission Weight"].default_value == 0.0):
+                node.inputs["Specular IOR Level"].default_value = 0.0
+
+
+def metal_tints(bpy) -> list:
+    tints = []
+    for material in bpy.data.materials:
+        for node in (material.node_tree.nodes if material.node_tree else []):
+            if node.bl_idname == "ShaderNodeBsdfPrincipled" and node.inputs["Metallic"].default_value >= 0.5:
+                tints.append({"material": material.name,
+                              "specular_tint": list(node.inputs["Specular Tint"].default_value)[:3]})
+    return tints
 
 
 def _cycles_setup(scene, max_depth: int) -> None:
@@ -97,9 +246,16 @@ def _cycles(bpy, bu, scene, samples: int) -> tuple[np.ndarray, float, float]:
     return bu.read_render_result(scene), wall, cpu
 
 
-def _pareto(points: list[dict], key: str) -> list[int]:
+def _export(bpy):
+    from addon import export
+    return export.export_scene(bpy.context.evaluated_depsgraph_get())
+
+
+# ---- fronts and crossings -------------------------------------------------------------------------
+
+def _pareto(points: list[dict], key: str, time_key: str = "wall_s") -> list[int]:
     """Indices of the points no other point beats in both time and error (by `key`)."""
-    order = sorted(range(len(points)), key=lambda i: (points[i]["wall_s"], points[i][key]))
+    order = sorted(range(len(points)), key=lambda i: (points[i][time_key], points[i][key]))
     front, best = [], np.inf
     for i in order:
         if points[i][key] < best:
@@ -108,169 +264,278 @@ def _pareto(points: list[dict], key: str) -> list[int]:
     return front
 
 
-def _cycles_time_for(error: float, curve: list[dict]) -> float | None:
-    """Cycles' wall time to reach `error`, interpolated log-log along its curve (None if out of range)."""
+def _cycles_time_for(error: float, curve: list[dict], key: str, time_key: str = "wall_s") -> float | None:
+    """Cycles' time to reach `error`, interpolated log-log along its curve (None if out of its range)."""
     for a, b in zip(curve, curve[1:]):
-        if a["error"] >= error >= b["error"]:
-            f = (np.log(error) - np.log(a["error"])) / (np.log(b["error"]) - np.log(a["error"]))
-            return float(np.exp(np.log(a["wall_s"]) + f * (np.log(b["wall_s"]) - np.log(a["wall_s"]))))
+        if a[key] >= error >= b[key]:
+            f = (np.log(error) - np.log(a[key])) / (np.log(b[key]) - np.log(a[key]))
+            return float(np.exp(np.log(a[time_key]) + f * (np.log(b[time_key]) - np.log(a[time_key]))))
     return None
 
 
-def measure_scene(name: str, bpy, bu) -> dict:
-    from addon import export
-    from tracer import Renderer, with_settings
-    from tracer.reference import render_reference
+def _speedup(point: dict, curve: list[dict], key: str) -> dict:
+    out = {}
+    for time_key in ("wall_s", "cpu_s"):
+        t = _cycles_time_for(point[key], curve, key, time_key)
+        out[time_key] = t / point[time_key] if t else None
+    return out
 
-    scene = _open(bpy, bu, name)
-    exported = export.export_scene(bpy.context.evaluated_depsgraph_get())
-    defaults = exported.settings
-    _cycles_setup(scene, defaults.max_depth)
 
-    cache = RESULTS / f"speed_vs_accuracy_{name}_cycles.npz"
-    if cache.exists() and np.load(cache)["image"].shape[1] == WIDTH:
-        cached = np.load(cache)
-        converged, converged_wall = cached["image"], float(cached["wall_s"])
-    else:
-        converged, converged_wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
-        np.savez_compressed(cache, image=converged.astype(np.float32), wall_s=converged_wall,
-                            samples=CONVERGED_SAMPLES, blender=bpy.app.version_string)
+# ---- one scene ------------------------------------------------------------------------------------
 
-    renderer = Renderer()
-    start = time.perf_counter()
-    model_truth = render_reference(exported.scene, with_settings(defaults, **MODEL_TRUTH)).image
-    model_truth_s = time.perf_counter() - start
-
-    settings_list = [("defaults", None, defaults)]
+def _settings_list(defaults):
+    from tracer import with_settings
+    out = [("defaults", None, defaults)]
     for field, values in SWEEPS.items():
         for value in values:
             if getattr(defaults, field) != value:
-                settings_list.append((field, value, with_settings(defaults, **{field: value})))
+                out.append((field, value, with_settings(defaults, **{field: value})))
+    for combo in COMBOS:
+        if any(getattr(defaults, k) != v for k, v in combo.items()):
+            out.append(("spp x shadow", f"{combo['spp']}x{combo['shadow_samples']}", with_settings(defaults, **combo)))
+    return out
+
+
+def _timed_tracer(renderer, scene, settings_list):
     images, runs = {}, {i: [] for i in range(len(settings_list))}
-    for i, (_, _, settings) in enumerate(settings_list):  # compile outside the timed runs
-        images[i] = renderer.render(exported.scene, settings).image
+    for i, (_, _, settings) in enumerate(settings_list):   # compile outside the timed runs
+        images[i] = renderer.render(scene, settings).image
     for _ in range(TRACER_REPEATS):                         # interleaved: load hits every setting alike
         for i, (_, _, settings) in enumerate(settings_list):
-            runs[i].append(renderer.render(exported.scene, settings).stats)
+            runs[i].append(renderer.render(scene, settings).stats)
+    times = [{"wall_s": statistics.median(s["render_ms"] for s in runs[i]) / 1e3,
+              "cpu_s": statistics.median(s["cpu_ms"] for s in runs[i]) / 1e3, "rays": runs[i][0]["rays"]}
+             for i in range(len(settings_list))]
+    return images, times
+
+
+def measure_scene(name: str, bpy, bu, log) -> dict:
+    from tracer import Renderer, with_settings
+    from tracer.reference import SINGULAR_ALPHA2, render_reference
+
+    scene = _open(bpy, bu, name)
+    exported = _export(bpy)
+    defaults = exported.settings
+    tracer_scene = exported.scene
+    tints = metal_tints(bpy)
+    _cycles_setup(scene, defaults.max_depth)
+    renderer = Renderer()
+
+    # The .blend as it is (coarse meshes, the world lighting rough glossy lobes), for the budget: cached.
+    blend_cache = RESULTS / f"speed_vs_accuracy_{name}_blend_cycles.npz"
+    if blend_cache.exists() and np.load(blend_cache)["image"].shape[1] == WIDTH:
+        as_blend = np.load(blend_cache)["image"]
+    else:
+        as_blend, wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
+        np.savez_compressed(blend_cache, image=as_blend.astype(np.float32), wall_s=wall, samples=CONVERGED_SAMPLES,
+                            variant="the .blend as it is", blender=bpy.app.version_string)
+    refine_spheres(bpy)
+    fine_full_world, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
+    whitted_world(scene)
+    cache = RESULTS / f"speed_vs_accuracy_{name}_cycles.npz"
+    cached = np.load(cache) if cache.exists() else None
+    if (cached is not None and cached["image"].shape[1] == WIDTH and "variant" in cached
+            and str(cached["variant"]) == TRUTH_VARIANT and int(cached["samples"]) == CONVERGED_SAMPLES):
+        physical, physical_wall = cached["image"], float(cached["wall_s"])
+    else:
+        log(f"  {name}: converged Cycles, {CONVERGED_SAMPLES} samples")
+        physical, physical_wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
+        np.savez_compressed(cache, image=physical.astype(np.float32), wall_s=physical_wall,
+                            samples=CONVERGED_SAMPLES, variant=TRUTH_VARIANT, blender=bpy.app.version_string)
+    truth_budget, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
+
+    # Model truth, small.
+    model_settings = with_settings(defaults, width=MODEL_WIDTH, height=round(MODEL_WIDTH * defaults.height / defaults.width))
+    start = time.perf_counter()
+    model = render_reference(tracer_scene, with_settings(model_settings, **MODEL_TRUTH)).image
+    model_truth_s = time.perf_counter() - start
+    log(f"  {name}: model truth {model_truth_s:.1f} s")
+
+    settings_list = _settings_list(defaults)
+    images, times = _timed_tracer(renderer, tracer_scene, settings_list)
+    small_list = [(f, v, with_settings(s, width=model_settings.width, height=model_settings.height))
+                  for f, v, s in settings_list]
+    small_images, small_times = _timed_tracer(renderer, tracer_scene, small_list)
     tracer_points = []
     for i, (field, value, settings) in enumerate(settings_list):
-        tracer_points.append({
-            "sweep": field, "value": value, "wall_s": statistics.median(s["render_ms"] for s in runs[i]) / 1e3,
-            "cpu_s": statistics.median(s["cpu_ms"] for s in runs[i]) / 1e3, "rays": runs[i][0]["rays"],
-            "error": relative_mse(images[i], converged), "error_model": relative_mse(images[i], model_truth)})
+        e = errors(images[i], physical=physical)
+        m = errors(small_images[i], model=model)
+        tracer_points.append({"sweep": field, "value": value, **times[i], **e, **m,
+                              "model_wall_s": small_times[i]["wall_s"], "model_cpu_s": small_times[i]["cpu_s"],
+                              "settings": {k: getattr(settings, k) for k in ("spp", "max_depth", "min_contribution",
+                                                                             "shadow_samples", "specular")}})
 
+    # Cycles' curve; a tracer-defaults run beside every Cycles run.
+    cycles_runs = {s: [] for s in CYCLES_SAMPLES}
+    paired = []
+    for repeat in range(CYCLES_REPEATS):
+        for samples in CYCLES_SAMPLES:
+            if repeat and samples > 64:
+                continue
+            image, wall, cpu = _cycles(bpy, bu, scene, samples)
+            stats = renderer.render(tracer_scene, defaults).stats
+            cycles_runs[samples].append((image, wall, cpu))
+            paired.append({"samples": samples, "cycles_wall_s": wall, "cycles_cpu_s": cpu,
+                           "tracer_wall_s": stats["render_ms"] / 1e3, "tracer_cpu_s": stats["cpu_ms"] / 1e3})
     cycles_points = []
-    for samples in CYCLES_SAMPLES:
-        image, wall, cpu = _cycles(bpy, bu, scene, samples)
-        cycles_points.append({"samples": samples, "wall_s": wall, "cpu_s": cpu, "error": relative_mse(image, converged)})
+    for samples, runs in cycles_runs.items():
+        cycles_points.append({"samples": samples, "wall_s": statistics.median(r[1] for r in runs),
+                              "cpu_s": statistics.median(r[2] for r in runs), **errors(runs[0][0], physical=physical)})
+    log(f"  {name}: Cycles curve done")
 
-    front = _pareto(tracer_points, "error")
+    budget_result = budget(name, bpy, bu, scene, renderer, tracer_scene, defaults, physical, truth_budget, as_blend,
+                           fine_full_world, images[0], tints, SINGULAR_ALPHA2)
+
+    fronts = {key: _pareto(tracer_points, key) for key in ("error", "flip")}
+    fronts.update({key: _pareto(tracer_points, key, "model_wall_s") for key in ("error_model", "flip_model")})
     default = tracer_points[0]
-    # Where the defaults' error comes from: its worst pixels' share, and the worst pixel itself.
-    per_pixel = ((images[0][..., :3] - converged[..., :3]) ** 2 / (converged[..., :3] ** 2 + 0.01)).mean(axis=2)
-    ranked = np.sort(per_pixel.ravel())[::-1]
-    worst_y, worst_x = np.unravel_index(int(np.argmax(per_pixel)), per_pixel.shape)
-    # One suspected cause, measured: a highlight from a delta light on a (nearly) perfectly smooth surface.
-    # GGX with alpha clamped at 1e-3 puts it into one or two pixels at ~1e5 times the lobe's mean; Cycles
-    # gives a roughness-0 surface no highlight from a point light at all. Variant: ks = 0 where
-    # roughness < SMOOTH (the mirror and refraction terms stay).
-    smooth = copy.deepcopy(exported.scene)
-    for material in smooth.materials:
-        if material.roughness < SMOOTH:
-            material.ks = 0.0
-    no_highlight = renderer.render(smooth, defaults).image
-    no_highlight_64 = renderer.render(smooth, with_settings(defaults, spp=64)).image
-    budget = {"error_defaults": default["error"],
-              "error_without_smooth_highlights": relative_mse(no_highlight, converged),
-              "error_without_smooth_highlights_64spp": relative_mse(no_highlight_64, converged),
-              "share_of_worst_pixel": float(ranked[0] / ranked.sum()),
-              "share_of_worst_20_pixels": float(ranked[:20].sum() / ranked.sum()),
-              "error_without_worst_20_pixels": float(ranked[20:].sum() / per_pixel.size),
-              "worst_pixel": {"row": int(worst_y), "column": int(worst_x),
-                              "tracer_rgb": images[0][worst_y, worst_x, :3].tolist(),
-                              "cycles_rgb": converged[worst_y, worst_x, :3].tolist()}}
     c16 = next(p for p in cycles_points if p["samples"] == 16)
-    t_equal = _cycles_time_for(default["error"], cycles_points)
+    c64 = next(p for p in cycles_points if p["samples"] == 64)
+    pairs16 = [p for p in paired if p["samples"] == 16]
+    ratio16 = statistics.median(p["cycles_wall_s"] / p["tracer_wall_s"] for p in pairs16)
+    ratio16_cpu = statistics.median(p["cycles_cpu_s"] / p["tracer_cpu_s"] for p in pairs16)
     return {
-        "scene": name, "resolution": list(converged.shape[1::-1]), "spheres": len(exported.scene.spheres),
-        "engine_defaults": {k: getattr(defaults, k) for k in ("spp", "max_depth", "min_contribution",
-                                                               "shadow_samples", "specular", "pixel_filter",
-                                                               "filter_width")},
-        "converged_cycles": {"samples": CONVERGED_SAMPLES, "wall_s": converged_wall, "cache": cache.name},
+        "scene": name, "resolution": list(physical.shape[1::-1]), "model_resolution": [model_settings.width, model_settings.height],
+        "spheres": len(tracer_scene.spheres),
+        "engine_defaults": {k: getattr(defaults, k) for k in ("spp", "max_depth", "min_contribution", "shadow_samples",
+                                                              "specular", "pixel_filter", "filter_width")},
+        "physical_truth": {"samples": CONVERGED_SAMPLES, "variant": TRUTH_VARIANT, "wall_s": physical_wall, "cache": cache.name},
         "model_truth": {**MODEL_TRUTH, "wall_s": model_truth_s},
-        "cycles": cycles_points, "tracer": tracer_points, "pareto_front": front, "defaults_error_budget": budget,
+        "cycles": cycles_points, "tracer": tracer_points, "pareto_front": fronts, "paired_runs": paired,
+        "error_budget": budget_result,
         "defaults_vs_cycles": {
-            "error": default["error"], "cycles_16_error": c16["error"],
+            "error": default["error"], "flip": default["flip"], "wall_s": default["wall_s"], "cpu_s": default["cpu_s"],
+            "cycles_16": {k: c16[k] for k in ("error", "flip", "wall_s", "cpu_s")},
+            "cycles_64": {k: c64[k] for k in ("error", "flip", "wall_s", "cpu_s")},
             "beats_cycles_16_error": default["error"] < c16["error"],
-            "time_ratio_cycles16_over_tracer": c16["wall_s"] / default["wall_s"],
-            "under_1_50_of_cycles16_time": default["wall_s"] < c16["wall_s"] / 50,
-            "equal_quality_speedup": (t_equal / default["wall_s"]) if t_equal else None,
-            "equal_quality_note": ("Cycles time to the tracer's error / the tracer's time" if t_equal else
-                                   "the tracer's error is outside Cycles' curve (above its 1-sample error or "
-                                   "below its 1024-sample error): no crossing"),
+            "beats_cycles_16_flip": default["flip"] < c16["flip"],
+            "cycles16_time_over_tracer_time_paired": {"wall": ratio16, "cpu": ratio16_cpu},
+            "under_1_50_of_cycles16_time": ratio16 > 50,
+            "equal_quality_speedup": {"relative_mse": _speedup(default, cycles_points, "error"),
+                                      "flip": _speedup(default, cycles_points, "flip")},
+            "equal_quality_speedup_on_front": [
+                {"sweep": tracer_points[i]["sweep"], "value": tracer_points[i]["value"],
+                 "error": tracer_points[i]["error"], "wall_s": tracer_points[i]["wall_s"],
+                 **{f"speedup_{t}": v for t, v in _speedup(tracer_points[i], cycles_points, "error").items()}}
+                for i in fronts["error"]],
+            "equal_quality_note": "Cycles' time to the tracer's error / the tracer's time (None: the tracer's "
+                                  "error is outside Cycles' 1..1024-sample range, no crossing)",
         },
     }
 
+
+def budget(name, bpy, bu, scene, renderer, tracer_scene, defaults, physical, truth_budget, as_blend,
+           fine_full_world, defaults_image, tints, singular_alpha2) -> dict:
+    """The bias of the converged tracer against the physical truth, and what each cause adds or removes,
+    one at a time. Cycles variants at BUDGET_SAMPLES (their noise: `cycles_noise`)."""
+    from tracer import with_settings
+    converged_settings = with_settings(defaults, **CONVERGED_TRACER)
+    converged = renderer.render(tracer_scene, converged_settings).image
+    base = relative_mse(converged, physical)
+    out = {"converged_tracer": {**CONVERGED_TRACER, "max_depth": defaults.max_depth},
+           "bias_converged_tracer": base, "flip_converged_tracer": mean_flip(converged, physical),
+           "cycles_noise": relative_mse(truth_budget, physical)}
+    causes = {}
+    causes["tracer noise at the defaults (defaults vs converged tracer)"] = relative_mse(defaults_image, physical) - base
+    causes[".blend's tessellated spheres in Cycles (32x16 UV meshes) and the world lighting rough glossy"] = \
+        relative_mse(converged, as_blend) - relative_mse(converged, truth_budget)
+    causes["world lighting rough glossy lobes in Cycles (fine meshes)"] = \
+        relative_mse(converged, fine_full_world) - relative_mse(converged, truth_budget)
+    singular = copy.deepcopy(tracer_scene)
+    for material in singular.materials:
+        if material.roughness ** 4 <= singular_alpha2:
+            material.roughness = 0.004  # just above Cycles' threshold: the lobe is evaluated (alpha clamped to 1e-3)
+    causes["smooth-surface GGX highlight evaluated (the fixed singular lobe)"] = \
+        relative_mse(renderer.render(singular, converged_settings).image, physical) - base
+    causes["box pixel filter instead of Cycles' Blackman-Harris 1.5 px"] = \
+        relative_mse(renderer.render(tracer_scene, with_settings(converged_settings, pixel_filter="box")).image,
+                     physical) - base
+    causes["max depth 12 instead of Cycles' bounces + 1"] = \
+        relative_mse(renderer.render(tracer_scene, with_settings(converged_settings, max_depth=12)).image,
+                     physical) - base
+    causes["Phong instead of GGX highlights"] = \
+        relative_mse(renderer.render(tracer_scene, with_settings(converged_settings, specular="phong")).image,
+                     physical) - base
+    # The Principled dielectric specular layer (highlight, layering, multiple scattering, glossy
+    # interreflection): switched off on both sides.
+    no_specular_layer(bpy)
+    cycles_plain, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
+    flat = copy.deepcopy(tracer_scene)
+    for material in flat.materials:
+        if material.fresnel == "dielectric" and material.kt == 0.0:
+            material.ks = material.kr = 0.0
+    residual = relative_mse(renderer.render(flat, converged_settings).image, cycles_plain) - out["cycles_noise"]
+    causes["Principled dielectric specular layer vs the tracer's (error left when both drop it: residual below)"] = \
+        base - out["cycles_noise"] - residual
+    out["residual_without_specular_layer"] = residual
+    causes["metals: Cycles' F82-tint vs the tracer's Schlick"] = 0.0
+    out["metal_tints"] = tints
+    out["metal_note"] = ("F82-tint with a white Specular Tint is Schlick exactly (Hoffman's tint term vanishes); "
+                         "every metal here has a white tint, so this term is 0 by construction")
+    out["causes_delta_relative_mse"] = causes
+    out["note"] = ("Each cause: the change of the converged tracer's relative MSE when that cause alone is put back "
+                   "(tessellation, world, singular lobe, filter, depth, Phong) or the part of the bias it explains "
+                   "(specular layer). Deltas are not exactly additive.")
+    return out
+
+
+# ---- chart ----------------------------------------------------------------------------------------
 
 def chart(results: list[dict], path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, len(results), figsize=(5 * len(results), 8.4), squeeze=False)
+    rows = [("error", "wall_s", "relative MSE vs converged Cycles"), ("flip", "wall_s", "mean FLIP vs converged Cycles"),
+            ("error_model", "model_wall_s", "relative MSE vs float64 reference"),
+            ("flip_model", "model_wall_s", "mean FLIP vs float64 reference")]
+    fig, axes = plt.subplots(len(rows), len(results), figsize=(5.2 * len(results), 3.6 * len(rows)), squeeze=False)
     colours = {"defaults": "black", "max_depth": "tab:blue", "min_contribution": "tab:orange", "spp": "tab:green",
-               "shadow_samples": "tab:purple", "specular": "tab:brown"}
+               "shadow_samples": "tab:purple", "specular": "tab:brown", "spp x shadow": "tab:olive"}
     for column, result in enumerate(results):
-        for row, key, truth in ((0, "error", f"Cycles {CONVERGED_SAMPLES} spp"), (1, "error_model", "float64 reference")):
+        for row, (key, time_key, label) in enumerate(rows):
             ax = axes[row][column]
-            if row == 0:
-                cyc = result["cycles"]
-                ax.loglog([p["wall_s"] for p in cyc], [p["error"] for p in cyc], "-o", color="tab:red", ms=3,
-                          label="Cycles 1..1024 spp")
-                for p in cyc:
-                    ax.annotate(str(p["samples"]), (p["wall_s"], p["error"]), fontsize=6, color="tab:red")
             points = result["tracer"]
-            for sweep in colours:
+            if key in ("error", "flip"):
+                cyc = result["cycles"]
+                ax.plot([p["wall_s"] for p in cyc], [p[key] for p in cyc], "-o", color="tab:red", ms=3,
+                        label="Cycles 1..1024 samples")
+                for p in cyc:
+                    ax.annotate(str(p["samples"]), (p["wall_s"], p[key]), fontsize=6, color="tab:red")
+            for sweep, colour in colours.items():
                 chosen = [p for p in points if p["sweep"] == sweep]
                 if chosen:
-                    ax.scatter([p["wall_s"] for p in chosen], [max(p[key], 1e-12) for p in chosen], s=14,
-                               color=colours[sweep], label=f"tracer: {sweep}", zorder=3)
-            if row == 0:  # the error budget's variant, at the defaults' time
-                budget = result["defaults_error_budget"]
-                ax.scatter([points[0]["wall_s"]] * 2, [budget["error_without_smooth_highlights"],
-                                                       budget["error_without_worst_20_pixels"]],
-                           marker="*", s=60, color=["black", "grey"], zorder=4,
-                           label="defaults: no smooth-surface highlights (black), worst 20 px left out (grey)")
-            front = sorted((points[i] for i in _pareto(points, key)), key=lambda p: p["wall_s"])
-            ax.plot([p["wall_s"] for p in front], [max(p[key], 1e-12) for p in front], ":", color="grey",
+                    ax.scatter([p[time_key] for p in chosen], [max(p[key], 1e-9) for p in chosen], s=12 if sweep != "defaults" else 40,
+                               color=colour, marker="o" if sweep != "defaults" else "*", label=f"tracer: {sweep}", zorder=3)
+            front = sorted((points[i] for i in result["pareto_front"][key]), key=lambda p: p[time_key])
+            ax.plot([p[time_key] for p in front], [max(p[key], 1e-9) for p in front], "--", color="grey", lw=1,
                     label="tracer Pareto front")
             ax.set_xscale("log")
             ax.set_yscale("log")
-            ax.set(xlabel="wall time per frame (s)", ylabel=f"relative MSE vs {truth}",
-                   title=f"{result['scene']} ({result['resolution'][0]}x{result['resolution'][1]})")
-            if column == 0:
+            size = result["resolution"] if time_key == "wall_s" else result["model_resolution"]
+            ax.set(xlabel=f"wall time per frame (s), {size[0]}x{size[1]}", ylabel=label, title=result["scene"])
+            ax.grid(True, which="major", lw=0.3)
+            if column == 0 and row in (0, 2):
                 ax.legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
 def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     bpy, bu = _blender()
-    results = [measure_scene(name, bpy, bu) for name in SCENES]
+
+    def log(message):
+        print(message, flush=True)
+    results = [measure_scene(name, bpy, bu, log) for name in SCENES]
     (RESULTS / "speed_vs_accuracy.json").write_text(json.dumps({
-        "note": __doc__, "blender": bpy.app.version_string, "scenes": results,
-        "not_done": ["FLIP (flip-evaluator is not installed)",
-                     "a converged float64 model truth (16 spp here)",
-                     "the causes of the bias left once smooth-surface highlights are removed "
-                     "(suspects: tessellated .blend spheres against analytic ones, Principled layering)",
-                     "choosing the engine defaults on the Pareto front"]}, indent=1) + "\n")
+        "note": __doc__, "blender": bpy.app.version_string, "scenes": results}, indent=1, default=float) + "\n")
     chart(results, RESULTS / "speed_vs_accuracy.png")
     for r in results:
         d = r["defaults_vs_cycles"]
-        print(f"{r['scene']:10} defaults: relMSE {d['error']:.3g} (Cycles 16 spp {d['cycles_16_error']:.3g}), "
-              f"Cycles-16 time / tracer time {d['time_ratio_cycles16_over_tracer']:.1f}, "
+        print(f"{r['scene']:10} defaults: relMSE {d['error']:.3g} FLIP {d['flip']:.3g} (Cycles 16: {d['cycles_16']['error']:.3g}, "
+              f"{d['cycles_16']['flip']:.3g}), Cycles-16 / tracer time {d['cycles16_time_over_tracer_time_paired']}, "
               f"equal-quality speed-up {d['equal_quality_speedup']}")
 
 

@@ -206,3 +206,20 @@ def test_singular_lobe_shows_no_point_light_highlight(compute_renderer, scenes_d
     np.testing.assert_array_equal(images[0.0], black)
     np.testing.assert_array_equal(images[0.003], black)
     assert images[0.01][..., :3].max() > black[..., :3].max() + 0.1
+
+
+def test_layering_takes_the_specular_layers_albedo_from_the_base():
+    """Principled-like layering: the diffuse base keeps 1 - the GGX layer's directional albedo. Smooth and
+    seen head-on that is F0 of the IOR; under a rough layer far less than Fresnel's F(cos_v) is taken at
+    grazing angles (the old 1 - F(cos_v) darkened rough grounds far away against Cycles)."""
+    from tracer.reference import fresnel_dielectric, specular_albedo
+    cos_v = np.linspace(0.02, 1.0, 50)
+    for ior in (1.33, 1.5, 2.0):
+        f0 = ((ior - 1) / (ior + 1)) ** 2
+        smooth = specular_albedo(np.ones(1), np.zeros(1), np.full(1, ior))[0]
+        assert abs(smooth - f0) < 0.01
+        for roughness in (0.0, 0.3, 0.6, 1.0):
+            e = specular_albedo(cos_v, np.full(50, roughness), np.full(50, ior))
+            assert np.all((e >= 0.0) & (e <= 1.0)) and np.all(np.diff(e) <= 1e-12)  # falls toward normal view
+        rough = specular_albedo(np.full(1, 0.05), np.full(1, 0.6), np.full(1, ior))[0]
+        assert rough < 0.6 * fresnel_dielectric(np.full(1, 0.05), np.full(1, ior))[0]
