@@ -22,6 +22,7 @@ uniform vec2 u_cam_shift;         // image-plane offset, same units
 uniform float u_aperture_radius;
 uniform float u_focus_distance;
 uniform float u_filter_table[FILTER_TABLE_SIZE];  // inverse CDF of the 1D pixel filter, pixels
+uniform int u_sentinel_iterations;  // 2; a uniform so that the compiler cannot unroll the sentinel loop
 
 const float PI = 3.14159265358979;
 const float NO_HIT = 3.0e38;
@@ -45,15 +46,18 @@ uint reverse_bits(uint v) {
     return (v >> 16u) | (v << 16u);
 }
 
+// The second Sobol' dimension without a loop: its generator matrix is Pascal's triangle mod 2 (by
+// Lucas' theorem, bit c of the input reaches bit r when c is a subset of r), applied to the reversed
+// index as a subset-sum transform in five shift-xor steps. tracer/sampling.py keeps the textbook loop;
+// the two agree bit for bit (tested). Loops cost here: llvmpipe caps a shader's loop iterations.
 uint sobol_second_dimension(uint index) {
-    uint result = 0u;
-    uint v = 0x80000000u;
-    for (int bit = 0; bit < 32; ++bit) {
-        if ((index & 1u) != 0u) result ^= v;
-        index >>= 1u;
-        v ^= v >> 1u;
-    }
-    return result;
+    uint x = reverse_bits(index);
+    x ^= (x & 0x55555555u) << 1u;
+    x ^= (x & 0x33333333u) << 2u;
+    x ^= (x & 0x0F0F0F0Fu) << 4u;
+    x ^= (x & 0x00FF00FFu) << 8u;
+    x ^= (x & 0x0000FFFFu) << 16u;
+    return x;
 }
 
 float unit_float(uint bits) { return float(bits >> 8u) * (1.0 / 16777216.0); }
@@ -212,11 +216,23 @@ bool occluded(vec3 o, vec3 d, float t_max) {
     return ignored >= 0;
 }
 #else
-// Brute force: every sphere, nearest hit with t > 0 (origins are offset off surfaces, so no epsilon).
+// Brute force: every sphere. The loops take BRUTE_FORCE_UNROLL spheres per iteration because llvmpipe
+// stops a shader's loops after 65,535 iterations in all (see LOOP_LIMIT_SENTINEL below).
+#define BRUTE_FORCE_UNROLL 8
+const int BRUTE_FORCE_BLOCKS = N_SPHERES / BRUTE_FORCE_UNROLL;
+
+// Nearest hit with t > 0 (origins are offset off surfaces, so no epsilon).
 float nearest_hit(vec3 o, vec3 d, out int hit_index) {
     float best = NO_HIT;
     hit_index = -1;
-    for (int i = 0; i < N_SPHERES; ++i) {
+    for (int block = 0; block < BRUTE_FORCE_BLOCKS; ++block) {
+        for (int k = 0; k < BRUTE_FORCE_UNROLL; ++k) {  // a constant count: unrolled by the compiler
+            int i = block * BRUTE_FORCE_UNROLL + k;
+            float t;
+            if (hit_in_range(o, d, i, best, t)) { best = t; hit_index = i; }
+        }
+    }
+    for (int i = BRUTE_FORCE_BLOCKS * BRUTE_FORCE_UNROLL; i < N_SPHERES; ++i) {
         float t;
         if (hit_in_range(o, d, i, best, t)) { best = t; hit_index = i; }
     }
@@ -225,7 +241,15 @@ float nearest_hit(vec3 o, vec3 d, out int hit_index) {
 
 // Shadow rays: every object, transparent or not, blocks the light. Any hit in (0, t_max) will do.
 bool occluded(vec3 o, vec3 d, float t_max) {
-    for (int i = 0; i < N_SPHERES; ++i) {
+    for (int block = 0; block < BRUTE_FORCE_BLOCKS; ++block) {
+        bool blocked = false;
+        for (int k = 0; k < BRUTE_FORCE_UNROLL; ++k) {
+            float t;
+            blocked = blocked || hit_in_range(o, d, block * BRUTE_FORCE_UNROLL + k, t_max, t);
+        }
+        if (blocked) return true;
+    }
+    for (int i = BRUTE_FORCE_BLOCKS * BRUTE_FORCE_UNROLL; i < N_SPHERES; ++i) {
         float t;
         if (hit_in_range(o, d, i, t_max, t)) return true;
     }
@@ -562,6 +586,16 @@ void camera_ray(vec2 film, vec2 lens_sample, out vec3 origin, out vec3 direction
 #endif
 }
 
+// llvmpipe (Mesa's software rasteriser) counts every loop iteration of an invocation against one
+// budget of 65,535 and, once it is spent, leaves every loop after its current iteration: the work is
+// silently cut short. A two-iteration loop at the very end runs only once if the budget is gone; the
+// host sees the flag in the ray count's top bit and reports the render as incomplete.
+uint loop_limit_reached() {
+    int iterations = 0;
+    for (int k = 0; k < u_sentinel_iterations; ++k) ++iterations;
+    return iterations < u_sentinel_iterations ? 0x80000000u : 0u;
+}
+
 uint pixel_seed_of(ivec2 pixel) { return hash_pair(uint(pixel.x), uint(pixel.y)); }
 
 // Linear RGB averaged over the pixel's samples; alpha = fraction of camera samples that hit.
@@ -582,6 +616,6 @@ vec4 render_pixel(ivec2 pixel, out uint rays) {
         sum += trace(origin, direction, seed, uint(s), covered);
         coverage += covered ? 1.0 : 0.0;
     }
-    rays = g_rays;
+    rays = g_rays | loop_limit_reached();
     return vec4(sum, coverage) / float(u_spp);
 }

@@ -26,6 +26,7 @@ from .sampling import filter_table
 from .scene import RenderSettings, Scene
 
 Region = tuple[int, int, int, int]
+LOOP_LIMIT_FLAG = np.uint32(0x80000000)  # set in a pixel's ray count when its loops were cut short
 ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
 
 
@@ -149,6 +150,7 @@ class Renderer:
             "u_aperture_radius": camera.aperture_radius,
             "u_focus_distance": camera.focus_distance,
             "u_filter_table": tuple(filter_table(settings.pixel_filter, settings.filter_width)),
+            "u_sentinel_iterations": 2,
         }
         for name, value in values.items():
             if name in compiled:  # the compiler drops uniforms a specialisation does not use
@@ -229,7 +231,7 @@ class Renderer:
         tiles = [(x, y, min(tile, width - x), min(tile, height - y))
                  for y in range(0, height, tile) for x in range(0, width, tile)]
         image = np.full((height, width, 4), np.nan, dtype=np.float32)  # poison: every pixel gets written
-        ray_total = 0
+        ray_total = truncated = 0
         cancelled = False
         if spec.path == "compute":
             color.bind_to_image(0, read=False, write=True)
@@ -265,7 +267,9 @@ class Renderer:
                 tile_rays = np.frombuffer(framebuffer.read(viewport=(x, y, w, h), components=1, dtype="u4",
                                                            attachment=1), dtype=np.uint32)
                 image[y:y + h, x:x + w] = tile_rgba
-                ray_total += int(tile_rays.sum(dtype=np.uint64))
+                cut_short = tile_rays >= LOOP_LIMIT_FLAG
+                truncated += int(cut_short.sum())
+                ray_total += int((tile_rays & ~LOOP_LIMIT_FLAG).sum(dtype=np.uint64))
                 if progress is not None:
                     progress(done, len(tiles), (x, y, w, h), tile_rgba)
         finally:
@@ -274,6 +278,12 @@ class Renderer:
         if cancelled:  # tiles never rendered come back black and transparent
             for x, y, w, h in tiles[done - 1:]:
                 image[y:y + h, x:x + w] = 0.0
+        if truncated:
+            raise RenderError(
+                f"{truncated} of {width * height} pixels needed more loop iterations than this OpenGL "
+                f"driver allows one pixel ({self.device}: llvmpipe stops after 65,535), so the image "
+                "would be incomplete; lower the samples per pixel, shadow samples or depth, or use the "
+                "BVH (--accel bvh) or a hardware GPU")
         render_ms = (time.perf_counter() - wall_start) * 1000.0
         cpu_ms = (time.process_time() - cpu_start) * 1000.0
         stats = {

@@ -21,15 +21,7 @@ def random_scene(seed: int, count: int) -> Scene:
                  World(background=np.array([0.2, 0.3, 0.5]))).validate()
 
 
-ORDER_DEPENDENT = pytest.mark.xfail(strict=True, reason=(
-    "open: with 2 camera samples, depth 4, and both mirrors and glass among 2000 overlapping spheres, "
-    "brute force itself changes in ~20 of 3072 pixels with the order of the spheres (and the compute and "
-    "fragment paths differ there too); without glass or without mirrors the images are identical. "
-    "'precise' on the intersection does not change it."))
-
-
-@pytest.mark.parametrize("seed, count, spp", [(1, 40, 2), (2, 300, 2), (3, 2000, 1),
-                                              pytest.param(3, 2000, 2, marks=ORDER_DEPENDENT)])
+@pytest.mark.parametrize("seed, count, spp", [(1, 40, 2), (2, 300, 2), (3, 2000, 1), (3, 2000, 2)])
 def test_bvh_image_equals_brute_force(seed, count, spp):
     scene = random_scene(seed, count)
     settings = RenderSettings(width=64, height=48, spp=spp, shadow_samples=2, max_depth=4)
