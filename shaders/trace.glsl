@@ -8,7 +8,10 @@ uniform sampler2D u_lights;       // per light type, see tracer/program.py
 
 uniform ivec2 u_image_size;       // full frame, pixels
 uniform ivec2 u_region_origin;    // top-left of the rendered region in the frame
-uniform int u_spp;
+uniform int u_spp;                // samples in this pass, numbered from u_first_sample
+uniform int u_first_sample;
+uniform bool u_refine_only;       // second pass of adaptive sampling: only pixels marked in the mask
+uniform usampler2D u_refine_mask; // region-sized, non-zero where neighbouring pixels differed
 uniform int u_shadow_samples;
 uniform float u_min_contribution;
 uniform vec3 u_background;
@@ -598,22 +601,27 @@ uint loop_limit_reached() {
 
 uint pixel_seed_of(ivec2 pixel) { return hash_pair(uint(pixel.x), uint(pixel.y)); }
 
-// Linear RGB averaged over the pixel's samples; alpha = fraction of camera samples that hit.
+// Linear RGB averaged over this pass's samples; alpha = fraction of camera samples that hit.
 // `rays` returns the number of rays traced.
 vec4 render_pixel(ivec2 pixel, out uint rays) {
     g_rays = 0u;
+    if (u_refine_only && texelFetch(u_refine_mask, pixel - u_region_origin, 0).r == 0u) {
+        rays = 0u;
+        return vec4(0.0);
+    }
     uint seed = pixel_seed_of(pixel);
     uint film_scramble = hash_pair(seed, 0u);
     uint lens_scramble = hash_pair(seed, 1u);
     vec3 sum = vec3(0.0);
     float coverage = 0.0;
-    for (int s = 0; s < u_spp; ++s) {
-        vec2 u = sobol_2d(uint(s), film_scramble);
+    for (int pass_sample = 0; pass_sample < u_spp; ++pass_sample) {
+        uint s = uint(u_first_sample + pass_sample);
+        vec2 u = sobol_2d(s, film_scramble);
         vec2 film = vec2(pixel) + 0.5 + vec2(filter_offset(u.x), filter_offset(u.y));
         vec3 origin, direction;
-        camera_ray(film, sobol_2d(uint(s), lens_scramble), origin, direction);
+        camera_ray(film, sobol_2d(s, lens_scramble), origin, direction);
         bool covered;
-        sum += trace(origin, direction, seed, uint(s), covered);
+        sum += trace(origin, direction, seed, s, covered);
         coverage += covered ? 1.0 : 0.0;
     }
     rays = g_rays | loop_limit_reached();

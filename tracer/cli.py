@@ -28,6 +28,9 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--specular", choices=("phong", "ggx"))
     render.add_argument("--filter", dest="pixel_filter", choices=("box", "blackman-harris"))
     render.add_argument("--filter-width", type=float, help="pixel filter width in pixels (Blender's filter size)")
+    render.add_argument("--adaptive-spp", type=int,
+                        help="extra samples for pixels that differ from a neighbour after --spp (0: off)")
+    render.add_argument("--adaptive-threshold", type=float, help="contrast that marks a pixel (default 0.05)")
     render.add_argument("--tile-size", type=int)
     render.add_argument("--accel", choices=("auto", "bvh", "none"),
                         help="brute force or a BVH over the spheres (auto: by the measured crossover)")
@@ -59,7 +62,8 @@ def _render(args: argparse.Namespace) -> None:
                              max_depth=args.max_depth, min_contribution=args.min_contribution,
                              shadow_samples=args.shadow_samples, specular=args.specular,
                              pixel_filter=args.pixel_filter, filter_width=args.filter_width,
-                             tile_size=args.tile_size, accel=args.accel)
+                             tile_size=args.tile_size, accel=args.accel, adaptive_spp=args.adaptive_spp,
+                             adaptive_threshold=args.adaptive_threshold)
     if args.reference:
         from .reference import render_reference
         result = render_reference(scene, settings)

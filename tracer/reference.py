@@ -14,7 +14,7 @@ import numpy as np
 
 from . import sampling
 from .program import ordered_lights
-from .renderer import RenderResult
+from .renderer import RenderResult, differs_from_neighbours
 from .scene import AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
 
 FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR, FRESNEL_NONE = 0, 1, 2
@@ -332,15 +332,24 @@ class ReferenceRenderer:
         py, px = np.mgrid[y0:y0 + height, x0:x0 + width]
         px, py = px.ravel().astype(np.float64), py.ravel().astype(np.float64)
         seeds = sampling.pixel_seed(px.astype(np.int64), py.astype(np.int64))
-        radiance = np.zeros((len(px), 3))
-        coverage = np.zeros(len(px))
         pixel = np.arange(len(px))
         cpu_start, start = time.process_time(), time.perf_counter()
-        for sample in range(settings.spp):
-            o, d = self._camera_rays(px, py, seeds, sample)
-            self._trace(o, d, np.ones((len(px), 3)), 1, np.ones(len(px), dtype=np.uint32), pixel, seeds,
-                        sample, radiance, coverage)
-        image = np.concatenate([radiance, coverage[:, None]], axis=1) / settings.spp
+
+        def samples(first: int, count: int, where: np.ndarray) -> np.ndarray:
+            """Sum of RGB and coverage over samples first..first+count-1 of the pixels `where`."""
+            radiance, coverage = np.zeros((len(px), 3)), np.zeros(len(px))
+            for sample in range(first, first + count):
+                o, d = self._camera_rays(px[where], py[where], seeds[where], sample)
+                self._trace(o, d, np.ones((len(o), 3)), 1, np.ones(len(o), dtype=np.uint32), pixel[where],
+                            seeds, sample, radiance, coverage)
+            return np.concatenate([radiance, coverage[:, None]], axis=1)
+
+        image = samples(0, settings.spp, pixel) / settings.spp
+        if settings.adaptive_spp > 0:  # Whitted's adaptive supersampling, as the GPU renderer does it
+            marked = differs_from_neighbours(image.reshape(height, width, 4), settings.adaptive_threshold).ravel()
+            extra = samples(settings.spp, settings.adaptive_spp, pixel[marked])
+            total = settings.spp + settings.adaptive_spp
+            image[marked] = (image[marked] * settings.spp + extra[marked]) / total
         render_ms = (time.perf_counter() - start) * 1000.0
         stats = {"width": width, "height": height, "spp": settings.spp, "max_depth": settings.max_depth,
                  "min_contribution": settings.min_contribution, "shadow_samples": settings.shadow_samples,

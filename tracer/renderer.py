@@ -27,6 +27,7 @@ from .scene import RenderSettings, Scene
 
 Region = tuple[int, int, int, int]
 LOOP_LIMIT_FLAG = np.uint32(0x80000000)  # set in a pixel's ray count when its loops were cut short
+MASK_UNIT = 5                            # texture unit of adaptive sampling's refine mask
 ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
 
 
@@ -151,11 +152,14 @@ class Renderer:
             "u_focus_distance": camera.focus_distance,
             "u_filter_table": tuple(filter_table(settings.pixel_filter, settings.filter_width)),
             "u_sentinel_iterations": 2,
+            "u_first_sample": 0,
+            "u_refine_only": False,
         }
         for name, value in values.items():
             if name in compiled:  # the compiler drops uniforms a specialisation does not use
                 compiled[name].value = value
-        units = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4}
+        units = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
+                 "u_refine_mask": MASK_UNIT}
         for name, unit in units.items():
             if name in compiled:
                 compiled[name].value = unit
@@ -256,27 +260,52 @@ class Renderer:
             self.ctx.finish()
             compile_ms += (time.perf_counter() - start) * 1000.0
         cpu_start, wall_start = time.process_time(), time.perf_counter()
-        try:
-            for done, (x, y, w, h) in enumerate(tiles, start=1):
+        mask = self.ctx.texture((width, height), 1, dtype="u1")  # adaptive sampling's second pass
+        mask.use(MASK_UNIT)
+        done = 0
+
+        def run_pass(pass_tiles, first_sample: int, samples: int, total: int) -> bool:
+            """Render `pass_tiles` with `samples` samples from `first_sample` into `image`; False if cancelled."""
+            nonlocal done, ray_total, truncated
+            compiled["u_first_sample"].value = first_sample
+            compiled["u_spp"].value = samples
+            for x, y, w, h in pass_tiles:
                 if should_cancel is not None and should_cancel():
-                    cancelled = True
-                    break
+                    return False
                 dispatch(x, y, w, h)
                 tile_rgba = np.frombuffer(framebuffer.read(viewport=(x, y, w, h), components=4, dtype="f4",
                                                            attachment=0), dtype=np.float32).reshape(h, w, 4)
                 tile_rays = np.frombuffer(framebuffer.read(viewport=(x, y, w, h), components=1, dtype="u4",
-                                                           attachment=1), dtype=np.uint32)
-                image[y:y + h, x:x + w] = tile_rgba
-                cut_short = tile_rays >= LOOP_LIMIT_FLAG
-                truncated += int(cut_short.sum())
+                                                           attachment=1), dtype=np.uint32).reshape(h, w)
+                truncated += int((tile_rays >= LOOP_LIMIT_FLAG).sum())
                 ray_total += int((tile_rays & ~LOOP_LIMIT_FLAG).sum(dtype=np.uint64))
+                if first_sample == 0:
+                    image[y:y + h, x:x + w] = tile_rgba
+                else:  # a sample-weighted average with the first pass, where the mask asked for more
+                    refined = marked[y:y + h, x:x + w, None]
+                    blended = (image[y:y + h, x:x + w] * settings.spp + tile_rgba * samples) / (settings.spp + samples)
+                    image[y:y + h, x:x + w] = np.where(refined, blended, image[y:y + h, x:x + w])
+                done += 1
                 if progress is not None:
-                    progress(done, len(tiles), (x, y, w, h), tile_rgba)
+                    progress(done, total, (x, y, w, h), image[y:y + h, x:x + w].copy())
+            return True
+
+        try:
+            adaptive = settings.adaptive_spp > 0
+            cancelled = not run_pass(tiles, 0, settings.spp, 2 * len(tiles) if adaptive else len(tiles))
+            if adaptive and not cancelled:
+                marked = differs_from_neighbours(image, settings.adaptive_threshold)
+                mask.write(np.ascontiguousarray(marked, dtype=np.uint8).tobytes())
+                compiled["u_refine_only"].value = True
+                refine = [t for t in tiles if marked[t[1]:t[1] + t[3], t[0]:t[0] + t[2]].any()]
+                cancelled = not run_pass(refine, settings.spp, settings.adaptive_spp, len(tiles) + len(refine))
+                compiled["u_refine_only"].value = False
         finally:
+            mask.release()
             if spec.path == "fragment":
                 vao.release()
-        if cancelled:  # tiles never rendered come back black and transparent
-            for x, y, w, h in tiles[done - 1:]:
+        if cancelled and done < len(tiles):  # tiles never rendered come back black and transparent
+            for x, y, w, h in tiles[done:]:
                 image[y:y + h, x:x + w] = 0.0
         if truncated:
             raise RenderError(
@@ -293,8 +322,25 @@ class Renderer:
             "path": spec.path, "device": self.device, "compile_ms": round(compile_ms, 3),
             "render_ms": round(render_ms, 3), "cpu_ms": round(cpu_ms, 3), "rays": ray_total,
             "rays_per_s": round(ray_total / max(render_ms / 1000.0, 1e-9), 1), "tiles": len(tiles),
+            "adaptive_spp": settings.adaptive_spp,
         }
         return RenderResult(image=image, stats=stats, cancelled=cancelled)
+
+
+def differs_from_neighbours(image: np.ndarray, threshold: float) -> np.ndarray:
+    """Pixels whose RGBA differs from a 4-neighbour's by more than `threshold` in contrast
+    |a - b| / (a + b) (worst channel): where Whitted's adaptive supersampling adds samples."""
+    marked = np.zeros(image.shape[:2], dtype=bool)
+    for axis in (0, 1):
+        a = np.take(image, np.arange(image.shape[axis] - 1), axis=axis)
+        b = np.take(image, np.arange(1, image.shape[axis]), axis=axis)
+        contrast = (np.abs(a - b) / (np.abs(a) + np.abs(b) + 1e-6)).max(axis=2) > threshold
+        lead = [slice(None)] * 2
+        lead[axis] = slice(0, -1)
+        marked[tuple(lead)] |= contrast
+        lead[axis] = slice(1, None)
+        marked[tuple(lead)] |= contrast
+    return marked
 
 
 _shared: Renderer | None = None

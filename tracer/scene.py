@@ -283,7 +283,10 @@ class RenderSettings:
     """How to render. ``max_depth`` counts ray segments (1: camera rays only, no reflections);
     a reflected or refracted ray is traced only while its weight is >= ``min_contribution`` (0: always).
     ``region`` = (x, y, width, height) from the top-left renders a crop of the frame. ``accel`` picks
-    brute force or a BVH over the spheres ('auto': the BVH from a measured sphere count on)."""
+    brute force or a BVH over the spheres ('auto': the BVH from a measured sphere count on).
+    Adaptive supersampling (Whitted's answer to aliasing): when ``adaptive_spp`` > 0, pixels whose colour
+    or coverage after the first ``spp`` samples differs from a 4-neighbour's by more than
+    ``adaptive_threshold`` (|a - b| / (a + b), worst channel) get ``adaptive_spp`` more samples."""
     width: int = 640
     height: int = 480
     spp: int = 1
@@ -296,6 +299,8 @@ class RenderSettings:
     tile_size: int = 128
     region: tuple[int, int, int, int] | None = None
     accel: Literal["auto", "bvh", "none"] = "auto"
+    adaptive_spp: int = 0
+    adaptive_threshold: float = 0.05
 
     def validate(self) -> None:
         for name, low in (("width", 1), ("height", 1), ("spp", 1), ("max_depth", 1), ("shadow_samples", 1),
@@ -311,6 +316,10 @@ class RenderSettings:
         if self.pixel_filter not in ("box", "blackman-harris"):
             raise SceneError(f"render.pixel_filter: 'box' or 'blackman-harris', got {self.pixel_filter!r}")
         self.filter_width = _num(self.filter_width, "render.filter_width", 0.0, 16.0, low_open=True)
+        if not isinstance(self.adaptive_spp, (int, np.integer)) or isinstance(self.adaptive_spp, bool) \
+                or self.adaptive_spp < 0:
+            raise SceneError(f"render.adaptive_spp: must be an integer >= 0, got {self.adaptive_spp!r}")
+        self.adaptive_threshold = _num(self.adaptive_threshold, "render.adaptive_threshold", 0.0)
         if self.accel not in ("auto", "bvh", "none"):
             raise SceneError(f"render.accel: 'auto', 'bvh' or 'none', got {self.accel!r}")
         if self.region is not None:

@@ -223,3 +223,27 @@ def test_layering_takes_the_specular_layers_albedo_from_the_base():
             assert np.all((e >= 0.0) & (e <= 1.0)) and np.all(np.diff(e) <= 1e-12)  # falls toward normal view
         rough = specular_albedo(np.full(1, 0.05), np.full(1, 0.6), np.full(1, ior))[0]
         assert rough < 0.6 * fresnel_dielectric(np.full(1, 0.05), np.full(1, ior))[0]
+
+
+def test_adaptive_sampling_adds_samples_only_where_neighbours_differ(compute_renderer, scenes_dir):
+    """Unmarked pixels are the plain `spp` render bit for bit; marked ones equal a render with
+    spp + adaptive_spp samples (the same sample sequence, averaged in two parts)."""
+    from tracer.renderer import differs_from_neighbours
+    scene, settings = load(scenes_dir, "whitted", width=64, height=48, spp=2, shadow_samples=1)
+    base = compute_renderer.render(scene, settings)
+    dense = compute_renderer.render(scene, with_settings(settings, spp=8))
+    adaptive = compute_renderer.render(scene, with_settings(settings, adaptive_spp=6, adaptive_threshold=0.05))
+    marked = differs_from_neighbours(base.image, 0.05)
+    assert 0.02 < marked.mean() < 0.6  # edges, not everything
+    np.testing.assert_array_equal(adaptive.image[~marked], base.image[~marked])
+    np.testing.assert_allclose(adaptive.image[marked], dense.image[marked], rtol=1e-5, atol=1e-6)
+    assert base.stats["rays"] < adaptive.stats["rays"] < dense.stats["rays"]
+
+
+def test_adaptive_sampling_matches_the_reference(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "area_light", width=48, height=36, spp=1, shadow_samples=2,
+                           adaptive_spp=3)
+    gpu = compute_renderer.render(scene, settings)
+    reference = render_reference(scene, settings)
+    assert (relative_error(gpu.image, reference.image) > 1e-3).mean() <= 0.01
+    assert abs(gpu.stats["rays"] - reference.stats["rays"]) <= 0.01 * reference.stats["rays"]
