@@ -266,6 +266,7 @@ def render_settings(scene, width: int, height: int) -> "tracer.RenderSettings":
         min_contribution=float(props.min_contribution), shadow_samples=int(props.shadow_samples),
         specular=props.specular_model.lower(), pixel_filter=props.pixel_filter.lower().replace("_", "-"),
         filter_width=max(float(render.filter_size), 0.01), tile_size=int(props.tile_size),
+        adaptive_spp=int(props.adaptive_samples), adaptive_threshold=float(props.adaptive_threshold),
         region=border_region(render, width, height))
 
 

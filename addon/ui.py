@@ -52,6 +52,10 @@ class WHITTED_GL_PT_settings(bpy.types.Panel):
         props = context.scene.whitted_gl
         column = layout.column()
         column.prop(props, "samples")
+        column.prop(props, "adaptive_samples")
+        row = column.row()
+        row.active = props.adaptive_samples > 0
+        row.prop(props, "adaptive_threshold")
         column.prop(props, "max_depth")
         column.prop(props, "min_contribution")
         column.prop(props, "shadow_samples")

@@ -208,8 +208,23 @@ def test_panels_and_settings():
         assert "WHITTED_GL" in panel.COMPAT_ENGINES, name
     assert "WHITTED_GL" in bpy.types.WHITTED_GL_PT_settings.COMPAT_ENGINES
     settings = bpy.types.Scene.bl_rna.properties["whitted_gl"].fixed_type
-    for prop in ("max_depth", "min_contribution", "samples", "shadow_samples", "specular_model", "tile_size"):
+    for prop in ("max_depth", "min_contribution", "samples", "adaptive_samples", "adaptive_threshold",
+                 "shadow_samples", "specular_model", "tile_size"):
         assert prop in settings.properties and settings.properties[prop].is_animatable, prop
+
+
+def test_panel_settings_reach_the_tracer():
+    from addon.export import render_settings
+    scene = bpy.context.scene
+    props = scene.whitted_gl
+    saved = (props.samples, props.adaptive_samples, props.adaptive_threshold, props.max_depth)
+    try:
+        props.samples, props.adaptive_samples, props.adaptive_threshold, props.max_depth = 3, 12, 0.2, 7
+        settings = render_settings(scene, 40, 30)
+        assert (settings.spp, settings.adaptive_spp, settings.max_depth) == (3, 12, 7)
+        assert abs(settings.adaptive_threshold - 0.2) < 1e-6
+    finally:
+        props.samples, props.adaptive_samples, props.adaptive_threshold, props.max_depth = saved
 
 
 def test_unregister_removes_the_engine_and_panels():
