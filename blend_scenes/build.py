@@ -173,7 +173,9 @@ def _look_rotation(position, target):
     return (Vector(target) - Vector(position)).to_track_quat("-Z", "Y").to_euler()
 
 
-def make_material(name: str, spec: dict):
+def node_material(name: str, shader_type: str):
+    """A new material whose node tree is one `shader_type` node feeding the Material Output;
+    returns the material, the shader node and the output node."""
     import bpy
     material = bpy.data.materials.new(name)
     if bpy.app.version < (5, 0, 0):
@@ -182,12 +184,18 @@ def make_material(name: str, spec: dict):
     for node in list(tree.nodes):
         tree.nodes.remove(node)
     output = tree.nodes.new("ShaderNodeOutputMaterial")
+    shader = tree.nodes.new(shader_type)
+    tree.links.new(shader.outputs[0], output.inputs["Surface"])
+    return material, shader, output
+
+
+def make_material(name: str, spec: dict):
     if spec["kind"] == "diffuse":
-        shader = tree.nodes.new("ShaderNodeBsdfDiffuse")
+        material, shader, _ = node_material(name, "ShaderNodeBsdfDiffuse")
         shader.inputs["Color"].default_value = (*spec["base"], 1.0)
         shader.inputs["Roughness"].default_value = 0.0
     else:
-        shader = tree.nodes.new("ShaderNodeBsdfPrincipled")
+        material, shader, _ = node_material(name, "ShaderNodeBsdfPrincipled")
         inputs = shader.inputs
         inputs["Base Color"].default_value = (*spec["base"], 1.0)
         inputs["Metallic"].default_value = spec.get("metallic", 0.0)
@@ -197,7 +205,6 @@ def make_material(name: str, spec: dict):
         inputs["Specular IOR Level"].default_value = spec.get("specular", 0.5)
         inputs["Emission Color"].default_value = (*spec.get("emission", (0.0, 0.0, 0.0)), 1.0)
         inputs["Emission Strength"].default_value = spec.get("emission_strength", 0.0)
-    tree.links.new(shader.outputs[0], output.inputs["Surface"])
     material.diffuse_color = (*spec["base"], 1.0)
     return material
 

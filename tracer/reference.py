@@ -30,16 +30,6 @@ def _normalize(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
-def _basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Duff et al. 2017 orthonormal basis around unit vectors n (rows)."""
-    s = np.where(n[:, 2] >= 0.0, 1.0, -1.0)
-    a = -1.0 / (s + n[:, 2])
-    c = n[:, 0] * n[:, 1] * a
-    t = np.stack([1.0 + s * n[:, 0] ** 2 * a, s * c, -s * n[:, 0]], axis=1)
-    b = np.stack([c, s + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
-    return t, b
-
-
 def _smoothstep(x: np.ndarray) -> np.ndarray:
     t = np.clip(x, 0.0, 1.0)
     return t * t * (3.0 - 2.0 * t)
@@ -213,7 +203,7 @@ class ReferenceRenderer:
                     to_sun = np.broadcast_to(-light.direction, p.shape)
                     l = to_sun
                     if sized:
-                        t, b = _basis(to_sun)
+                        t, b = sampling.orthonormal_basis(to_sun)
                         dx, dy = sampling.concentric_disk(*u)
                         spread = math.tan(math.radians(light.angle_deg) / 2)
                         l = _normalize(to_sun + (dx * spread)[:, None] * t + (dy * spread)[:, None] * b)
@@ -228,7 +218,7 @@ class ReferenceRenderer:
                              + (ly * light.size[1])[:, None] * light.axis_v())
                     elif sized:
                         axis = _normalize(p - light.position)
-                        t, b = _basis(axis)
+                        t, b = sampling.orthonormal_basis(axis)
                         dx, dy = sampling.concentric_disk(*u)
                         q = light.position + (dx * light.radius)[:, None] * t + (dy * light.radius)[:, None] * b
                     else:

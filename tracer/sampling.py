@@ -105,3 +105,14 @@ def filter_offset(table: np.ndarray, u: np.ndarray) -> np.ndarray:
     i = np.minimum(position.astype(np.int64), FILTER_TABLE_SIZE - 2)
     f = position - i
     return table[i] * (1 - f) + table[i + 1] * f
+
+
+def orthonormal_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors completing unit vectors n (rows) to right-handed frames, as the shader's
+    orthonormal_basis (Duff et al. 2017)."""
+    s = np.where(n[:, 2] >= 0.0, 1.0, -1.0)
+    a = -1.0 / (s + n[:, 2])
+    b = n[:, 0] * n[:, 1] * a
+    t = np.stack([1.0 + s * n[:, 0] ** 2 * a, s * b, -s * n[:, 0]], axis=1)
+    bitangent = np.stack([b, s + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
+    return t, bitangent

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+from .sampling import orthonormal_basis
 from .scene import Camera, Material, PointLight, RenderSettings, Scene, Spheres, World
 
 FLOOR_NOTE = "the SPD floor polygon is left out (the tracer models spheres only)"
@@ -26,16 +27,6 @@ def _child_directions() -> np.ndarray:
     return np.array(ring + above)
 
 
-def _frames(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Orthonormal x, y axes around unit vectors z (rows); Duff et al. 2017."""
-    s = np.where(z[:, 2] >= 0.0, 1.0, -1.0)
-    a = -1.0 / (s + z[:, 2])
-    b = z[:, 0] * z[:, 1] * a
-    x = np.stack([1.0 + s * z[:, 0] ** 2 * a, s * b, -s * z[:, 0]], axis=1)
-    y = np.stack([b, s + z[:, 1] ** 2 * a, -z[:, 1]], axis=1)
-    return x, y
-
-
 def sphereflake(level: int) -> tuple[Scene, RenderSettings]:
     if not 0 <= level <= 7:
         raise ValueError(f"sphereflake level must be 0..7, got {level}")
@@ -44,7 +35,7 @@ def sphereflake(level: int) -> tuple[Scene, RenderSettings]:
     axes = np.array([[0.0, 0.0, 1.0]])
     for _ in range(level):
         parent_c, parent_r = centers[-1], radii[-1]
-        x, y = _frames(axes)
+        x, y = orthonormal_basis(axes)
         world = (local[None, :, 0, None] * x[:, None] + local[None, :, 1, None] * y[:, None]
                  + local[None, :, 2, None] * axes[:, None])                      # (parents, 9, 3)
         child_r = parent_r / 3.0

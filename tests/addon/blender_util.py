@@ -12,6 +12,8 @@ import numpy as np
 import bpy
 from mathutils import Vector
 
+from blend_scenes.build import node_material
+
 ROOT = Path(__file__).resolve().parents[2]
 BLEND_SCENES = ROOT / "blend_scenes"
 
@@ -66,17 +68,9 @@ def add_sphere(scene, centre, radius, material=None, name="Sphere", segments=32,
 
 
 def diffuse_material(name="diffuse", colour=(0.8, 0.8, 0.8)):
-    material = bpy.data.materials.new(name)
-    if bpy.app.version < (5, 0, 0):
-        material.use_nodes = True
-    tree = material.node_tree
-    for node in list(tree.nodes):
-        tree.nodes.remove(node)
-    output = tree.nodes.new("ShaderNodeOutputMaterial")
-    shader = tree.nodes.new("ShaderNodeBsdfDiffuse")
+    material, shader, _ = node_material(name, "ShaderNodeBsdfDiffuse")
     shader.inputs["Color"].default_value = (*colour, 1.0)
     shader.inputs["Roughness"].default_value = 0.0
-    tree.links.new(shader.outputs[0], output.inputs["Surface"])
     return material
 
 
@@ -98,19 +92,21 @@ def set_resolution(scene, width, height):
     scene.render.resolution_percentage = 100
 
 
-def use_cycles_direct_only(scene, samples: int) -> None:
-    """Cycles with only direct light: no bounces, no denoising, CPU, fixed seed."""
+def use_cycles_whitted(scene, max_depth: int, samples: int | None = None) -> None:
+    """Cycles with light paths matched to Whitted transport: no diffuse bounces, glossy and transmission
+    bounces = max_depth - 1 (1: direct light only), caustics off, no denoising, CPU, fixed seed."""
     scene.render.engine = "CYCLES"
     cycles = scene.cycles
     cycles.device = "CPU"
-    cycles.samples = samples
+    if samples is not None:
+        cycles.samples = samples
     cycles.use_adaptive_sampling = False
     cycles.use_denoising = False
-    cycles.max_bounces = 0
     cycles.diffuse_bounces = 0
-    cycles.glossy_bounces = 0
-    cycles.transmission_bounces = 0
+    cycles.max_bounces = cycles.glossy_bounces = cycles.transmission_bounces = max_depth - 1
     cycles.transparent_max_bounces = 0
+    cycles.volume_bounces = 0
+    cycles.caustics_reflective = cycles.caustics_refractive = False
     cycles.seed = 1
     scene.render.threads_mode = "AUTO"
 

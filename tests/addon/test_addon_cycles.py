@@ -61,7 +61,7 @@ def lit_scene(kind, shape=None, scale=None):
 ])
 def test_brightness_matches_cycles(kind, shape, scale):
     scene = lit_scene(kind, shape, scale)
-    bu.use_cycles_direct_only(scene, CYCLES_SAMPLES)
+    bu.use_cycles_whitted(scene, max_depth=1, samples=CYCLES_SAMPLES)
     cycles = bu.render(scene)
     scene.render.engine = "WHITTED_GL"
     scene.whitted_gl.samples = 16

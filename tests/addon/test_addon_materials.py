@@ -6,20 +6,13 @@ import pytest
 import bpy
 
 from addon import materials
+from blend_scenes import build
 
 
 def node_material(kind, **inputs):
-    material = bpy.data.materials.new(kind)
-    if bpy.app.version < (5, 0, 0):
-        material.use_nodes = True
-    tree = material.node_tree
-    for node in list(tree.nodes):
-        tree.nodes.remove(node)
-    output = tree.nodes.new("ShaderNodeOutputMaterial")
-    shader = tree.nodes.new(kind)
+    material, shader, output = build.node_material(kind, kind)
     for name, value in inputs.items():
         shader.inputs[name.replace("_", " ")].default_value = value
-    tree.links.new(shader.outputs[0], output.inputs["Surface"])
     return material, shader, output
 
 

@@ -123,7 +123,7 @@ def test_blenders_own_renders_before_and_after():
     np.testing.assert_allclose(wb_second, wb_first, atol=1e-6)
     image, reference = ours(scene)
     np.testing.assert_allclose(image[..., :3], reference[..., :3], atol=1e-6)
-    bu.use_cycles_direct_only(scene, 4)
+    bu.use_cycles_whitted(scene, max_depth=1, samples=4)
     scene.render.resolution_percentage = 10
     cycles_first = bu.render(scene)
     image, reference = ours(scene)

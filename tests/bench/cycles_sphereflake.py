@@ -74,21 +74,6 @@ def _blender():
     return bpy, blender_util
 
 
-def cycles_setup(scene, max_depth: int) -> None:
-    scene.render.engine = "CYCLES"
-    c = scene.cycles
-    c.device = "CPU"
-    c.use_adaptive_sampling = False
-    c.use_denoising = False
-    c.diffuse_bounces = 0
-    c.max_bounces = c.glossy_bounces = c.transmission_bounces = max_depth - 1
-    c.transparent_max_bounces = 0
-    c.volume_bounces = 0
-    c.caustics_reflective = c.caustics_refractive = False
-    c.seed = 1
-    scene.render.threads_mode = "AUTO"
-
-
 def _timed(bpy, bu, scene) -> tuple[np.ndarray, float, float]:
     wall, cpu = time.perf_counter(), time.process_time()
     bpy.ops.render.render()
@@ -133,7 +118,7 @@ def measure() -> dict:
         return image, wall, cpu, stats
 
     def cycles_run(samples: int):
-        cycles_setup(scene, max_depth)
+        bu.use_cycles_whitted(scene, max_depth)
         scene.cycles.samples = samples
         return _timed(bpy, bu, scene)
 

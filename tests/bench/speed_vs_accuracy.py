@@ -224,20 +224,6 @@ def metal_tints(bpy) -> list:
     return tints
 
 
-def _cycles_setup(scene, max_depth: int) -> None:
-    scene.render.engine = "CYCLES"
-    c = scene.cycles
-    c.device = "CPU"
-    c.use_adaptive_sampling = False
-    c.use_denoising = False
-    c.max_bounces = c.glossy_bounces = c.transmission_bounces = max_depth - 1
-    c.diffuse_bounces = 0
-    c.transparent_max_bounces = 0
-    c.caustics_reflective = c.caustics_refractive = False
-    c.seed = 1
-    scene.render.threads_mode = "AUTO"
-
-
 def _cycles(bpy, bu, scene, samples: int) -> tuple[np.ndarray, float, float]:
     scene.cycles.samples = samples
     wall, cpu = time.perf_counter(), time.process_time()
@@ -318,7 +304,7 @@ def measure_scene(name: str, bpy, bu, log) -> dict:
     defaults = exported.settings
     tracer_scene = exported.scene
     tints = metal_tints(bpy)
-    _cycles_setup(scene, defaults.max_depth)
+    bu.use_cycles_whitted(scene, defaults.max_depth)
     renderer = Renderer()
 
     # The .blend as it is (coarse meshes, the world lighting rough glossy lobes), for the budget: cached.
