@@ -32,7 +32,6 @@ class BVH:
     count: np.ndarray    # spheres in a leaf; 0 for an interior node
     link: np.ndarray     # a leaf's first sphere slot, or an interior node's left child
     order: np.ndarray    # sphere index in the scene for each BVH sphere slot
-    depth: int
     build_ms: float = 0.0
 
     @property
@@ -153,5 +152,5 @@ def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
     if len(order) >= 2 ** 24:
         raise ValueError("BVH indices must stay below 2^24 to be exact in float32 texels")
     return BVH(lo=np.concatenate(node_lo), hi=np.concatenate(node_hi), count=np.concatenate(node_count),
-               link=np.concatenate(node_link), order=order, depth=depth,
+               link=np.concatenate(node_link), order=order,
                build_ms=(time.perf_counter() - start) * 1000.0)

@@ -62,7 +62,7 @@ class Specialisation:
             "N_AREA": self.area, "SOFT_POINT": int(self.soft_point), "SOFT_SPOT": int(self.soft_spot),
             "SOFT_SUN": int(self.soft_sun), "HAS_REFLECTION": int(self.reflection),
             "HAS_REFRACTION": int(self.refraction), "HAS_EMISSION": int(self.emission),
-            "HAS_AMBIENT": int(self.ambient), "SPECULAR_NONE": 0, "SPECULAR_PHONG": 1, "SPECULAR_GGX": 2,
+            "HAS_AMBIENT": int(self.ambient), "SPECULAR_PHONG": 1, "SPECULAR_GGX": 2,
             "SPECULAR_MODEL": {"none": 0, "phong": 1, "ggx": 2}[self.specular],
             "ORTHOGRAPHIC": int(self.orthographic), "DEPTH_OF_FIELD": int(self.depth_of_field),
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),

@@ -137,7 +137,6 @@ class Renderer:
         values = {
             "u_image_size": (settings.width, settings.height),
             "u_region_origin": settings.window()[:2],
-            "u_spp": settings.spp,
             "u_shadow_samples": settings.shadow_samples,
             "u_min_contribution": settings.min_contribution,
             "u_background": tuple(scene.world.background),
@@ -152,8 +151,7 @@ class Renderer:
             "u_focus_distance": camera.focus_distance,
             "u_filter_table": tuple(filter_table(settings.pixel_filter, settings.filter_width)),
             "u_sentinel_iterations": 2,
-            "u_first_sample": 0,
-            "u_refine_only": False,
+            "u_refine_only": False,  # set per pass; a cached program keeps the last render's value
         }
         for name, value in values.items():
             if name in compiled:  # the compiler drops uniforms a specialisation does not use
@@ -176,7 +174,7 @@ class Renderer:
         if len(scene.spheres) == 0:
             raise RenderError("nothing to render: the scene has no spheres")
         spec = program.specialise(scene, settings, self.path)
-        region_x, region_y, width, height = settings.window()
+        _, _, width, height = settings.window()
         bvh, bvh_build_ms = self._bvh(scene) if spec.accel == "bvh" else (None, 0.0)
         geometry, sphere_materials = program.pack_spheres(scene, None if bvh is None else bvh.order)
         # (texels, texture width, name, dtype, texture unit or storage-buffer binding)
@@ -207,8 +205,8 @@ class Renderer:
             resources += [color, rays, framebuffer]
             try:
                 self._set_uniforms(compiled, scene, settings)
-                result = self._render_tiles(compiled, compile_ms > 0, spec, settings, framebuffer, color, rays,
-                                            compile_ms, scene, progress, should_cancel)
+                result = self._render_tiles(compiled, spec, settings, framebuffer, color, rays, compile_ms,
+                                            scene, progress, should_cancel)
             finally:
                 for resource in resources:
                     resource.release()
@@ -228,7 +226,7 @@ class Renderer:
         self._bvh_cache = (digest, bvh)
         return bvh, bvh.build_ms
 
-    def _render_tiles(self, compiled, fresh, spec, settings, framebuffer, color, rays, compile_ms, scene,
+    def _render_tiles(self, compiled, spec, settings, framebuffer, color, rays, compile_ms, scene,
                       progress, should_cancel) -> RenderResult:
         _, _, width, height = settings.window()
         tile = settings.tile_size
@@ -254,13 +252,15 @@ class Renderer:
                 framebuffer.viewport = (x, y, w, h)
                 vao.render(moderngl.TRIANGLES, vertices=3)
 
-        if fresh:  # drivers such as llvmpipe compile at the first draw: count it as compile time
+        if compile_ms > 0:  # just compiled; drivers such as llvmpipe compile at the first draw: count it
             start = time.perf_counter()
             dispatch(0, 0, 1, 1)
             self.ctx.finish()
             compile_ms += (time.perf_counter() - start) * 1000.0
         cpu_start, wall_start = time.process_time(), time.perf_counter()
-        mask = self.ctx.texture((width, height), 1, dtype="u1")  # adaptive sampling's second pass
+        adaptive = settings.adaptive_spp > 0
+        # The refine mask of adaptive sampling's second pass (a placeholder texel when there is none).
+        mask = self.ctx.texture((width, height) if adaptive else (1, 1), 1, dtype="u1")
         mask.use(MASK_UNIT)
         done = 0
 
@@ -291,7 +291,6 @@ class Renderer:
             return True
 
         try:
-            adaptive = settings.adaptive_spp > 0
             cancelled = not run_pass(tiles, 0, settings.spp, 2 * len(tiles) if adaptive else len(tiles))
             if adaptive and not cancelled:
                 marked = differs_from_neighbours(image, settings.adaptive_threshold)
@@ -299,7 +298,6 @@ class Renderer:
                 compiled["u_refine_only"].value = True
                 refine = [t for t in tiles if marked[t[1]:t[1] + t[3], t[0]:t[0] + t[2]].any()]
                 cancelled = not run_pass(refine, settings.spp, settings.adaptive_spp, len(tiles) + len(refine))
-                compiled["u_refine_only"].value = False
         finally:
             mask.release()
             if spec.path == "fragment":

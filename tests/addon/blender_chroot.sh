@@ -19,7 +19,8 @@ elif ! chroot "$CHROOT" /usr/bin/python3 -c "import numpy" 2>/dev/null; then
         sh -c "apt-get update -qq && apt-get install -y -qq python3-numpy"
 fi
 
-WORK="$CHROOT/tmp/whitted-gl"
+INSIDE=/tmp/whitted-gl            # the work folder as the chroot sees it
+WORK="$CHROOT$INSIDE"
 rm -rf "$WORK"
 mkdir -p "$WORK/user"
 cp "$ZIP" "$WORK/whitted_gl.zip"
@@ -36,15 +37,15 @@ for fs in proc dev; do
 done
 
 run() {
-    chroot "$CHROOT" /usr/bin/env -i HOME=/tmp/whitted-gl PATH=/usr/bin:/bin LANG=C.UTF-8 \
-        BLENDER_USER_RESOURCES=/tmp/whitted-gl/user "$@"
+    chroot "$CHROOT" /usr/bin/env -i HOME="$INSIDE" PATH=/usr/bin:/bin LANG=C.UTF-8 \
+        BLENDER_USER_RESOURCES="$INSIDE/user" "$@"
 }
 run blender --version | head -1
-run blender -b --command extension install-file -r user_default -e /tmp/whitted-gl/whitted_gl.zip
+run blender -b --command extension install-file -r user_default -e "$INSIDE/whitted_gl.zip"
 # Blender 4.3 cannot read the 5.0 .blend files: build the Whitted scene with this Blender.
-run blender -b --python-exit-code 1 --python /tmp/whitted-gl/build.py -- whitted
+run blender -b --python-exit-code 1 --python "$INSIDE/build.py" -- whitted
 # The batch command from docs/blender.md (the file's resolution, 640x480).
-run blender -b /tmp/whitted-gl/whitted.blend --engine WHITTED_GL --render-output //out_ --render-frame 1
+run blender -b "$INSIDE/whitted.blend" --engine WHITTED_GL --render-output //out_ --render-frame 1
 test -s "$WORK/out_0001.png" || { echo "FAIL: no out_0001.png"; exit 1; }
-run blender -b --python-exit-code 1 --python /tmp/whitted-gl/chroot_check.py -- /tmp/whitted-gl/out_0001.png
+run blender -b --python-exit-code 1 --python "$INSIDE/chroot_check.py" -- "$INSIDE/out_0001.png"
 echo "make test-blender: OK"
