@@ -101,12 +101,13 @@ void orthonormal_basis(vec3 n, out vec3 t, out vec3 b) {
 
 ivec2 texel(int index, int width) { return ivec2(index % width, index / width); }
 
-// Per sphere: centre.xyz, radius. The compute path reads spheres and BVH nodes from storage
-// buffers: plain loads, much cheaper on llvmpipe than texel fetches when neighbouring pixels' rays
-// diverge through the BVH. GL 3.3 (the fragment path) has only textures.
-#if STORAGE_BUFFERS
-layout(std430, binding = 0) readonly buffer SphereData { vec4 sphere_data[]; };
-vec4 sphere_at(int i) { return sphere_data[i]; }
+// Per sphere: centre.xyz, radius. The compute path reads spheres and BVH nodes with image loads:
+// llvmpipe gathers them across a SIMD vector, where it loads a storage buffer one lane and one
+// component at a time behind a bounds-check branch each (17% of a sphereflake frame, measured).
+// GL 3.3 (the fragment path) has only texel fetches.
+#if IMAGE_LOADS
+layout(rgba32f, binding = 2) uniform readonly image2D u_sphere_image;
+vec4 sphere_at(int i) { return imageLoad(u_sphere_image, texel(i, SPHERE_TEX_WIDTH)); }
 #else
 uniform sampler2D u_spheres;
 vec4 sphere_at(int i) { return texelFetch(u_spheres, texel(i, SPHERE_TEX_WIDTH), 0); }
@@ -120,14 +121,23 @@ bool hit_in_range(vec3 o, vec3 d, int i, float t_max, out float t) {
 }
 
 #if ACCEL_BVH
-// Four texels per interior node: both children, see tracer/bvh.py.
-#if STORAGE_BUFFERS
-layout(std430, binding = 1) readonly buffer BvhData { vec4 bvh_data[]; };
-vec4 bvh_texel(int index) { return bvh_data[index]; }
+// Three texels per interior node: both children, their boxes on an 8-bit grid; see tracer/bvh.py.
+#if IMAGE_LOADS
+layout(rgba32ui, binding = 3) uniform readonly uimage2D u_bvh_image;
+uvec4 bvh_texel(int index) { return imageLoad(u_bvh_image, texel(index, BVH_TEX_WIDTH)); }
 #else
-uniform sampler2D u_bvh;
-vec4 bvh_texel(int index) { return texelFetch(u_bvh, texel(index, BVH_TEX_WIDTH), 0); }
+uniform usampler2D u_bvh;
+uvec4 bvh_texel(int index) { return texelFetch(u_bvh, texel(index, BVH_TEX_WIDTH), 0); }
 #endif
+const int BVH_COUNT_BITS = 5;
+
+// A plane triple of a record: three grid indices in the low bytes of `planes`.
+vec3 grid_plane(uint planes, vec3 origin, vec3 step) {
+    return origin + vec3(uvec3(planes, planes >> 8, planes >> 16) & 255u) * step;  // q * step is exact
+}
+
+int item_link(uint item) { return int(item >> BVH_COUNT_BITS); }
+int item_count(uint item) { return int(item & ((1u << BVH_COUNT_BITS) - 1u)); }
 
 // Slab test: the entry distance into the box, or NO_HIT if the ray misses it before t_max.
 // 1/d has no infinities (safe_inverse), so there is no NaN from 0 * inf.
@@ -146,77 +156,104 @@ vec3 safe_inverse(vec3 d) {
     return 1.0 / mix(d, sign(d + 1e-38) * tiny, lessThan(abs(d), tiny));
 }
 
+// Entry distances into a record's two child boxes (NO_HIT: missed before t_max), and its two items.
+void visit_record(int record, vec3 o, vec3 inv_d, float t_max, out float t_left, out float t_right,
+                  out uvec2 items) {
+    uvec4 frame = bvh_texel(3 * record), planes = bvh_texel(3 * record + 1);
+    items = bvh_texel(3 * record + 2).xy;
+    vec3 origin = uintBitsToFloat(frame.xyz);
+    vec3 step = uintBitsToFloat((uvec3(frame.w, frame.w >> 8, frame.w >> 16) & 255u) << 23);
+    t_left = box_entry(o, inv_d, grid_plane(planes.x, origin, step), grid_plane(planes.y, origin, step), t_max);
+    t_right = box_entry(o, inv_d, grid_plane(planes.z, origin, step), grid_plane(planes.w, origin, step), t_max);
+}
+
 // Nearest hit through the BVH, in the "while-while" form (Aila & Laine 2009): descend through
 // interior nodes until this ray holds a leaf, then test the leaf's spheres. On SIMD hardware that runs
 // neighbouring rays in lock-step (llvmpipe, GPUs) the rays then test leaves together instead of each
 // leaf test stalling the others. A visit fetches one record (both children's boxes); the nearer child
 // is taken, the farther waits on the stack with its entry distance and is skipped if a closer hit has
-// been found by then. `any_hit` stops at the first hit below t_max (shadow rays).
-float traverse(vec3 o, vec3 d, float t_max, bool any_hit, out int hit_index) {
+// been found by then.
+float nearest_hit(vec3 o, vec3 d, out int hit_index) {
     vec3 inv_d = safe_inverse(d);
-    float best = t_max;
+    float best = NO_HIT;
     hit_index = -1;
-    int stack_link[BVH_STACK_SIZE];    // a record (interior) or a first sphere (leaf)
-    int stack_count[BVH_STACK_SIZE];   // spheres in a leaf, 0 for a record
+    uint stack_item[BVH_STACK_SIZE];   // a record (interior) or a leaf: an item word, see tracer/bvh.py
     float stack_entry[BVH_STACK_SIZE];
     int top = -1;
-    int link = 0;       // the item in hand: record 0 (the root) to start with
-    int count = 0;
+    uint item = 0u;     // the item in hand: record 0 (the root) to start with
     bool holding = true;
     while (holding) {
-        while (holding && count == 0) {  // descend to a leaf
-            vec4 l0 = bvh_texel(4 * link), l1 = bvh_texel(4 * link + 1);
-            vec4 r0 = bvh_texel(4 * link + 2), r1 = bvh_texel(4 * link + 3);
-            float t_left = box_entry(o, inv_d, l0.xyz, l1.xyz, best);
-            float t_right = box_entry(o, inv_d, r0.xyz, r1.xyz, best);
+        while (holding && item_count(item) == 0) {  // descend to a leaf
+            float t_left, t_right;
+            uvec2 items;
+            visit_record(item_link(item), o, inv_d, best, t_left, t_right, items);
             bool left_first = t_left <= t_right;
-            vec4 near_lo = left_first ? l0 : r0, near_hi = left_first ? l1 : r1;
-            vec4 far_lo = left_first ? r0 : l0, far_hi = left_first ? r1 : l1;
             float t_near = min(t_left, t_right), t_far = max(t_left, t_right);
             if (t_far < NO_HIT) {
                 ++top;
-                stack_link[top] = int(far_hi.w);
-                stack_count[top] = max(int(far_lo.w), 0);
+                stack_item[top] = left_first ? items.y : items.x;
                 stack_entry[top] = t_far;
             }
             holding = t_near < NO_HIT;
-            if (holding) {
-                link = int(near_hi.w);
-                count = max(int(near_lo.w), 0);
-            }
+            if (holding) item = left_first ? items.x : items.y;
             while (!holding && top >= 0) {
                 holding = stack_entry[top] < best;
-                link = stack_link[top];
-                count = stack_count[top];
+                item = stack_item[top];
                 --top;
             }
         }
         if (!holding) break;
-        for (int i = link; i < link + count; ++i) {
+        int first = item_link(item);
+        for (int i = first; i < first + item_count(item); ++i) {
             float t;
             if (hit_in_range(o, d, i, best, t)) {
                 best = t;
                 hit_index = i;
-                if (any_hit) return best;
             }
         }
         holding = false;
         while (!holding && top >= 0) {
             holding = stack_entry[top] < best;
-            link = stack_link[top];
-            count = stack_count[top];
+            item = stack_item[top];
             --top;
         }
     }
     return best;
 }
 
-float nearest_hit(vec3 o, vec3 d, out int hit_index) { return traverse(o, d, NO_HIT, false, hit_index); }
-
+// Shadow rays: any hit below t_max will do, so the stack needs no entry distances (nothing found can
+// cull a waiting box) and the first hit ends the search. The nearer child still goes first: blockers
+// near the shaded point (its neighbours) are found sooner.
 bool occluded(vec3 o, vec3 d, float t_max) {
-    int ignored;
-    traverse(o, d, t_max, true, ignored);
-    return ignored >= 0;
+    vec3 inv_d = safe_inverse(d);
+    uint stack_item[BVH_STACK_SIZE];
+    int top = -1;
+    uint item = 0u;
+    bool holding = true;
+    while (holding) {
+        while (holding && item_count(item) == 0) {
+            float t_left, t_right;
+            uvec2 items;
+            visit_record(item_link(item), o, inv_d, t_max, t_left, t_right, items);
+            bool left_first = t_left <= t_right;
+            if (max(t_left, t_right) < NO_HIT) stack_item[++top] = left_first ? items.y : items.x;
+            holding = min(t_left, t_right) < NO_HIT;
+            if (holding) item = left_first ? items.x : items.y;
+            else if (top >= 0) {
+                item = stack_item[top--];
+                holding = true;
+            }
+        }
+        if (!holding) break;
+        int first = item_link(item);
+        for (int i = first; i < first + item_count(item); ++i) {
+            float t;
+            if (hit_in_range(o, d, i, t_max, t)) return true;
+        }
+        holding = top >= 0;
+        if (holding) item = stack_item[top--];
+    }
+    return false;
 }
 #else
 // Brute force: every sphere. The loops take BRUTE_FORCE_UNROLL spheres per iteration because llvmpipe

@@ -4,11 +4,17 @@ All nodes of one tree level are split together with vectorised numpy (segmented 
 permutation in which every node owns a contiguous range), so Python runs once per level, not per node.
 Spheres are reordered so that every leaf's spheres are contiguous.
 
-The shader reads one record of four RGBA32F texels per interior node, holding both children, so that
-a visit tests both children's boxes with the texels it has fetched anyway:
-  texels 0, 1: left child's bounds min xyz, w = sphere count (leaf) or -1; bounds max xyz,
-               w = first sphere (leaf) or the child's record (interior)
-  texels 2, 3: the same for the right child
+The shader reads one record of three RGBA32UI texels (48 bytes) per interior node, holding both
+children, so that a visit tests both children's boxes with the texels it fetches anyway. The children's
+boxes are quantised to 8 bits per plane on a grid over the node's own box (after Ylitie, Karras & Laine
+2017): 48 bytes instead of 64 for float32 boxes, and three fetches instead of four per visit.
+  texel 0: xyz = the node's min corner (float32 bits), w = the grid step per axis as three float32
+           exponent bytes (the step is a power of two, so a plane decodes exactly as min + q * step)
+  texel 1: x, y = left child's min and max planes, z, w = the right child's (three bytes each, xyz)
+  texel 2: x, y = left and right child: (first sphere << 5) | sphere count for a leaf, (record << 5)
+           for an interior node; z, w unused
+Planes are rounded outward and checked in float32 as the shader decodes them, so every decoded box
+contains its child's spheres.
 """
 
 from __future__ import annotations
@@ -38,24 +44,64 @@ class BVH:
     def node_count(self) -> int:
         return len(self.lo)
 
-    def texels(self) -> np.ndarray:
-        """The shader's layout: (4 * records, 4) float32, a record per interior node (see above)."""
+    def records(self) -> np.ndarray:
+        """The shader's layout: (3 * records, 4) uint32, a record per interior node (see above)."""
         interior = np.flatnonzero(self.count == 0)
-        if len(interior) == 0:  # a single leaf: a root record with it on the left and, on the right,
-            far = 3.0e38        # a point box so far away that every ray misses it before NO_HIT
-            record = np.array([[*self.lo[0], self.count[0]], [*self.hi[0], self.link[0]],
-                               [far, far, far, -1.0], [far, far, far, 0.0]])
-            return record.astype(np.float32)
-        record_of = np.full(len(self.lo), -1)
+        if len(interior) == 0:  # a single leaf: a root record holding it on both sides (tested once,
+            parents, children = np.array([0]), (np.array([0]), np.array([0]))  # then culled by distance)
+        else:
+            parents, children = interior, (self.link[interior], self.link[interior] + 1)
+        if self.count.max() >= 1 << COUNT_BITS or len(self.order) >= 1 << (32 - COUNT_BITS):
+            raise ValueError(f"BVH leaves must hold < {1 << COUNT_BITS} spheres and the scene < "
+                             f"{1 << (32 - COUNT_BITS)} spheres")
+        record_of = np.zeros(len(self.lo), dtype=np.uint32)
         record_of[interior] = np.arange(len(interior))
-        texels = np.empty((len(interior), 4, 4), dtype=np.float32)
-        for side, child in enumerate((self.link[interior], self.link[interior] + 1)):
+        origin, step, exponent = _grid(self.lo[parents], self.hi[parents])
+        words = np.zeros((len(parents), 3, 4), dtype=np.uint32)
+        words[:, 0, :3] = origin.view(np.uint32)
+        words[:, 0, 3] = exponent[:, 0] | exponent[:, 1] << 8 | exponent[:, 2] << 16
+        for side, child in enumerate(children):
+            q_lo = _quantise(self.lo[child], origin, step, round_up=False)
+            q_hi = _quantise(self.hi[child], origin, step, round_up=True)
+            for plane, q in enumerate((q_lo, q_hi)):
+                words[:, 1, 2 * side + plane] = q[:, 0] | q[:, 1] << 8 | q[:, 2] << 16
             leaf = self.count[child] > 0
-            texels[:, 2 * side, :3] = self.lo[child]
-            texels[:, 2 * side, 3] = np.where(leaf, self.count[child], -1)
-            texels[:, 2 * side + 1, :3] = self.hi[child]
-            texels[:, 2 * side + 1, 3] = np.where(leaf, self.link[child], record_of[child])
-        return texels.reshape(-1, 4)
+            target = np.where(leaf, self.link[child], record_of[child]).astype(np.uint32)
+            words[:, 2, side] = target << COUNT_BITS | self.count[child].astype(np.uint32)
+        return words.reshape(-1, 4)
+
+
+COUNT_BITS = 5          # a record's link word: (first sphere or record) << COUNT_BITS | sphere count
+GRID_STEPS = 255        # 8-bit planes
+
+
+def _grid(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per node: float32 origin (its min corner), a power-of-two step per axis whose 255 steps reach
+    past its max corner in float32, and that step's biased float32 exponent."""
+    extent = np.maximum(hi.astype(np.float64) - lo, np.finfo(np.float32).tiny)
+    exponent = np.ceil(np.log2(extent / GRID_STEPS)).astype(np.int64)
+    for _ in range(2):  # float32 rounding of origin + 255 * step may still fall short: one step up
+        step = np.ldexp(np.float32(1.0), exponent).astype(np.float32)
+        short = lo + np.float32(GRID_STEPS) * step < hi
+        exponent += short
+    exponent = np.clip(exponent, -126, 127)
+    step = np.ldexp(np.float32(1.0), exponent).astype(np.float32)
+    assert np.all(lo + np.float32(GRID_STEPS) * step >= hi)
+    return lo.astype(np.float32), step, (exponent + 127).astype(np.uint32)
+
+
+def _quantise(plane: np.ndarray, origin: np.ndarray, step: np.ndarray, round_up: bool) -> np.ndarray:
+    """Grid index of each plane, rounded outward so that origin + q * step (in float32, as the shader
+    computes it: q * step is exact) lies on the outer side of the plane."""
+    exact = (plane.astype(np.float64) - origin) / step
+    q = np.clip(np.ceil(exact) if round_up else np.floor(exact), 0, GRID_STEPS).astype(np.int64)
+    for _ in range(2):
+        decoded = origin + q.astype(np.float32) * step
+        inside = decoded < plane if round_up else decoded > plane
+        q = np.clip(q + np.where(inside, 1 if round_up else -1, 0), 0, GRID_STEPS)
+    decoded = origin + q.astype(np.float32) * step
+    assert np.all(decoded >= plane if round_up else decoded <= plane)
+    return q.astype(np.uint32)
 
 
 def _outward(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -149,8 +195,6 @@ def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
         level_first = np.stack([first, first + counts_left], axis=1).ravel()
         level_count = np.stack([counts_left, level_count[interior] - counts_left], axis=1).ravel()
         level_base = next_base
-    if len(order) >= 2 ** 24:
-        raise ValueError("BVH indices must stay below 2^24 to be exact in float32 texels")
     return BVH(lo=np.concatenate(node_lo), hi=np.concatenate(node_hi), count=np.concatenate(node_count),
                link=np.concatenate(node_link), order=order,
                build_ms=(time.perf_counter() - start) * 1000.0)

@@ -66,7 +66,7 @@ class Specialisation:
             "SPECULAR_MODEL": {"none": 0, "phong": 1, "ggx": 2}[self.specular],
             "ORTHOGRAPHIC": int(self.orthographic), "DEPTH_OF_FIELD": int(self.depth_of_field),
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
-            "STORAGE_BUFFERS": int(self.path == "compute"),
+            "IMAGE_LOADS": int(self.path == "compute"),
             "BVH_STACK_SIZE": BVH_STACK_SIZE, "BVH_TEX_WIDTH": MAX_TEXTURE_WIDTH,
             # Depth-first with at most two children per hit leaves one pending sibling per level.
             "STACK_SIZE": self.max_depth if self.refraction else 1,

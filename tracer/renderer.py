@@ -123,13 +123,6 @@ class Renderer:
         texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
         return texture
 
-    def _storage_buffer(self, texels: np.ndarray, what: str) -> moderngl.Buffer:
-        limit = self.ctx.info["GL_MAX_SHADER_STORAGE_BLOCK_SIZE"]
-        if texels.nbytes > limit:
-            raise RenderError(f"{what}: {texels.nbytes} bytes, over this GPU's "
-                              f"GL_MAX_SHADER_STORAGE_BLOCK_SIZE of {limit}")
-        return self.ctx.buffer(np.ascontiguousarray(texels, dtype=np.float32).tobytes())
-
     def _set_uniforms(self, compiled, scene: Scene, settings: RenderSettings) -> None:
         camera = scene.camera
         right, up, forward = camera.basis()
@@ -177,30 +170,26 @@ class Renderer:
         _, _, width, height = settings.window()
         bvh, bvh_build_ms = self._bvh(scene) if spec.accel == "bvh" else (None, 0.0)
         geometry, sphere_materials = program.pack_spheres(scene, None if bvh is None else bvh.order)
-        # (texels, texture width, name, dtype, texture unit or storage-buffer binding)
-        textures = [(sphere_materials, spec.sphere_texture_width, "sphere materials", "i4", 1),
-                    (program.pack_materials(scene), spec.material_texture_width, "materials", "f4", 2),
-                    (program.pack_lights(scene), spec.light_texture_width, "lights", "f4", 3)]
-        bulk = [(geometry, spec.sphere_texture_width, "spheres", "f4", 0)]
+        # (texels, texture width, name, dtype, texture unit, image unit on the compute path or None)
+        textures = [(sphere_materials, spec.sphere_texture_width, "sphere materials", "i4", 1, None),
+                    (program.pack_materials(scene), spec.material_texture_width, "materials", "f4", 2, None),
+                    (program.pack_lights(scene), spec.light_texture_width, "lights", "f4", 3, None),
+                    (geometry, spec.sphere_texture_width, "spheres", "f4", 0, 2)]
         if bvh is not None:
-            bulk.append((bvh.texels(), program.MAX_TEXTURE_WIDTH, "BVH nodes", "f4", 4 if spec.path == "fragment" else 1))
-        buffers = bulk if spec.path == "compute" else []
-        textures += [] if buffers else bulk
+            textures.append((bvh.records(), program.MAX_TEXTURE_WIDTH, "BVH nodes", "u4", 4, 3))
         scene_stats = {"accel": spec.accel, "bvh_build_ms": round(bvh_build_ms, 3),
                        "bvh_nodes": 0 if bvh is None else bvh.node_count,
-                       "gpu_scene_bytes": sum(entry[0].nbytes for entry in textures + buffers)}
+                       "gpu_scene_bytes": sum(entry[0].nbytes for entry in textures)}
         with self._current():
             compiled, compile_ms = self._program(spec)
             # Create everything before binding: moderngl creates a texture on the active unit.
-            resources = [self._texture(texels, width, what, dtype) for texels, width, what, dtype, _ in textures]
-            resources += [self._storage_buffer(texels, what) for texels, _, what, _, _ in buffers]
+            resources = [self._texture(texels, width, what, dtype) for texels, width, what, dtype, *_ in textures]
             color = self.ctx.texture((width, height), 4, dtype="f4")
             rays = self.ctx.texture((width, height), 1, dtype="u4")
-            for resource, (*_, unit) in zip(resources, textures + buffers):
-                if isinstance(resource, moderngl.Texture):
-                    resource.use(unit)
-                else:
-                    resource.bind_to_storage_buffer(unit)
+            for texture, (*_, unit, image_unit) in zip(resources, textures):
+                texture.use(unit)
+                if image_unit is not None and spec.path == "compute":
+                    texture.bind_to_image(image_unit, read=True, write=False)
             framebuffer = self.ctx.framebuffer(color_attachments=[color, rays])
             resources += [color, rays, framebuffer]
             try:

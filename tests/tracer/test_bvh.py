@@ -21,7 +21,7 @@ def random_scene(seed: int, count: int) -> Scene:
                  World(background=np.array([0.2, 0.3, 0.5]))).validate()
 
 
-@pytest.mark.parametrize("seed, count, spp", [(1, 40, 2), (2, 300, 2), (3, 2000, 1), (3, 2000, 2)])
+@pytest.mark.parametrize("seed, count, spp", [(5, 3, 1), (1, 40, 2), (2, 300, 2), (3, 2000, 1), (3, 2000, 2)])
 def test_bvh_image_equals_brute_force(seed, count, spp):
     scene = random_scene(seed, count)
     settings = RenderSettings(width=64, height=48, spp=spp, shadow_samples=2, max_depth=4)
@@ -59,11 +59,42 @@ def test_layout_covers_every_sphere_once_and_boxes_contain_them():
     interior = np.flatnonzero(count == 0)
     for child in (link[interior], link[interior] + 1):
         assert np.all(lo[child] >= lo[interior]) and np.all(hi[child] <= hi[interior])
-    # The shader's records: both children of every interior node, leaves inlined.
-    texels = bvh.texels().reshape(-1, 4, 4)
-    assert len(texels) == len(interior)
-    np.testing.assert_array_equal(texels[:, 0, :3], lo[link[interior]])
-    np.testing.assert_array_equal(texels[:, 3, :3], hi[link[interior] + 1])
+    # The shader's records, decoded in float32 as the shader does: both children of every interior
+    # node, their quantised boxes around their spheres' boxes, leaves inlined.
+    records = bvh.records().reshape(-1, 3, 4)
+    assert len(records) == len(interior)
+    record_of = {node: index for index, node in enumerate(interior)}
+    origin = records[:, 0, :3].view(np.float32)
+    exponent = (records[:, 0, 3, None] >> np.array([0, 8, 16], dtype=np.uint32)) & 255
+    step = (exponent << 23).astype(np.uint32).view(np.float32)
+    np.testing.assert_array_equal(origin, lo[interior])
+    for side, child in enumerate((link[interior], link[interior] + 1)):
+        for plane, bounds in enumerate((lo[child], hi[child])):
+            word = records[:, 1, 2 * side + plane, None]
+            grid = ((word >> np.array([0, 8, 16], dtype=np.uint32)) & 255).astype(np.float32)
+            decoded = origin + grid * step
+            assert np.all(decoded <= bounds) if plane == 0 else np.all(decoded >= bounds)
+        items = records[:, 2, side]
+        counts, targets = items & 31, items >> 5
+        np.testing.assert_array_equal(counts, count[child])
+        expected = [link[c] if count[c] else record_of[c] for c in child]
+        np.testing.assert_array_equal(targets, expected)
+
+
+def test_quantised_boxes_stay_tight():
+    """The 8-bit grid loosens a child's box by at most one grid step per plane."""
+    rng = np.random.default_rng(6)
+    bvh = build_bvh(rng.uniform(-1, 1, (3000, 3)) * [100, 1, 0.01], rng.uniform(1e-4, 1e-2, 3000))
+    records = bvh.records().reshape(-1, 3, 4)
+    interior = np.flatnonzero(bvh.count == 0)
+    step = ((records[:, 0, 3, None] >> np.array([0, 8, 16], dtype=np.uint32)) & 255).astype(np.uint32) << 23
+    step = step.view(np.float32)
+    extent = bvh.hi[interior] - bvh.lo[interior]
+    assert np.all(step * 255 < 2 * extent * (1 + 1e-6))   # the grid spans at most twice the node
+    origin = records[:, 0, :3].view(np.float32)
+    left = bvh.link[interior]
+    grid = ((records[:, 1, 0, None] >> np.array([0, 8, 16], dtype=np.uint32)) & 255).astype(np.float32)
+    assert np.all(bvh.lo[left] - (origin + grid * step) <= step)
 
 
 @pytest.mark.parametrize("level, count", [(0, 1), (1, 10), (2, 91), (4, 7381)])
