@@ -121,7 +121,7 @@ bool hit_in_range(vec3 o, vec3 d, int i, float t_max, out float t) {
 }
 
 #if ACCEL_BVH
-// Three texels per interior node: both children, their boxes on an 8-bit grid; see tracer/bvh.py.
+// Four texels per node of the 4-wide tree: its children's boxes on an 8-bit grid; see tracer/bvh.py.
 #if IMAGE_LOADS
 layout(rgba32ui, binding = 3) uniform readonly uimage2D u_bvh_image;
 uvec4 bvh_texel(int index) { return imageLoad(u_bvh_image, texel(index, BVH_TEX_WIDTH)); }
@@ -130,11 +130,7 @@ uniform usampler2D u_bvh;
 uvec4 bvh_texel(int index) { return texelFetch(u_bvh, texel(index, BVH_TEX_WIDTH), 0); }
 #endif
 const int BVH_COUNT_BITS = 5;
-
-// A plane triple of a record: three grid indices in the low bytes of `planes`.
-vec3 grid_plane(uint planes, vec3 origin, vec3 step) {
-    return origin + vec3(uvec3(planes, planes >> 8, planes >> 16) & 255u) * step;  // q * step is exact
-}
+const uint BVH_EMPTY_ITEM = 0u;
 
 int item_link(uint item) { return int(item >> BVH_COUNT_BITS); }
 int item_count(uint item) { return int(item & ((1u << BVH_COUNT_BITS) - 1u)); }
@@ -156,46 +152,65 @@ vec3 safe_inverse(vec3 d) {
     return 1.0 / mix(d, sign(d + 1e-38) * tiny, lessThan(abs(d), tiny));
 }
 
-// Entry distances into a record's two child boxes (NO_HIT: missed before t_max), and its two items.
-void visit_record(int record, vec3 o, vec3 inv_d, float t_max, out float t_left, out float t_right,
-                  out uvec2 items) {
-    uvec4 frame = bvh_texel(3 * record), planes = bvh_texel(3 * record + 1);
-    items = bvh_texel(3 * record + 2).xy;
+// Entry distances into a record's four child boxes (NO_HIT: missed before t_max, or no child), and
+// the children's items. Child k's planes are byte k of each plane word; q * step is exact.
+void visit_record(int record, vec3 o, vec3 inv_d, float t_max, out vec4 t, out uvec4 items) {
+    uvec4 frame = bvh_texel(4 * record), a = bvh_texel(4 * record + 1), b = bvh_texel(4 * record + 2);
+    items = uvec4(b.zw, bvh_texel(4 * record + 3).xy);
     vec3 origin = uintBitsToFloat(frame.xyz);
     vec3 step = uintBitsToFloat((uvec3(frame.w, frame.w >> 8, frame.w >> 16) & 255u) << 23);
-    t_left = box_entry(o, inv_d, grid_plane(planes.x, origin, step), grid_plane(planes.y, origin, step), t_max);
-    t_right = box_entry(o, inv_d, grid_plane(planes.z, origin, step), grid_plane(planes.w, origin, step), t_max);
+    uvec3 lo_planes = a.xyz, hi_planes = uvec3(a.w, b.xy);
+    for (int k = 0; k < 4; ++k) {
+        uint shift = uint(8 * k);
+        vec3 lo = origin + vec3((lo_planes >> shift) & 255u) * step;
+        vec3 hi = origin + vec3((hi_planes >> shift) & 255u) * step;
+        t[k] = items[k] == BVH_EMPTY_ITEM ? NO_HIT : box_entry(o, inv_d, lo, hi, t_max);
+    }
+}
+
+// Compare-exchange of children i and j by entry distance: branch-free selects.
+void order_pair(inout vec4 t, inout uvec4 items, int i, int j) {
+    bool swap = t[j] < t[i];
+    float t_i = t[i];
+    uint item_i = items[i];
+    t[i] = swap ? t[j] : t_i;
+    items[i] = swap ? items[j] : item_i;
+    t[j] = swap ? t_i : t[j];
+    items[j] = swap ? item_i : items[j];
 }
 
 // Nearest hit through the BVH, in the "while-while" form (Aila & Laine 2009): descend through
-// interior nodes until this ray holds a leaf, then test the leaf's spheres. On SIMD hardware that runs
+// records until this ray holds a leaf, then test the leaf's spheres. On SIMD hardware that runs
 // neighbouring rays in lock-step (llvmpipe, GPUs) the rays then test leaves together instead of each
-// leaf test stalling the others. A visit fetches one record (both children's boxes); the nearer child
-// is taken, the farther waits on the stack with its entry distance and is skipped if a closer hit has
-// been found by then.
+// leaf test stalling the others. A visit sorts the four children by entry distance (a five-exchange
+// network), takes the nearest and stacks the others with their entry distances, each skipped when
+// popped if a closer hit has been found by then. A push writes the slot above the top whatever
+// happens and claims it only for a hit: stores without branches around them. A path keeps at most
+// one pending child per binary level (tracer/bvh.py), so the stack cannot overflow.
 float nearest_hit(vec3 o, vec3 d, out int hit_index) {
     vec3 inv_d = safe_inverse(d);
     float best = NO_HIT;
     hit_index = -1;
-    uint stack_item[BVH_STACK_SIZE];   // a record (interior) or a leaf: an item word, see tracer/bvh.py
+    uint stack_item[BVH_STACK_SIZE];   // a record or a leaf: an item word, see tracer/bvh.py
     float stack_entry[BVH_STACK_SIZE];
     int top = -1;
     uint item = 0u;     // the item in hand: record 0 (the root) to start with
     bool holding = true;
     while (holding) {
         while (holding && item_count(item) == 0) {  // descend to a leaf
-            float t_left, t_right;
-            uvec2 items;
-            visit_record(item_link(item), o, inv_d, best, t_left, t_right, items);
-            bool left_first = t_left <= t_right;
-            float t_near = min(t_left, t_right), t_far = max(t_left, t_right);
-            if (t_far < NO_HIT) {
-                ++top;
-                stack_item[top] = left_first ? items.y : items.x;
-                stack_entry[top] = t_far;
+            vec4 t;
+            uvec4 items;
+            visit_record(item_link(item), o, inv_d, best, t, items);
+            order_pair(t, items, 0, 1); order_pair(t, items, 2, 3);
+            order_pair(t, items, 0, 2); order_pair(t, items, 1, 3);
+            order_pair(t, items, 1, 2);
+            for (int k = 3; k >= 1; --k) {  // push the others, farthest first: see below
+                stack_item[top + 1] = items[k];
+                stack_entry[top + 1] = t[k];
+                top += t[k] < NO_HIT ? 1 : 0;
             }
-            holding = t_near < NO_HIT;
-            if (holding) item = left_first ? items.x : items.y;
+            holding = t[0] < NO_HIT;
+            item = items[0];
             while (!holding && top >= 0) {
                 holding = stack_entry[top] < best;
                 item = stack_item[top];
@@ -222,8 +237,8 @@ float nearest_hit(vec3 o, vec3 d, out int hit_index) {
 }
 
 // Shadow rays: any hit below t_max will do, so the stack needs no entry distances (nothing found can
-// cull a waiting box) and the first hit ends the search. The nearer child still goes first: blockers
-// near the shaded point (its neighbours) are found sooner.
+// cull a waiting box) and the first hit ends the search. The nearest child still goes first (three
+// exchanges find it): blockers near the shaded point (its neighbours) are found sooner.
 bool occluded(vec3 o, vec3 d, float t_max) {
     vec3 inv_d = safe_inverse(d);
     uint stack_item[BVH_STACK_SIZE];
@@ -232,14 +247,18 @@ bool occluded(vec3 o, vec3 d, float t_max) {
     bool holding = true;
     while (holding) {
         while (holding && item_count(item) == 0) {
-            float t_left, t_right;
-            uvec2 items;
-            visit_record(item_link(item), o, inv_d, t_max, t_left, t_right, items);
-            bool left_first = t_left <= t_right;
-            if (max(t_left, t_right) < NO_HIT) stack_item[++top] = left_first ? items.y : items.x;
-            holding = min(t_left, t_right) < NO_HIT;
-            if (holding) item = left_first ? items.x : items.y;
-            else if (top >= 0) {
+            vec4 t;
+            uvec4 items;
+            visit_record(item_link(item), o, inv_d, t_max, t, items);
+            order_pair(t, items, 0, 1); order_pair(t, items, 2, 3);
+            order_pair(t, items, 0, 2);
+            for (int k = 3; k >= 1; --k) {
+                stack_item[top + 1] = items[k];
+                top += t[k] < NO_HIT ? 1 : 0;
+            }
+            holding = t[0] < NO_HIT;
+            item = items[0];
+            if (!holding && top >= 0) {
                 item = stack_item[top--];
                 holding = true;
             }

@@ -4,23 +4,29 @@ All nodes of one tree level are split together with vectorised numpy (segmented 
 permutation in which every node owns a contiguous range), so Python runs once per level, not per node.
 Spheres are reordered so that every leaf's spheres are contiguous.
 
-The shader reads one record of three RGBA32UI texels (48 bytes) per interior node, holding both
-children, so that a visit tests both children's boxes with the texels it fetches anyway. The children's
-boxes are quantised to 8 bits per plane on a grid over the node's own box (after Ylitie, Karras & Laine
-2017): 48 bytes instead of 64 for float32 boxes, and three fetches instead of four per visit.
+The shader walks a 4-wide tree collapsed from the binary one (each wide node opens its largest interior
+children until it holds four): half as many visits per ray, each testing four boxes from the texels it
+fetches anyway; on llvmpipe a visit's loads, stack traffic and divergent branching cost more than its box
+tests. One record of four RGBA32UI texels (64 bytes) per wide node; the children's boxes are quantised to
+8 bits per plane on a grid over the node's own box (after Ylitie, Karras & Laine 2017, "Efficient
+incoherent ray traversal on GPUs through compressed wide BVHs"):
   texel 0: xyz = the node's min corner (float32 bits), w = the grid step per axis as three float32
            exponent bytes (the step is a power of two, so a plane decodes exactly as min + q * step)
-  texel 1: x, y = left child's min and max planes, z, w = the right child's (three bytes each, xyz)
-  texel 2: x, y = left and right child: (first sphere << 5) | sphere count for a leaf, (record << 5)
-           for an interior node; z, w unused
+  texel 1: x, y, z = min planes on x, y, z; byte k holds child k's; w = max planes on x
+  texel 2: x, y = max planes on y, z; z, w = items of children 0 and 1
+  texel 3: x, y = items of children 2 and 3; z, w unused
+An item is (first sphere << 5) | sphere count for a leaf, (record << 5) for a wide node, 0 for no child.
 Planes are rounded outward and checked in float32 as the shader decodes them, so every decoded box
-contains its child's spheres.
+contains its child's spheres. A traversal keeps at most one pending child per binary level of its path
+(a wide node's extra children are the siblings of the binary nodes it opened), so MAX_DEPTH bounds the
+shader's stack.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -44,34 +50,57 @@ class BVH:
     def node_count(self) -> int:
         return len(self.lo)
 
+    def _wide_nodes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The 4-wide tree the shader walks: its nodes (binary interior nodes, breadth-first) and each
+        one's up to four children (binary nodes; -1: none), found by opening the child with the largest
+        surface area until four are held or only leaves are left."""
+        area = _area(self.hi.astype(np.float64) - self.lo)
+        if self.count[0] > 0:   # a single leaf: one record holding it
+            return np.array([0]), np.array([[0, -1, -1, -1]])
+        frontier, nodes, children = np.array([0]), [], []
+        while len(frontier):
+            slots = np.full((len(frontier), WIDTH), -1)
+            slots[:, 0], slots[:, 1] = self.link[frontier], self.link[frontier] + 1
+            for free in range(2, WIDTH):
+                held = np.maximum(slots, 0)
+                score = np.where((slots >= 0) & (self.count[held] == 0), area[held], -1.0)
+                pick = np.argmax(score, axis=1)
+                rows = np.flatnonzero(score[np.arange(len(slots)), pick] >= 0)
+                opened = slots[rows, pick[rows]]
+                slots[rows, pick[rows]], slots[rows, free] = self.link[opened], self.link[opened] + 1
+            nodes.append(frontier)
+            children.append(slots)
+            frontier = slots[(slots >= 0) & (self.count[np.maximum(slots, 0)] == 0)]
+        return np.concatenate(nodes), np.concatenate(children)
+
+    @cached_property
     def records(self) -> np.ndarray:
-        """The shader's layout: (3 * records, 4) uint32, a record per interior node (see above)."""
-        interior = np.flatnonzero(self.count == 0)
-        if len(interior) == 0:  # a single leaf: a root record holding it on both sides (tested once,
-            parents, children = np.array([0]), (np.array([0]), np.array([0]))  # then culled by distance)
-        else:
-            parents, children = interior, (self.link[interior], self.link[interior] + 1)
+        """The shader's layout: (4 * records, 4) uint32, one record per 4-wide node (see above)."""
         if self.count.max() >= 1 << COUNT_BITS or len(self.order) >= 1 << (32 - COUNT_BITS):
             raise ValueError(f"BVH leaves must hold < {1 << COUNT_BITS} spheres and the scene < "
                              f"{1 << (32 - COUNT_BITS)} spheres")
+        nodes, slots = self._wide_nodes()
         record_of = np.zeros(len(self.lo), dtype=np.uint32)
-        record_of[interior] = np.arange(len(interior))
-        origin, step, exponent = _grid(self.lo[parents], self.hi[parents])
-        words = np.zeros((len(parents), 3, 4), dtype=np.uint32)
-        words[:, 0, :3] = origin.view(np.uint32)
-        words[:, 0, 3] = exponent[:, 0] | exponent[:, 1] << 8 | exponent[:, 2] << 16
-        for side, child in enumerate(children):
-            q_lo = _quantise(self.lo[child], origin, step, round_up=False)
-            q_hi = _quantise(self.hi[child], origin, step, round_up=True)
-            for plane, q in enumerate((q_lo, q_hi)):
-                words[:, 1, 2 * side + plane] = q[:, 0] | q[:, 1] << 8 | q[:, 2] << 16
-            leaf = self.count[child] > 0
-            target = np.where(leaf, self.link[child], record_of[child]).astype(np.uint32)
-            words[:, 2, side] = target << COUNT_BITS | self.count[child].astype(np.uint32)
+        record_of[nodes] = np.arange(len(nodes))
+        origin, step, exponent = _grid(self.lo[nodes], self.hi[nodes])
+        words = np.zeros((len(nodes), 16), dtype=np.uint32)
+        words[:, :3] = origin.view(np.uint32)
+        words[:, 3] = exponent[:, 0] | exponent[:, 1] << 8 | exponent[:, 2] << 16
+        for k in range(WIDTH):
+            present = slots[:, k] >= 0
+            child = np.where(present, slots[:, k], nodes)   # an absent child: its node's box, unused
+            planes = np.concatenate([_quantise(self.lo[child], origin, step, round_up=False),
+                                     _quantise(self.hi[child], origin, step, round_up=True)], axis=1)
+            words[:, 4:10] |= planes << np.uint32(8 * k)
+            target = np.where(self.count[child] > 0, self.link[child], record_of[child]).astype(np.uint32)
+            item = target << COUNT_BITS | self.count[child].astype(np.uint32)
+            words[:, 10 + k] = np.where(present, item, EMPTY_ITEM)
         return words.reshape(-1, 4)
 
 
-COUNT_BITS = 5          # a record's link word: (first sphere or record) << COUNT_BITS | sphere count
+WIDTH = 4               # children per record
+COUNT_BITS = 5          # an item: (first sphere or record) << COUNT_BITS | sphere count (0: a record)
+EMPTY_ITEM = 0          # record 0, the root, is nobody's child: item 0 marks an absent child
 GRID_STEPS = 255        # 8-bit planes
 
 

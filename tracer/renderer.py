@@ -176,7 +176,7 @@ class Renderer:
                     (program.pack_lights(scene), spec.light_texture_width, "lights", "f4", 3, None),
                     (geometry, spec.sphere_texture_width, "spheres", "f4", 0, 2)]
         if bvh is not None:
-            textures.append((bvh.records(), program.MAX_TEXTURE_WIDTH, "BVH nodes", "u4", 4, 3))
+            textures.append((bvh.records, program.MAX_TEXTURE_WIDTH, "BVH nodes", "u4", 4, 3))
         scene_stats = {"accel": spec.accel, "bvh_build_ms": round(bvh_build_ms, 3),
                        "bvh_nodes": 0 if bvh is None else bvh.node_count,
                        "gpu_scene_bytes": sum(entry[0].nbytes for entry in textures)}
@@ -210,6 +210,7 @@ class Renderer:
             return self._bvh_cache[1], 0.0
         try:
             bvh = build_bvh(spheres.centers, spheres.radii)
+            bvh.records  # laid out once per geometry, like the tree
         except ValueError as error:
             raise RenderError(f"cannot build a BVH over {len(spheres)} spheres: {error}") from None
         self._bvh_cache = (digest, bvh)

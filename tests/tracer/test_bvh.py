@@ -59,42 +59,55 @@ def test_layout_covers_every_sphere_once_and_boxes_contain_them():
     interior = np.flatnonzero(count == 0)
     for child in (link[interior], link[interior] + 1):
         assert np.all(lo[child] >= lo[interior]) and np.all(hi[child] <= hi[interior])
-    # The shader's records, decoded in float32 as the shader does: both children of every interior
-    # node, their quantised boxes around their spheres' boxes, leaves inlined.
-    records = bvh.records().reshape(-1, 3, 4)
-    assert len(records) == len(interior)
-    record_of = {node: index for index, node in enumerate(interior)}
-    origin = records[:, 0, :3].view(np.float32)
-    exponent = (records[:, 0, 3, None] >> np.array([0, 8, 16], dtype=np.uint32)) & 255
-    step = (exponent << 23).astype(np.uint32).view(np.float32)
-    np.testing.assert_array_equal(origin, lo[interior])
-    for side, child in enumerate((link[interior], link[interior] + 1)):
-        for plane, bounds in enumerate((lo[child], hi[child])):
-            word = records[:, 1, 2 * side + plane, None]
-            grid = ((word >> np.array([0, 8, 16], dtype=np.uint32)) & 255).astype(np.float32)
-            decoded = origin + grid * step
-            assert np.all(decoded <= bounds) if plane == 0 else np.all(decoded >= bounds)
-        items = records[:, 2, side]
-        counts, targets = items & 31, items >> 5
-        np.testing.assert_array_equal(counts, count[child])
-        expected = [link[c] if count[c] else record_of[c] for c in child]
-        np.testing.assert_array_equal(targets, expected)
+    # The shader's records, decoded in float32 as the shader does and walked from the root: every
+    # sphere reached exactly once, inside every decoded box on its way.
+    records = bvh.records.reshape(-1, 16)
+    seen = np.zeros(5000, dtype=int)
+    pending = [(0, [])]
+    while pending:
+        record, path = pending.pop()
+        for lo_k, hi_k, item in decoded_children(records[record]):
+            boxes = path + [(lo_k, hi_k)]
+            if item & 31:
+                members = bvh.order[(item >> 5):(item >> 5) + (item & 31)]
+                seen[members] += 1
+                for box_lo, box_hi in boxes:
+                    assert np.all(box_lo <= centers[members] - radii[members, None])
+                    assert np.all(box_hi >= centers[members] + radii[members, None])
+            else:
+                pending.append((item >> 5, boxes))
+    np.testing.assert_array_equal(seen, 1)
 
 
-def test_quantised_boxes_stay_tight():
-    """The 8-bit grid loosens a child's box by at most one grid step per plane."""
+def decoded_children(record: np.ndarray):
+    """(min corner, max corner, item) of each present child of a 16-word record, decoded in float32."""
+    origin = record[:3].view(np.float32)
+    step = (((record[3] >> np.array([0, 8, 16], dtype=np.uint32)) & 255) << 23).astype(np.uint32).view(np.float32)
+    for k in range(4):
+        grid = ((record[4:10] >> np.uint32(8 * k)) & 255).astype(np.float32)
+        if record[10 + k]:
+            yield origin + grid[:3] * step, origin + grid[3:] * step, int(record[10 + k])
+
+
+def test_wide_records_stay_tight_and_full():
+    """The 8-bit grid loosens a child's box by at most one grid step per plane, and a record stands for
+    up to three binary nodes."""
     rng = np.random.default_rng(6)
-    bvh = build_bvh(rng.uniform(-1, 1, (3000, 3)) * [100, 1, 0.01], rng.uniform(1e-4, 1e-2, 3000))
-    records = bvh.records().reshape(-1, 3, 4)
-    interior = np.flatnonzero(bvh.count == 0)
-    step = ((records[:, 0, 3, None] >> np.array([0, 8, 16], dtype=np.uint32)) & 255).astype(np.uint32) << 23
-    step = step.view(np.float32)
-    extent = bvh.hi[interior] - bvh.lo[interior]
-    assert np.all(step * 255 < 2 * extent * (1 + 1e-6))   # the grid spans at most twice the node
-    origin = records[:, 0, :3].view(np.float32)
-    left = bvh.link[interior]
-    grid = ((records[:, 1, 0, None] >> np.array([0, 8, 16], dtype=np.uint32)) & 255).astype(np.float32)
-    assert np.all(bvh.lo[left] - (origin + grid * step) <= step)
+    centers, radii = rng.uniform(-1, 1, (3000, 3)) * [100, 1, 0.01], rng.uniform(1e-4, 1e-2, 3000)
+    bvh = build_bvh(centers, radii)
+    records = bvh.records.reshape(-1, 16)
+    binary_interior = int((bvh.count == 0).sum())
+    assert len(records) < 0.6 * binary_interior   # each record opens up to three binary nodes
+    for record in records:
+        step = (((record[3] >> np.array([0, 8, 16], dtype=np.uint32)) & 255) << 23).astype(np.uint32).view(np.float32)
+        for lo_k, hi_k, item in decoded_children(record):
+            if item & 31:   # a leaf: its spheres' box, at most a step inside the decoded one
+                members = bvh.order[(item >> 5):(item >> 5) + (item & 31)]
+                assert np.all(lo_k >= (centers[members] - radii[members, None]).min(axis=0) - step * 1.0001)
+                assert np.all(hi_k <= (centers[members] + radii[members, None]).max(axis=0) + step * 1.0001)
+            else:           # a wide node: its own exact min corner
+                child_origin = records[item >> 5, :3].view(np.float32)
+                assert np.all(lo_k <= child_origin) and np.all(lo_k >= child_origin - step)
 
 
 @pytest.mark.parametrize("level, count", [(0, 1), (1, 10), (2, 91), (4, 7381)])
