@@ -439,6 +439,24 @@ vec4 light_data(int index) { return texelFetch(u_lights, light_texel(index), 0);
 
 int light_sample_count(float size) { return size > 0.0 ? u_shadow_samples : 1; }
 
+// Samples per light of a kind: a constant 1 where no light of the kind has a size, so that the sample
+// loop unrolls away (llvmpipe runs every loop's body at least once, and every branch, for all lanes).
+#if SOFT_POINT
+#define POINT_SAMPLES(size) light_sample_count(size)
+#else
+#define POINT_SAMPLES(size) 1
+#endif
+#if SOFT_SPOT
+#define SPOT_SAMPLES(size) light_sample_count(size)
+#else
+#define SPOT_SAMPLES(size) 1
+#endif
+#if SOFT_SUN
+#define SUN_SAMPLES(size) light_sample_count(size)
+#else
+#define SUN_SAMPLES(size) 1
+#endif
+
 uint light_scramble(uint pixel_seed, uint path_code, int light_index) {
     return hash_pair(hash_pair(pixel_seed, path_code + 2u), uint(light_index));
 }
@@ -460,7 +478,7 @@ vec3 direct_light(Material mat, vec3 p, vec3 n, vec3 v, uint pixel_seed, uint sa
     for (int i = 0; i < N_POINT; ++i, ++light_index) {
         vec4 a = light_data(OFFSET_POINT + 2 * i);      // position, radius
         vec3 intensity = light_data(OFFSET_POINT + 2 * i + 1).rgb;
-        int count = light_sample_count(a.w);
+        int count = POINT_SAMPLES(a.w);
         uint scramble = light_scramble(pixel_seed, path_code, light_index);
         vec3 sum = vec3(0.0);
         for (int k = 0; k < count; ++k) {
@@ -483,7 +501,7 @@ vec3 direct_light(Material mat, vec3 p, vec3 n, vec3 v, uint pixel_seed, uint sa
         float cos_axis = dot(normalize(p - a.xyz), b.xyz);
         float mask = c.w > 0.0 ? smoothstep(0.0, 1.0, (cos_axis - b.w) / c.w) : float(cos_axis > b.w);
         if (mask <= 0.0) continue;
-        int count = light_sample_count(a.w);
+        int count = SPOT_SAMPLES(a.w);
         uint scramble = light_scramble(pixel_seed, path_code, light_index);
         vec3 sum = vec3(0.0);
         for (int k = 0; k < count; ++k) {
@@ -502,7 +520,7 @@ vec3 direct_light(Material mat, vec3 p, vec3 n, vec3 v, uint pixel_seed, uint sa
     for (int i = 0; i < N_SUN; ++i, ++light_index) {
         vec4 a = light_data(OFFSET_SUN + 2 * i);        // direction toward the sun, tan(half angle)
         vec3 irradiance = light_data(OFFSET_SUN + 2 * i + 1).rgb;
-        int count = light_sample_count(a.w);
+        int count = SUN_SAMPLES(a.w);
         uint scramble = light_scramble(pixel_seed, path_code, light_index);
         vec3 sum = vec3(0.0);
         for (int k = 0; k < count; ++k) {
