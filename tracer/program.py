@@ -24,7 +24,7 @@ MAX_TEXTURE_WIDTH = 4096
 BVH_STACK_SIZE = 64
 # From this many spheres on, 'auto' traverses a BVH instead of testing every sphere: the crossover
 # `make bench` measures on llvmpipe (tests/bench/results/scaling.json, CPU time, random scenes at
-# 256x192, depth 5): the BVH took 1.11x the brute-force time at 16 spheres, 0.78x at 32.
+# 256x192, depth 5): the BVH took 1.00x the brute-force time at 16 spheres, 0.53x at 32.
 BVH_CROSSOVER = 24
 
 
