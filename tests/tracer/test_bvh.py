@@ -79,27 +79,35 @@ def test_layout_covers_every_sphere_once_and_boxes_contain_them():
     np.testing.assert_array_equal(seen, 1)
 
 
+def grid_step(record: np.ndarray) -> np.ndarray:
+    """A 16-word record's grid step per axis: powers of two from their float32 exponent bytes."""
+    return (((record[3] >> np.array([0, 8, 16], dtype=np.uint32)) & 255) << 23).astype(np.uint32).view(np.float32)
+
+
 def decoded_children(record: np.ndarray):
     """(min corner, max corner, item) of each present child of a 16-word record, decoded in float32."""
-    origin = record[:3].view(np.float32)
-    step = (((record[3] >> np.array([0, 8, 16], dtype=np.uint32)) & 255) << 23).astype(np.uint32).view(np.float32)
+    origin, step = record[:3].view(np.float32), grid_step(record)
     for k in range(4):
         grid = ((record[4:10] >> np.uint32(8 * k)) & 255).astype(np.float32)
         if record[10 + k]:
             yield origin + grid[:3] * step, origin + grid[3:] * step, int(record[10 + k])
 
 
-def test_wide_records_stay_tight_and_full():
-    """The 8-bit grid loosens a child's box by at most one grid step per plane, and a record stands for
-    up to three binary nodes."""
+def test_wide_records_stay_tight_and_collapse_the_tree():
+    """A record's grid starts at its node's min corner and spans at most twice the node; the 8-bit grid
+    loosens a child's box by at most one grid step per plane; a record stands for up to three binary
+    nodes."""
     rng = np.random.default_rng(6)
     centers, radii = rng.uniform(-1, 1, (3000, 3)) * [100, 1, 0.01], rng.uniform(1e-4, 1e-2, 3000)
     bvh = build_bvh(centers, radii)
     records = bvh.records.reshape(-1, 16)
     binary_interior = int((bvh.count == 0).sum())
     assert len(records) < 0.6 * binary_interior   # each record opens up to three binary nodes
-    for record in records:
-        step = (((record[3] >> np.array([0, 8, 16], dtype=np.uint32)) & 255) << 23).astype(np.uint32).view(np.float32)
+    nodes = bvh._wide_nodes()[0]
+    np.testing.assert_array_equal(records[:, :3].view(np.float32), bvh.lo[nodes])
+    for record, node in zip(records, nodes):
+        step = grid_step(record)
+        assert np.all(step * 255 < 2 * (bvh.hi[node] - bvh.lo[node]) * (1 + 1e-6))
         for lo_k, hi_k, item in decoded_children(record):
             if item & 31:   # a leaf: its spheres' box, at most a step inside the decoded one
                 members = bvh.order[(item >> 5):(item >> 5) + (item & 31)]
