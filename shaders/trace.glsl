@@ -124,10 +124,10 @@ bool hit_in_range(vec3 o, vec3 d, int i, float t_max, out float t) {
 // Four texels per node of the 4-wide tree: its children's boxes on an 8-bit grid; see tracer/bvh.py.
 #if IMAGE_LOADS
 layout(rgba32ui, binding = 3) uniform readonly uimage2D u_bvh_image;
-uvec4 bvh_texel(int index) { return imageLoad(u_bvh_image, texel(index, BVH_TEX_WIDTH)); }
+uvec4 bvh_texel(ivec2 at) { return imageLoad(u_bvh_image, at); }
 #else
 uniform usampler2D u_bvh;
-uvec4 bvh_texel(int index) { return texelFetch(u_bvh, texel(index, BVH_TEX_WIDTH), 0); }
+uvec4 bvh_texel(ivec2 at) { return texelFetch(u_bvh, at, 0); }
 #endif
 const int BVH_COUNT_BITS = 5;
 const uint BVH_EMPTY_ITEM = 0u;
@@ -153,10 +153,12 @@ vec3 safe_inverse(vec3 d) {
 }
 
 // Entry distances into a record's four child boxes (NO_HIT: missed before t_max, or no child), and
-// the children's items. Child k's planes are byte k of each plane word; q * step is exact.
+// the children's items. Child k's planes are byte k of each plane word; q * step is exact. A record's
+// four texels share a row (the width is a multiple of 4), so its texel address is computed once.
 void visit_record(int record, vec3 o, vec3 inv_d, float t_max, out vec4 t, out uvec4 items) {
-    uvec4 frame = bvh_texel(4 * record), a = bvh_texel(4 * record + 1), b = bvh_texel(4 * record + 2);
-    items = uvec4(b.zw, bvh_texel(4 * record + 3).xy);
+    ivec2 at = ivec2((record * 4) % BVH_TEX_WIDTH, record / (BVH_TEX_WIDTH / 4));
+    uvec4 frame = bvh_texel(at), a = bvh_texel(at + ivec2(1, 0)), b = bvh_texel(at + ivec2(2, 0));
+    items = uvec4(b.zw, bvh_texel(at + ivec2(3, 0)).xy);
     vec3 origin = uintBitsToFloat(frame.xyz);
     vec3 step = uintBitsToFloat((uvec3(frame.w, frame.w >> 8, frame.w >> 16) & 255u) << 23);
     uvec3 lo_planes = a.xyz, hi_planes = uvec3(a.w, b.xy);

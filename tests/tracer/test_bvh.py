@@ -21,7 +21,9 @@ def random_scene(seed: int, count: int) -> Scene:
                  World(background=np.array([0.2, 0.3, 0.5]))).validate()
 
 
-@pytest.mark.parametrize("seed, count, spp", [(5, 3, 1), (1, 40, 2), (2, 300, 2), (3, 2000, 1), (3, 2000, 2)])
+# 8000 spheres: the records span two rows of the BVH texture.
+@pytest.mark.parametrize("seed, count, spp", [(5, 3, 1), (1, 40, 2), (2, 300, 2), (3, 2000, 1), (3, 2000, 2),
+                                              (6, 8000, 1)])
 def test_bvh_image_equals_brute_force(seed, count, spp):
     scene = random_scene(seed, count)
     settings = RenderSettings(width=64, height=48, spp=spp, shadow_samples=2, max_depth=4)
