@@ -125,8 +125,10 @@ def specialise(scene: Scene, settings: RenderSettings, path: str) -> Specialisat
 
 def shader_source(spec: Specialisation) -> str:
     version = "#version 430\n" if spec.path == "compute" else "#version 330\n"
+    # Optional: votes let the shadow-ray traversal wait for every lane (trace.glsl, occluded).
+    extensions = "#extension GL_ARB_shader_group_vote : enable\n"
     entry = "compute.glsl" if spec.path == "compute" else "fragment.glsl"
-    return version + spec.defines() + "".join((SHADER_DIR / name).read_text()
+    return version + extensions + spec.defines() + "".join((SHADER_DIR / name).read_text()
                                               for name in ("geometry.glsl", "trace.glsl", entry))
 
 
