@@ -3,7 +3,9 @@
 Sphereflake levels 1..6 (10 to 597,871 spheres) at 512x512, depth 5, one sample per pixel; brute force
 runs up to level 4 (7,381 spheres: about a minute here; level 5 would take over ten). Small random
 scenes (16..512 spheres, 256x192) locate the crossover that `--accel auto` uses. Runs of the two
-methods alternate; CPU time (llvmpipe's threads included) is the figure compared, wall time beside it.
+methods alternate and each reports its median run (BVH: five, brute force on sphereflakes: one, between
+them; random scenes: five each); CPU time (llvmpipe's threads included) is the figure compared, wall
+time beside it.
 Writes tests/bench/results/scaling.json and scaling.png.
 """
 
@@ -38,11 +40,23 @@ def random_scene(count: int, seed: int = 7) -> Scene:
                  World(background=np.array([0.2, 0.3, 0.5]))).validate()
 
 
-def timed(renderer: Renderer, scene: Scene, settings: RenderSettings, repeats: int) -> dict:
-    renderer.render(scene, with_settings(settings, width=16, height=16))  # compile, build the BVH
-    runs = [renderer.render(scene, settings).stats for _ in range(repeats)]
-    best = min(runs, key=lambda stats: stats["cpu_ms"])
-    return {key: best[key] for key in ("render_ms", "cpu_ms", "rays", "rays_per_s", "bvh_nodes", "gpu_scene_bytes")}
+def median_run(runs: list) -> dict:
+    """The run of median CPU time (the host's load moves single runs by 10-40%), with every run's."""
+    middle = sorted(runs, key=lambda stats: stats["cpu_ms"])[len(runs) // 2]
+    picked = {key: middle[key] for key in ("render_ms", "cpu_ms", "rays", "rays_per_s", "bvh_nodes", "gpu_scene_bytes")}
+    return {**picked, "cpu_ms_runs": [stats["cpu_ms"] for stats in runs]}
+
+
+def alternated(renderer: Renderer, scene: Scene, settings: RenderSettings, schedule: str) -> dict:
+    """Renders in the order of `schedule` ("b": BVH, "n": brute force) after a warm-up of each method
+    (compile, BVH build); each method's median run."""
+    order = [{"b": "bvh", "n": "none"}[code] for code in schedule]
+    for accel in dict.fromkeys(order):
+        renderer.render(scene, with_settings(settings, width=16, height=16, accel=accel))
+    runs = {accel: [] for accel in order}
+    for accel in order:
+        runs[accel].append(renderer.render(scene, with_settings(settings, accel=accel)).stats)
+    return {accel: median_run(done) for accel, done in runs.items()}
 
 
 def main() -> None:
@@ -52,10 +66,12 @@ def main() -> None:
         scene, settings = sphereflake(level)
         settings = with_settings(settings, width=512, height=512, max_depth=5)
         row = {"level": level, "spheres": len(scene.spheres)}
-        row["bvh"] = timed(renderer, scene, with_settings(settings, accel="bvh"), repeats=2)
+        # Brute force once (up to half a minute), between BVH runs: the load it meets, they meet too.
+        medians = alternated(renderer, scene, settings, "bbbnbb" if level <= BRUTE_FORCE_MAX_LEVEL else "bbbbb")
+        row["bvh"] = medians["bvh"]
         row["bvh_build_ms"] = build_bvh(scene.spheres.centers, scene.spheres.radii).build_ms
         if level <= BRUTE_FORCE_MAX_LEVEL:
-            row["brute_force"] = timed(renderer, scene, with_settings(settings, accel="none"), repeats=1)
+            row["brute_force"] = medians["none"]
             per_ray = (row["brute_force"]["cpu_ms"] / row["brute_force"]["rays"]) / (row["bvh"]["cpu_ms"] / row["bvh"]["rays"])
             row["bvh_speedup_cpu_per_ray"] = per_ray
             row["bvh_speedup_cpu_per_frame"] = row["brute_force"]["cpu_ms"] / row["bvh"]["cpu_ms"]
@@ -70,8 +86,8 @@ def main() -> None:
     for count in CROSSOVER_COUNTS:
         scene = random_scene(count)
         settings = RenderSettings(width=256, height=192, spp=1, shadow_samples=1, max_depth=5)
-        pair = {accel: timed(renderer, scene, with_settings(settings, accel=accel), repeats=3)["cpu_ms"]
-                for accel in ("none", "bvh")}
+        medians = alternated(renderer, scene, settings, "nb" * 5)
+        pair = {accel: medians[accel]["cpu_ms"] for accel in ("none", "bvh")}
         crossover.append({"spheres": count, "brute_force_cpu_ms": pair["none"], "bvh_cpu_ms": pair["bvh"],
                           "bvh_over_brute_force": pair["bvh"] / pair["none"]})
         print(f"random {count:4} spheres: bvh/brute force CPU time {pair['bvh'] / pair['none']:.2f}", flush=True)
