@@ -23,9 +23,9 @@ FRESNEL_KINDS = {"dielectric": 0, "conductor": 1, "none": 2}
 MAX_TEXTURE_WIDTH = 4096
 BVH_STACK_SIZE = 64
 # From this many spheres on, 'auto' traverses a BVH instead of testing every sphere: the crossover
-# measured on llvmpipe (CPU time, the random scenes of tests/bench/scaling.py at 256x192, depth 5,
-# 7 interleaved runs): the BVH took 0.88x the brute-force time at 16 spheres, 0.80x at 32 (medians
-# 0.97x and 0.92x); one `make bench` run's three repeats scatter more (scaling.json).
+# `make bench` measures on llvmpipe (tests/bench/results/scaling.json: CPU time, random scenes at
+# 256x192, depth 5, medians of five alternated runs): the BVH took 0.92x the brute-force time at 16
+# spheres and 0.90x at 32; below 16 the fixed costs of both are within the host's noise.
 BVH_CROSSOVER = 24
 
 
