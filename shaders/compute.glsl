@@ -8,6 +8,7 @@ uniform ivec2 u_tile_size;
 void main() {
     // llvmpipe runs eight consecutive invocations as one SIMD vector: give each vector a 4x2 block of
     // pixels rather than a row of 8, so that its rays stay closer together (4% less CPU, sphereflake).
+    // The bit shuffle below assumes the 8x8 group declared above.
     uvec2 id = gl_LocalInvocationID.xy;
     uvec2 in_group = uvec2((id.x & 3u) | ((id.y & 1u) << 2), (id.x >> 2) | ((id.y >> 1) << 1));
     ivec2 local = ivec2(gl_WorkGroupID.xy * gl_WorkGroupSize.xy + in_group);

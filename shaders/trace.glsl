@@ -278,6 +278,7 @@ bool occluded(vec3 o, vec3 d, float t_max) {
             if (allInvocationsARB(leaf != 0u)) break;
 #endif
         }
+        // A leaf popped after the last sphere test is in hand without the descent having run: aside too.
         if (leaf == 0u && holding && item_count(item) != 0) {
             leaf = item;
             holding = top >= 0;
