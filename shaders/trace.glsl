@@ -135,38 +135,45 @@ const uint BVH_EMPTY_ITEM = 0u;
 int item_link(uint item) { return int(item >> BVH_COUNT_BITS); }
 int item_count(uint item) { return int(item & ((1u << BVH_COUNT_BITS) - 1u)); }
 
-// Slab test: the entry distance into the box, or NO_HIT if the ray misses it before t_max.
-// 1/d has no infinities (safe_inverse), so there is no NaN from 0 * inf.
-float box_entry(vec3 o, vec3 inv_d, vec3 lo, vec3 hi, float t_max) {
-    vec3 t0 = (lo - o) * inv_d;
-    vec3 t1 = (hi - o) * inv_d;
-    vec3 near = min(t0, t1);
-    vec3 far = max(t0, t1);
-    float t_enter = max(max(near.x, near.y), max(near.z, 0.0));
-    float t_exit = min(min(far.x, far.y), far.z) * 1.0000004;  // pbrt: 1 + 2 gamma(3) for rounding
-    return t_enter <= t_exit && t_enter < t_max ? t_enter : NO_HIT;
-}
-
+// |1/d| <= 1e20, so (min - o) / d stays finite for the scene's coordinates (at most 1e15, see
+// tracer/scene.py) and visit_record's products have no infinities and no NaN from 0 * inf.
 vec3 safe_inverse(vec3 d) {
-    vec3 tiny = vec3(1e-30);
+    vec3 tiny = vec3(1e-20);
     return 1.0 / mix(d, sign(d + 1e-38) * tiny, lessThan(abs(d), tiny));
 }
 
+// Widening of both ends of every slab, relative to the size of the terms that make its distance.
+const float SLAB_SLACK = 1.0 / 1048576.0;
+
 // Entry distances into a record's four child boxes (NO_HIT: missed before t_max, or no child), and
-// the children's items. Child k's planes are byte k of each plane word; q * step is exact. A record's
-// four texels share a row (the width is a multiple of 4), so its texel address is computed once.
-void visit_record(int record, vec3 o, vec3 inv_d, float t_max, out vec4 t, out uvec4 items) {
+// the children's items. Child k's planes are byte k of each plane word. A plane at grid index q lies
+// at t = q * (step / d) + (min - o) / d along the ray: one multiply-add per plane, with the planes the
+// ray meets first on each axis picked once per visit by the direction's signs (pbrt's dirIsNeg), so
+// no min/max per slab. Rounding: a computed distance is within gamma(5) * (|offset| + 255 |scale|) of
+// the exact one (Higham's bounds: at most four roundings in either term and one in the sum), and both
+// ends are widened by 2^-20 of that (> 3 gamma(5)), so no box a ray meets is missed; tracer/bvh.py
+// guarantees the exact planes, not their float32 roundings, enclose the spheres. A record's four
+// texels share a row (the width is a multiple of 4), so its texel address is computed once.
+void visit_record(int record, vec3 o, vec3 inv_d, uvec3 negative, float t_max, out vec4 t, out uvec4 items) {
     ivec2 at = ivec2((record * 4) % BVH_TEX_WIDTH, record / (BVH_TEX_WIDTH / 4));
     uvec4 frame = bvh_texel(at), a = bvh_texel(at + ivec2(1, 0)), b = bvh_texel(at + ivec2(2, 0));
     items = uvec4(b.zw, bvh_texel(at + ivec2(3, 0)).xy);
     vec3 origin = uintBitsToFloat(frame.xyz);
     vec3 step = uintBitsToFloat((uvec3(frame.w, frame.w >> 8, frame.w >> 16) & 255u) << 23);
     uvec3 lo_planes = a.xyz, hi_planes = uvec3(a.w, b.xy);
+    uvec3 near_planes = lo_planes ^ ((lo_planes ^ hi_planes) & negative);
+    uvec3 far_planes = near_planes ^ lo_planes ^ hi_planes;
+    vec3 scale = step * inv_d;            // exact: the step is a power of two
+    vec3 offset = (origin - o) * inv_d;
+    vec3 slack = (abs(offset) + 255.0 * abs(scale)) * SLAB_SLACK;
+    vec3 near_offset = offset - slack, far_offset = offset + slack;
     for (int k = 0; k < 4; ++k) {
         uint shift = uint(8 * k);
-        vec3 lo = origin + vec3((lo_planes >> shift) & 255u) * step;
-        vec3 hi = origin + vec3((hi_planes >> shift) & 255u) * step;
-        t[k] = items[k] == BVH_EMPTY_ITEM ? NO_HIT : box_entry(o, inv_d, lo, hi, t_max);
+        vec3 t_near = vec3((near_planes >> shift) & 255u) * scale + near_offset;
+        vec3 t_far = vec3((far_planes >> shift) & 255u) * scale + far_offset;
+        float t_enter = max(max(t_near.x, t_near.y), max(t_near.z, 0.0));
+        float t_exit = min(min(t_far.x, t_far.y), t_far.z);
+        t[k] = items[k] == BVH_EMPTY_ITEM || t_enter > t_exit || t_enter >= t_max ? NO_HIT : t_enter;
     }
 }
 
@@ -191,6 +198,7 @@ void order_pair(inout vec4 t, inout uvec4 items, int i, int j) {
 // one pending child per binary level (tracer/bvh.py), so the stack cannot overflow.
 float nearest_hit(vec3 o, vec3 d, out int hit_index) {
     vec3 inv_d = safe_inverse(d);
+    uvec3 negative = uvec3(lessThan(inv_d, vec3(0.0))) * 0xFFFFFFFFu;  // all ones on axes it travels down
     float best = NO_HIT;
     hit_index = -1;
     uint stack_item[BVH_STACK_SIZE];   // a record or a leaf: an item word, see tracer/bvh.py
@@ -202,7 +210,7 @@ float nearest_hit(vec3 o, vec3 d, out int hit_index) {
         while (holding && item_count(item) == 0) {  // descend to a leaf
             vec4 t;
             uvec4 items;
-            visit_record(item_link(item), o, inv_d, best, t, items);
+            visit_record(item_link(item), o, inv_d, negative, best, t, items);
             order_pair(t, items, 0, 1); order_pair(t, items, 2, 3);
             order_pair(t, items, 0, 2); order_pair(t, items, 1, 3);
             order_pair(t, items, 1, 2);
@@ -247,6 +255,7 @@ float nearest_hit(vec3 o, vec3 d, out int hit_index) {
 // for nearest hits, where a leaf put aside culls nothing meanwhile, it gained nothing).
 bool occluded(vec3 o, vec3 d, float t_max) {
     vec3 inv_d = safe_inverse(d);
+    uvec3 negative = uvec3(lessThan(inv_d, vec3(0.0))) * 0xFFFFFFFFu;  // all ones on axes it travels down
     uint stack_item[BVH_STACK_SIZE];
     int top = -1;
     uint item = 0u;
@@ -256,7 +265,7 @@ bool occluded(vec3 o, vec3 d, float t_max) {
         while (holding && item_count(item) == 0) {
             vec4 t;
             uvec4 items;
-            visit_record(item_link(item), o, inv_d, t_max, t, items);
+            visit_record(item_link(item), o, inv_d, negative, t_max, t, items);
             order_pair(t, items, 0, 1); order_pair(t, items, 2, 3);
             order_pair(t, items, 0, 2);
             for (int k = 3; k >= 1; --k) {

@@ -11,13 +11,14 @@ tests. One record of four RGBA32UI texels (64 bytes) per wide node; the children
 8 bits per plane on a grid over the node's own box (after Ylitie, Karras & Laine 2017, "Efficient
 incoherent ray traversal on GPUs through compressed wide BVHs"):
   texel 0: xyz = the node's min corner (float32 bits), w = the grid step per axis as three float32
-           exponent bytes (the step is a power of two, so a plane decodes exactly as min + q * step)
+           exponent bytes (the step is a power of two: plane q lies at min + q * step)
   texel 1: x, y, z = min planes on x, y, z; byte k holds child k's; w = max planes on x
   texel 2: x, y = max planes on y, z; z, w = items of children 0 and 1
   texel 3: x, y = items of children 2 and 3; z, w unused
 An item is (first sphere << 5) | sphere count for a leaf, (record << 5) for a wide node, 0 for no child.
-Planes are rounded outward and checked in float32 as the shader decodes them, so every decoded box
-contains its child's spheres. A traversal keeps at most one pending child per binary level of its path
+Planes are rounded outward and checked exactly (min + q * step as a float64 sum and its rounding
+error), so every box contains its child's spheres; the shader bounds its own rounding (trace.glsl,
+visit_record). A traversal keeps at most one pending child per binary level of its path
 (a wide node's extra children are the siblings of the binary nodes it opened), so MAX_DEPTH bounds the
 shader's stack.
 """
@@ -106,31 +107,36 @@ GRID_STEPS = 255        # 8-bit planes
 
 def _grid(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per node: float32 origin (its min corner), a power-of-two step per axis whose 255 steps reach
-    past its max corner in float32, and that step's biased float32 exponent."""
-    extent = np.maximum(hi.astype(np.float64) - lo, np.finfo(np.float32).tiny)
+    its max corner, and that step's biased float32 exponent."""
+    lo, hi = lo.astype(np.float64), hi.astype(np.float64)
+    extent = np.maximum(hi - lo, np.finfo(np.float32).tiny)
     exponent = np.ceil(np.log2(extent / GRID_STEPS)).astype(np.int64)
-    for _ in range(2):  # float32 rounding of origin + 255 * step may still fall short: one step up
-        step = np.ldexp(np.float32(1.0), exponent).astype(np.float32)
-        short = lo + np.float32(GRID_STEPS) * step < hi
-        exponent += short
+    exponent += ~_reaches(lo, GRID_STEPS * np.ldexp(1.0, exponent), hi, upward=True)  # log2 rounds
     exponent = np.clip(exponent, -126, 127)
-    step = np.ldexp(np.float32(1.0), exponent).astype(np.float32)
-    assert np.all(lo + np.float32(GRID_STEPS) * step >= hi)
-    return lo.astype(np.float32), step, (exponent + 127).astype(np.uint32)
+    step = np.ldexp(1.0, exponent)
+    assert np.all(_reaches(lo, GRID_STEPS * step, hi, upward=True))
+    return lo.astype(np.float32), step.astype(np.float32), (exponent + 127).astype(np.uint32)
 
 
 def _quantise(plane: np.ndarray, origin: np.ndarray, step: np.ndarray, round_up: bool) -> np.ndarray:
-    """Grid index of each plane, rounded outward so that origin + q * step (in float32, as the shader
-    computes it: q * step is exact) lies on the outer side of the plane."""
-    exact = (plane.astype(np.float64) - origin) / step
-    q = np.clip(np.ceil(exact) if round_up else np.floor(exact), 0, GRID_STEPS).astype(np.int64)
-    for _ in range(2):
-        decoded = origin + q.astype(np.float32) * step
-        inside = decoded < plane if round_up else decoded > plane
-        q = np.clip(q + np.where(inside, 1 if round_up else -1, 0), 0, GRID_STEPS)
-    decoded = origin + q.astype(np.float32) * step
-    assert np.all(decoded >= plane if round_up else decoded <= plane)
+    """Grid index of each plane, rounded outward: origin + q * step lies on the outer side of the plane."""
+    origin, step, plane = origin.astype(np.float64), step.astype(np.float64), plane.astype(np.float64)
+    q = (plane - origin) / step
+    q = np.clip(np.ceil(q) if round_up else np.floor(q), 0, GRID_STEPS)
+    q = np.clip(q + np.where(_reaches(origin, q * step, plane, round_up), 0, 1 if round_up else -1), 0, GRID_STEPS)
+    assert np.all(_reaches(origin, q * step, plane, round_up))
     return q.astype(np.uint32)
+
+
+def _reaches(origin: np.ndarray, offset: np.ndarray, plane: np.ndarray, upward: bool) -> np.ndarray:
+    """Whether the exact origin + offset lies at or beyond `plane` (above it if `upward`, else below):
+    the float64 sum and its exact rounding error (Knuth's TwoSum) decide, so no rounding can flip it."""
+    total = origin + offset
+    virtual = total - origin
+    error = (origin - (total - virtual)) + (offset - virtual)
+    if upward:
+        return (total > plane) | ((total == plane) & (error >= 0))
+    return (total < plane) | ((total == plane) & (error <= 0))
 
 
 def _outward(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

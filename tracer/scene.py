@@ -20,6 +20,12 @@ class SceneError(ValueError):
     """A scene (or render settings) that the tracer cannot render; the message names the element."""
 
 
+# Positions reach at most this far from the origin, so that the BVH's slab distances (min - o) / d stay
+# finite with |1/d| clamped to 1e20 (shaders/trace.glsl, visit_record); float32 resolves nothing
+# useful out there anyway (its spacing at 1e15 is 6e7).
+MAX_COORDINATE = 1e15
+
+
 def _vec(value, n: int, where: str) -> np.ndarray:
     array = np.asarray(value, dtype=np.float64)
     if array.shape != (n,):
@@ -78,6 +84,8 @@ class Camera:
     def validate(self) -> None:
         w = "camera"
         self.position = _vec(self.position, 3, f"{w}.position")
+        if np.abs(self.position).max() > MAX_COORDINATE:
+            raise SceneError(f"{w}.position: {self.position.tolist()} is beyond ±{MAX_COORDINATE:g}")
         self.forward = _unit(self.forward, f"{w}.forward")
         self.up = _unit(self.up, f"{w}.up")
         if np.linalg.norm(np.cross(self.forward, self.up)) < 1e-9:
@@ -87,7 +95,7 @@ class Camera:
         if self.fov_axis not in ("auto", "horizontal", "vertical"):
             raise SceneError(f"{w}.fov_axis: unknown {self.fov_axis!r}")
         self.fov_deg = _num(self.fov_deg, f"{w}.fov_deg", 0.0, 179.0, low_open=True)
-        self.ortho_scale = _num(self.ortho_scale, f"{w}.ortho_scale", 0.0, low_open=True)
+        self.ortho_scale = _num(self.ortho_scale, f"{w}.ortho_scale", 0.0, MAX_COORDINATE, low_open=True)
         self.shift = _vec(self.shift, 2, f"{w}.shift")
         self.aperture_radius = _num(self.aperture_radius, f"{w}.aperture_radius", 0.0)
         self.focus_distance = _num(self.focus_distance, f"{w}.focus_distance", 0.0, low_open=True)
@@ -176,6 +184,11 @@ class Spheres:
         if (self.radii <= 0).any():
             i = first(self.radii <= 0)
             raise SceneError(f"spheres[{i}]: radius must be > 0, got {self.radii[i]}")
+        far = np.abs(self.centers).max(axis=1, initial=0.0) + self.radii > MAX_COORDINATE
+        if far.any():
+            i = first(far)
+            raise SceneError(f"spheres[{i}]: centre {self.centers[i].tolist()} and radius {self.radii[i]} "
+                             f"reach beyond ±{MAX_COORDINATE:g}")
         out = (self.materials < 0) | (self.materials >= material_count)
         if out.any():
             i = first(out)

@@ -35,6 +35,35 @@ def test_bvh_image_equals_brute_force(seed, count, spp):
     assert bvh.stats["rays"] == brute.stats["rays"]
 
 
+def test_rays_in_a_box_face_miss_no_box():
+    """The slab test's worst case, 3e4 units from the world origin: an orthographic camera looking down
+    the z axis (two direction components exactly 0) whose rays run exactly in the side faces of boxes
+    and touch their spheres there. A lattice of spheres of radius 0.5, 1.25 apart, puts every sphere's
+    bounds and every grid plane on multiples of 1/16, and a box filter of width 1e-9 puts the rays on
+    pixel centres: even columns run along the x = centre + 0.5 planes, even rows through the centres.
+    A mirror and a glass material send reflected and refracted rays among the boxes too. The BVH
+    misses no sphere that brute force hits."""
+    offset = np.array([3e4, -3e4, 3e4])
+    lattice = np.stack(np.meshgrid(np.arange(8), -np.arange(8), -np.arange(2), indexing="ij"), -1).reshape(-1, 3)
+    centers = offset + 1.25 * lattice
+    materials = [Material(name="diffuse", color=np.array([0.8, 0.5, 0.3]), ks=0.3),
+                 Material(name="mirror", kd=0.2, kr=0.8, fresnel="none"),
+                 Material(name="glass", kd=0.0, ks=1.0, kr=1.0, kt=1.0, ior=1.5)]
+    # Pixel (px, py) looks down from (offset.x + 0.5 + 0.625 px, offset.y - 0.625 py).
+    camera = Camera(position=offset + [5.1875, -4.6875, 10.0], forward=np.array([0.0, 0.0, -1.0]),
+                    up=np.array([0.0, 1.0, 0.0]), projection="orthographic", ortho_scale=10.0)
+    scene = Scene(camera, Spheres(centers, np.full(len(centers), 0.5), np.arange(len(centers)) % 3), materials,
+                  [PointLight(position=offset + [4.0, -4.0, 8.0], strength=60.0)],
+                  World(background=np.array([0.2, 0.3, 0.5]))).validate()
+    settings = RenderSettings(width=16, height=16, max_depth=4, pixel_filter="box", filter_width=1e-9)
+    renderer = Renderer("compute")
+    brute, bvh = (renderer.render(scene, RenderSettings(**{**settings.__dict__, "accel": accel}))
+                  for accel in ("none", "bvh"))
+    touching = brute.image[0:16:2, 0:16:2, 3]          # rays in a face plane, through a sphere's centre line
+    assert touching.all()                              # ... touch a sphere (brute force)
+    np.testing.assert_array_equal(bvh.image, brute.image)
+
+
 def test_shadow_any_hit_equals_nearest_hit_visibility():
     """Depth 1 with lights: each pixel's light is blocked (any-hit) exactly where brute force says."""
     scene = random_scene(4, 500)
@@ -61,8 +90,8 @@ def test_layout_covers_every_sphere_once_and_boxes_contain_them():
     interior = np.flatnonzero(count == 0)
     for child in (link[interior], link[interior] + 1):
         assert np.all(lo[child] >= lo[interior]) and np.all(hi[child] <= hi[interior])
-    # The shader's records, decoded in float32 as the shader does and walked from the root: every
-    # sphere reached exactly once, inside every decoded box on its way.
+    # The shader's records, decoded exactly (float64) and walked from the root: every sphere reached
+    # exactly once, inside every decoded box on its way.
     records = bvh.records.reshape(-1, 16)
     seen = np.zeros(5000, dtype=int)
     pending = [(0, [])]
@@ -87,10 +116,11 @@ def grid_step(record: np.ndarray) -> np.ndarray:
 
 
 def decoded_children(record: np.ndarray):
-    """(min corner, max corner, item) of each present child of a 16-word record, decoded in float32."""
-    origin, step = record[:3].view(np.float32), grid_step(record)
+    """(min corner, max corner, item) of each present child of a 16-word record, decoded in float64
+    (exact here: the tests' nodes are far wider than float32's resolution at their positions)."""
+    origin, step = record[:3].view(np.float32).astype(np.float64), grid_step(record).astype(np.float64)
     for k in range(4):
-        grid = ((record[4:10] >> np.uint32(8 * k)) & 255).astype(np.float32)
+        grid = ((record[4:10] >> np.uint32(8 * k)) & 255).astype(np.float64)
         if record[10 + k]:
             yield origin + grid[:3] * step, origin + grid[3:] * step, int(record[10 + k])
 
