@@ -1,11 +1,13 @@
 """Benchmark: render time, rays/s and BVH build time against the sphere count, brute force and BVH.
 
 Sphereflake levels 1..6 (10 to 597,871 spheres) at 512x512, depth 5, one sample per pixel; brute force
-runs up to level 4 (7,381 spheres: about a minute here; level 5 would take over ten). Small random
+runs up to level 4 (7,381 spheres: 20 s a frame here; level 5 would take three minutes). Small random
 scenes (16..512 spheres, 256x192) locate the crossover that `--accel auto` uses. Runs of the two
-methods alternate and each reports its median run (BVH: five, brute force on sphereflakes: one, between
-them; random scenes: five each); CPU time (llvmpipe's threads included) is the figure compared, wall
-time beside it.
+methods alternate and each reports its median run (sphereflakes: four BVH runs with three brute-force
+runs between them; random scenes: five each). The speed-up is the median over the brute-force runs of
+each one's time over the mean of the two BVH runs beside it, so that the host's load, which drifts over
+minutes, meets both sides of a ratio alike. CPU time (llvmpipe's threads included) is the figure
+compared, wall time beside it.
 Writes tests/bench/results/scaling.json and scaling.png.
 """
 
@@ -47,16 +49,24 @@ def median_run(runs: list) -> dict:
     return {**picked, "cpu_ms_runs": [stats["cpu_ms"] for stats in runs]}
 
 
-def alternated(renderer: Renderer, scene: Scene, settings: RenderSettings, schedule: str) -> dict:
+def alternated(renderer: Renderer, scene: Scene, settings: RenderSettings, schedule: str) -> tuple[dict, list]:
     """Renders in the order of `schedule` ("b": BVH, "n": brute force) after a warm-up of each method
-    (compile, BVH build); each method's median run."""
+    (compile, BVH build). Returns each method's median run and, for each brute-force run between two
+    BVH runs, its CPU time over theirs (their mean)."""
     order = [{"b": "bvh", "n": "none"}[code] for code in schedule]
     for accel in dict.fromkeys(order):
         renderer.render(scene, with_settings(settings, width=16, height=16, accel=accel))
     runs = {accel: [] for accel in order}
+    sequence = []
     for accel in order:
-        runs[accel].append(renderer.render(scene, with_settings(settings, accel=accel)).stats)
-    return {accel: median_run(done) for accel, done in runs.items()}
+        stats = renderer.render(scene, with_settings(settings, accel=accel)).stats
+        runs[accel].append(stats)
+        sequence.append((accel, stats["cpu_ms"]))
+    speedups = [cpu / ((sequence[i - 1][1] + sequence[i + 1][1]) / 2)
+                for i, (accel, cpu) in enumerate(sequence)
+                if accel == "none" and 0 < i < len(sequence) - 1
+                and sequence[i - 1][0] == sequence[i + 1][0] == "bvh"]
+    return {accel: median_run(done) for accel, done in runs.items()}, speedups
 
 
 def main() -> None:
@@ -66,15 +76,16 @@ def main() -> None:
         scene, settings = sphereflake(level)
         settings = with_settings(settings, width=512, height=512, max_depth=5)
         row = {"level": level, "spheres": len(scene.spheres)}
-        # Brute force once (up to half a minute), between BVH runs: the load it meets, they meet too.
-        medians = alternated(renderer, scene, settings, "bbbnbb" if level <= BRUTE_FORCE_MAX_LEVEL else "bbbbb")
+        medians, speedups = alternated(renderer, scene, settings,
+                                       "bnbnbnb" if level <= BRUTE_FORCE_MAX_LEVEL else "bbbbb")
         row["bvh"] = medians["bvh"]
         row["bvh_build_ms"] = build_bvh(scene.spheres.centers, scene.spheres.radii).build_ms
         if level <= BRUTE_FORCE_MAX_LEVEL:
             row["brute_force"] = medians["none"]
-            per_ray = (row["brute_force"]["cpu_ms"] / row["brute_force"]["rays"]) / (row["bvh"]["cpu_ms"] / row["bvh"]["rays"])
-            row["bvh_speedup_cpu_per_ray"] = per_ray
-            row["bvh_speedup_cpu_per_frame"] = row["brute_force"]["cpu_ms"] / row["bvh"]["cpu_ms"]
+            row["bvh_speedup_cpu_per_frame_runs"] = speedups
+            row["bvh_speedup_cpu_per_frame"] = float(np.median(speedups))
+            row["bvh_speedup_cpu_per_ray"] = (row["bvh_speedup_cpu_per_frame"] * row["bvh"]["rays"]
+                                              / row["brute_force"]["rays"])
         row["gpu_bytes_per_sphere"] = row["bvh"]["gpu_scene_bytes"] / row["spheres"]
         flakes.append(row)
         print(f"level {level}: {row['spheres']:>7} spheres  bvh {row['bvh']['cpu_ms']:9.1f} ms cpu  "
@@ -86,7 +97,7 @@ def main() -> None:
     for count in CROSSOVER_COUNTS:
         scene = random_scene(count)
         settings = RenderSettings(width=256, height=192, spp=1, shadow_samples=1, max_depth=5)
-        medians = alternated(renderer, scene, settings, "nb" * 5)
+        medians, _ = alternated(renderer, scene, settings, "nb" * 5)
         pair = {accel: medians[accel]["cpu_ms"] for accel in ("none", "bvh")}
         crossover.append({"spheres": count, "brute_force_cpu_ms": pair["none"], "bvh_cpu_ms": pair["bvh"],
                           "bvh_over_brute_force": pair["bvh"] / pair["none"]})
