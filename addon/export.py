@@ -59,20 +59,20 @@ def mesh_sphere(mesh):
     return centre, radius
 
 
-def uniform_scale(matrix: np.ndarray):
-    """The uniform scale of a 4x4 matrix's linear part, or None if it is not rotation x uniform scale."""
-    linear = matrix[:3, :3]
-    gram = linear.T @ linear
-    scale2 = float(np.trace(gram) / 3.0)
-    if scale2 <= 0:
-        return None
-    if np.max(np.abs(gram - scale2 * np.eye(3))) > 2 * SCALE_TOLERANCE * scale2:
-        return None
-    return math.sqrt(scale2)
+def uniform_scales(matrices: np.ndarray) -> np.ndarray:
+    """The uniform scale of each (N, 4, 4) matrix's linear part; NaN where it is not rotation x uniform
+    scale. One numpy pass for all of a scene's instances (per instance, numpy's call overhead was half
+    of a 7,381-instance export)."""
+    linear = matrices[:, :3, :3]
+    gram = np.einsum("nji,njk->nik", linear, linear)
+    scale2 = np.trace(gram, axis1=1, axis2=2) / 3.0
+    deviation = np.abs(gram - scale2[:, None, None] * np.eye(3)).max(axis=(1, 2))
+    uniform = (scale2 > 0) & (deviation <= 2 * SCALE_TOLERANCE * scale2)
+    return np.where(uniform, np.sqrt(np.maximum(scale2, 0.0)), np.nan)
 
 
 def _matrix(m) -> np.ndarray:
-    return np.array([list(row) for row in m], dtype=np.float64)
+    return np.array(m, dtype=np.float64)
 
 
 def _object_material(obj):
@@ -280,7 +280,9 @@ class _Exporter:
         self.materials: list = []
         self.material_index: dict[str, int] = {}
         self.mesh_cache: dict[int, object] = {}
-        self.centres, self.radii, self.sphere_materials = [], [], []
+        # Spheres as placed: each one's instance matrix, local centre and radius, material and object name;
+        # placed (and checked for a uniform scale) together at the end.
+        self.matrices, self.local_centres, self.local_radii, self.sphere_materials, self.sphere_names = [], [], [], [], []
         self.lights: list = []
 
     def material(self, blender_material) -> int:
@@ -303,22 +305,34 @@ class _Exporter:
             if sphere:  # an empty mesh (e.g. an instancer's own geometry) has nothing to leave out
                 self.leave_out(name, sphere)
             return
-        scale = uniform_scale(matrix)
-        if scale is None:
-            self.leave_out(name, "sphere under a non-uniform scale")
-            return
-        centre, radius = sphere
-        self.centres.append(matrix[:3, :3] @ centre + matrix[:3, 3])
-        self.radii.append(radius * scale)
         if _uses_several_materials(obj, mesh):
             self.warnings.append(f"object {name!r}: several materials on one sphere; the first is used")
-        self.sphere_materials.append(self.material(_object_material(obj)))
+        self.add_sphere(matrix, *sphere, self.material(_object_material(obj)), name)
+
+    def add_sphere(self, matrix: np.ndarray, centre, radius: float, material: int, name: str) -> None:
+        self.matrices.append(matrix)
+        self.local_centres.append(centre)
+        self.local_radii.append(radius)
+        self.sphere_materials.append(material)
+        self.sphere_names.append(name)
+
+    def placed_spheres(self) -> tuple["tracer.Spheres", list]:
+        """World-space spheres and the materials they use; spheres under a non-uniform scale are left out."""
+        matrices = np.array(self.matrices, dtype=np.float64).reshape(-1, 4, 4)
+        scales = uniform_scales(matrices)
+        for name in np.array(self.sphere_names, dtype=object)[np.isnan(scales)]:
+            self.leave_out(name, "sphere under a non-uniform scale")
+        keep = ~np.isnan(scales)
+        centres = np.array(self.local_centres, dtype=np.float64).reshape(-1, 3)
+        world = np.einsum("nij,nj->ni", matrices[:, :3, :3], centres) + matrices[:, :3, 3]
+        used, materials = np.unique(np.array(self.sphere_materials, dtype=np.int64)[keep], return_inverse=True)
+        return (tracer.Spheres(world[keep], (np.array(self.local_radii, dtype=np.float64) * scales)[keep], materials),
+                [self.materials[i] for i in used])
 
     def add_metaball(self, obj, name: str, matrix: np.ndarray) -> None:
         data = obj.data
-        scale = uniform_scale(matrix)
         balls = [e for e in data.elements if e.type == "BALL" and not e.use_negative]
-        if scale is None or len(balls) != len(data.elements):
+        if np.isnan(uniform_scales(matrix[None]))[0] or len(balls) != len(data.elements):
             self.leave_out(name, "metaball with non-ball elements or a non-uniform scale")
             return
         threshold = float(data.threshold)
@@ -329,10 +343,7 @@ class _Exporter:
                 continue
             # An isolated ball's field s (1 - d^2/R^2)^3 equals the threshold at this distance.
             radius = float(element.radius) * math.sqrt(1.0 - (threshold / stiffness) ** (1.0 / 3.0))
-            local = np.array(element.co, dtype=np.float64)
-            self.centres.append(matrix[:3, :3] @ local + matrix[:3, 3])
-            self.radii.append(radius * scale)
-            self.sphere_materials.append(material)
+            self.add_sphere(matrix, np.array(element.co, dtype=np.float64), radius, material, name)
         if len(balls) > 1:
             self.warnings.append(f"metaball {name!r}: balls are rendered as separate spheres (no blending)")
 
@@ -369,10 +380,8 @@ class _Exporter:
             raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
         camera = convert_camera(camera_object, render, width, height, self.warnings)
         world = tracer.World(background=world_background(scene.world, self.warnings))
-        spheres = tracer.Spheres(np.array(self.centres, dtype=np.float64).reshape(-1, 3),
-                                 np.array(self.radii, dtype=np.float64),
-                                 np.array(self.sphere_materials, dtype=np.int64))
-        tracer_scene = tracer.Scene(camera=camera, spheres=spheres, materials=self.materials,
+        spheres, materials = self.placed_spheres()
+        tracer_scene = tracer.Scene(camera=camera, spheres=spheres, materials=materials,
                                     lights=self.lights, world=world)
         settings = render_settings(scene, width, height)
         left_out = [f"{name} ({reason})" for name, reason in sorted(self.left_out.items())]

@@ -406,6 +406,7 @@ def build(name: str, path: Path) -> None:
         add_geometry_nodes(spec["geometry_nodes"], materials[spec["geometry_nodes"]["material"]])
     for item in spec.get("left_out", []):
         add_left_out(item)
+    bpy.context.preferences.filepaths.save_version = 0   # no .blend1 backup beside a rebuilt scene
     bpy.ops.wm.save_as_mainfile(filepath=str(path), compress=True)
     print(f"wrote {path}")
 
