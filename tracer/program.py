@@ -25,7 +25,7 @@ BVH_STACK_SIZE = 64
 # From this many spheres on, 'auto' traverses a BVH instead of testing every sphere: the crossover
 # `make bench` measures on llvmpipe (tests/bench/results/scaling.json: CPU time, random scenes at
 # 256x192, depth 5, medians of five alternated runs): the BVH took 0.92-0.99x the brute-force time at 16
-# spheres and 0.78-0.90x at 32 over two runs; below 16 the fixed costs of both are within the host's noise.
+# spheres and 0.78-0.90x at 32 over three runs; below 16 the fixed costs of both are within the host's noise.
 BVH_CROSSOVER = 24
 
 
