@@ -320,9 +320,9 @@ class _Exporter:
         """World-space spheres and the materials they use; spheres under a non-uniform scale are left out."""
         matrices = np.array(self.matrices, dtype=np.float64).reshape(-1, 4, 4)
         scales = uniform_scales(matrices)
-        for name in np.array(self.sphere_names, dtype=object)[np.isnan(scales)]:
-            self.leave_out(name, "sphere under a non-uniform scale")
         keep = ~np.isnan(scales)
+        for name in np.array(self.sphere_names, dtype=object)[~keep]:
+            self.leave_out(name, "sphere under a non-uniform scale")
         centres = np.array(self.local_centres, dtype=np.float64).reshape(-1, 3)
         world = np.einsum("nij,nj->ni", matrices[:, :3, :3], centres) + matrices[:, :3, 3]
         used, materials = np.unique(np.array(self.sphere_materials, dtype=np.int64)[keep], return_inverse=True)

@@ -142,6 +142,9 @@ vec3 safe_inverse(vec3 d) {
     return 1.0 / mix(d, sign(d + 1e-38) * tiny, lessThan(abs(d), tiny));
 }
 
+// All ones on the axes a ray travels down (1/d < 0), zero elsewhere: visit_record's plane selector.
+uvec3 negative_axes(vec3 inv_d) { return uvec3(lessThan(inv_d, vec3(0.0))) * 0xFFFFFFFFu; }
+
 // Widening of both ends of every slab, relative to the size of the terms that make its distance.
 const float SLAB_SLACK = 1.0 / 1048576.0;
 
@@ -198,7 +201,7 @@ void order_pair(inout vec4 t, inout uvec4 items, int i, int j) {
 // one pending child per binary level (tracer/bvh.py), so the stack cannot overflow.
 float nearest_hit(vec3 o, vec3 d, out int hit_index) {
     vec3 inv_d = safe_inverse(d);
-    uvec3 negative = uvec3(lessThan(inv_d, vec3(0.0))) * 0xFFFFFFFFu;  // all ones on axes it travels down
+    uvec3 negative = negative_axes(inv_d);
     float best = NO_HIT;
     hit_index = -1;
     uint stack_item[BVH_STACK_SIZE];   // a record or a leaf: an item word, see tracer/bvh.py
@@ -255,7 +258,7 @@ float nearest_hit(vec3 o, vec3 d, out int hit_index) {
 // for nearest hits, where a leaf put aside culls nothing meanwhile, it gained nothing).
 bool occluded(vec3 o, vec3 d, float t_max) {
     vec3 inv_d = safe_inverse(d);
-    uvec3 negative = uvec3(lessThan(inv_d, vec3(0.0))) * 0xFFFFFFFFu;  // all ones on axes it travels down
+    uvec3 negative = negative_axes(inv_d);
     uint stack_item[BVH_STACK_SIZE];
     int top = -1;
     uint item = 0u;
