@@ -1,13 +1,13 @@
 // Compute entry point (GL 4.3+): one invocation per pixel of the current tile.
 layout(local_size_x = 8, local_size_y = 8) in;
-layout(rgba32f, binding = 0) uniform writeonly image2D u_color_out;
-layout(r32ui, binding = 1) uniform writeonly uimage2D u_rays_out;
+layout(rgba32f, binding = COLOR_IMAGE_UNIT) uniform writeonly image2D u_color_out;
+layout(r32ui, binding = RAYS_IMAGE_UNIT) uniform writeonly uimage2D u_rays_out;
 uniform ivec2 u_tile_origin;  // in region pixels
 uniform ivec2 u_tile_size;
 
 void main() {
     // llvmpipe runs eight consecutive invocations as one SIMD vector: give each vector a 4x2 block of
-    // pixels rather than a row of 8, so that its rays stay closer together (4% less CPU, sphereflake).
+    // pixels rather than a row of 8, so that its rays stay closer together.
     // The bit shuffle below assumes the 8x8 group declared above.
     uvec2 id = gl_LocalInvocationID.xy;
     uvec2 in_group = uvec2((id.x & 3u) | ((id.y & 1u) << 2), (id.x >> 2) | ((id.y >> 1) << 1));

@@ -1,8 +1,8 @@
 // Stability benchmark for shadow-ray origins (tests/bench/stability.py). Assembled as
 // "#version 430" + geometry.glsl + this file, so "error_bounded" is exactly the tracer's offset_origin.
 // Per sample: a camera ray and a sun direction; the scene's spheres are uniforms. The camera ray finds
-// its nearest hit and shading normal as trace.glsl does (the tracer's intersect_sphere, normal from the
-// unprojected point); then each method places the shadow ray's origin (and its t_min) and the shadow
+// its nearest hit and shading normal as the tracer does (trace.glsl: the tracer's intersect_sphere,
+// normal from the unprojected point); then each method places the shadow ray's origin (and its t_min) and the shadow
 // ray is tested against every sphere, the one it starts on ("self") apart from the others.
 // Transmitted rays too: each method also places the origin of the refracted ray (IOR 1.5) inside the
 // sphere, which must find the sphere's far side, not its own entry point.

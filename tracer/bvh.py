@@ -17,10 +17,11 @@ incoherent ray traversal on GPUs through compressed wide BVHs"):
   texel 3: x, y = items of children 2 and 3; z, w unused
 An item is (first sphere << 5) | sphere count for a leaf, (record << 5) for a wide node, 0 for no child.
 Planes are rounded outward and checked exactly (min + q * step as a float64 sum and its rounding
-error), so every box contains its child's spheres; the shader bounds its own rounding (trace.glsl,
-visit_record). A traversal keeps at most one pending child per binary level of its path
-(a wide node's extra children are the siblings of the binary nodes it opened), so MAX_DEPTH bounds the
-shader's stack.
+error), so every box contains its child's spheres; the shader bounds its own rounding (bvh.glsl,
+visit_record). A traversal keeps at most one pending child per binary level of its path (a wide node's
+extra children are the siblings of the binary nodes it opened), so MAX_DEPTH bounds the shader's stack.
+The shader gets COUNT_BITS, EMPTY_ITEM, RECORD_TEXELS and STACK_SIZE from here through tracer/program.py's
+#defines; its vec4s assume WIDTH = 4.
 """
 
 from __future__ import annotations
@@ -33,8 +34,16 @@ import numpy as np
 
 BINS = 16
 MAX_LEAF = 4            # a node this small becomes a leaf
-MAX_DEPTH = 60          # the shader's traversal stack holds 64 entries
 TRAVERSAL_COST = 1.0    # SAH: cost of visiting a node, relative to one ray-sphere test
+WIDTH = 4               # children per record
+RECORD_TEXELS = 4       # RGBA32UI texels per record
+COUNT_BITS = 5          # an item: (first sphere or record) << COUNT_BITS | sphere count (0: a record)
+EMPTY_ITEM = 0          # record 0, the root, is nobody's child: item 0 marks an absent child
+GRID_STEPS = 255        # 8-bit planes
+STACK_SIZE = 64         # entries of the shader's traversal stack
+# A path holds at most one pending child per binary level, and a visit writes WIDTH - 1 entries above
+# the stack's top before it claims them.
+MAX_DEPTH = STACK_SIZE - WIDTH
 
 
 @dataclass
@@ -84,7 +93,7 @@ class BVH:
         record_of = np.zeros(len(self.lo), dtype=np.uint32)
         record_of[nodes] = np.arange(len(nodes))
         origin, step, exponent = _grid(self.lo[nodes], self.hi[nodes])
-        words = np.zeros((len(nodes), 16), dtype=np.uint32)
+        words = np.zeros((len(nodes), 4 * RECORD_TEXELS), dtype=np.uint32)
         words[:, :3] = origin.view(np.uint32)
         words[:, 3] = exponent[:, 0] | exponent[:, 1] << 8 | exponent[:, 2] << 16
         for k in range(WIDTH):
@@ -98,11 +107,6 @@ class BVH:
             words[:, 10 + k] = np.where(present, item, EMPTY_ITEM)
         return words.reshape(-1, 4)
 
-
-WIDTH = 4               # children per record
-COUNT_BITS = 5          # an item: (first sphere or record) << COUNT_BITS | sphere count (0: a record)
-EMPTY_ITEM = 0          # record 0, the root, is nobody's child: item 0 marks an absent child
-GRID_STEPS = 255        # 8-bit planes
 
 
 def _grid(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -13,19 +13,27 @@ from pathlib import Path
 
 import numpy as np
 
+from . import bvh
+from .frame import LIGHT_ORDER, ordered_lights
 from .sampling import FILTER_TABLE_SIZE
-from .scene import AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
+from .scene import FRESNEL_KINDS, AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
 
 SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
+# Joined in this order after the #defines; the entry point (compute.glsl or fragment.glsl) comes last.
+SHADER_PARTS = ("common.glsl", "sampling.glsl", "geometry.glsl", "spheres.glsl", "{accel}.glsl",
+                "materials.glsl", "shading.glsl", "lights.glsl", "trace.glsl")
 MATERIAL_TEXELS = 5
 LIGHT_TEXELS = {"point": 2, "spot": 3, "sun": 2, "area": 4}
-FRESNEL_KINDS = {"dielectric": 0, "conductor": 1, "none": 2}
 MAX_TEXTURE_WIDTH = 4096
-BVH_STACK_SIZE = 64
+# Texture units (texelFetch) and, on the compute path, image units (imageLoad/imageStore).
+TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
+                 "u_refine_mask": 5}
+IMAGE_UNITS = {"COLOR_IMAGE_UNIT": 0, "RAYS_IMAGE_UNIT": 1, "SPHERE_IMAGE_UNIT": 2, "BVH_IMAGE_UNIT": 3}
+LOOP_LIMIT_FLAG = 0x80000000  # set in a pixel's ray count when llvmpipe cut its loops short
+SPECULAR_MODELS = ("none", "phong", "ggx")
 # From this many spheres on, 'auto' traverses a BVH instead of testing every sphere: the crossover
-# `make bench` measures on llvmpipe (tests/bench/results/scaling.json: CPU time, random scenes at
-# 256x192, depth 5, medians of five alternated runs): the BVH took 0.92-0.99x the brute-force time at 16
-# spheres and 0.78-0.90x at 32 over three runs; below 16 the fixed costs of both are within the host's noise.
+# `make bench` measures on llvmpipe (tests/bench/results/scaling.json, random scenes); below it the
+# fixed costs of both are within the host's noise.
 BVH_CROSSOVER = 24
 
 
@@ -54,32 +62,46 @@ class Specialisation:
     light_texture_width: int
 
     def defines(self) -> str:
+        """The scene's features, then the constants Python and GLSL share, as #define lines."""
+        values = {**self._features(), **_shared_constants()}
+        return "".join(f"#define {name} {value}\n" for name, value in values.items())
+
+    def _features(self) -> dict:
         offsets, offset = {}, 0
-        for kind in ("point", "spot", "sun", "area"):
+        for kind in LIGHT_ORDER:
             offsets[kind] = offset
             offset += LIGHT_TEXELS[kind] * getattr(self, kind)
-        values = {
+        return {
             "N_SPHERES": self.spheres, "N_POINT": self.point, "N_SPOT": self.spot, "N_SUN": self.sun,
             "N_AREA": self.area, "SOFT_POINT": int(self.soft_point), "SOFT_SPOT": int(self.soft_spot),
             "SOFT_SUN": int(self.soft_sun), "HAS_REFLECTION": int(self.reflection),
             "HAS_REFRACTION": int(self.refraction), "HAS_EMISSION": int(self.emission),
-            "HAS_AMBIENT": int(self.ambient), "SPECULAR_PHONG": 1, "SPECULAR_GGX": 2,
-            "SPECULAR_MODEL": {"none": 0, "phong": 1, "ggx": 2}[self.specular],
+            "HAS_AMBIENT": int(self.ambient), "SPECULAR_MODEL": SPECULAR_MODELS.index(self.specular),
             "ORTHOGRAPHIC": int(self.orthographic), "DEPTH_OF_FIELD": int(self.depth_of_field),
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
             "IMAGE_LOADS": int(self.path == "compute"),
-            "BVH_STACK_SIZE": BVH_STACK_SIZE, "BVH_TEX_WIDTH": MAX_TEXTURE_WIDTH,
             # Depth-first with at most two children per hit leaves one pending sibling per level.
             "STACK_SIZE": self.max_depth if self.refraction else 1,
             "SPHERE_TEX_WIDTH": self.sphere_texture_width, "MATERIAL_TEX_WIDTH": self.material_texture_width,
-            "LIGHT_TEX_WIDTH": self.light_texture_width, "MATERIAL_TEXELS": MATERIAL_TEXELS,
-            "FILTER_TABLE_SIZE": FILTER_TABLE_SIZE,
+            "LIGHT_TEX_WIDTH": self.light_texture_width,
             **{f"OFFSET_{kind.upper()}": value for kind, value in offsets.items()},
         }
-        return "".join(f"#define {name} {value}\n" for name, value in values.items())
 
     def key(self) -> tuple:
         return astuple(self)
+
+
+def _shared_constants() -> dict:
+    """Each defined once in Python: texel layouts, the BVH's encoding, Fresnel kinds, units, flags."""
+    return {
+        "MATERIAL_TEXELS": MATERIAL_TEXELS, "FILTER_TABLE_SIZE": FILTER_TABLE_SIZE,
+        **{f"{kind.upper()}_TEXELS": count for kind, count in LIGHT_TEXELS.items()},
+        **{f"FRESNEL_{kind.upper()}": code for code, kind in enumerate(FRESNEL_KINDS)},
+        **{f"SPECULAR_{model.upper()}": code for code, model in enumerate(SPECULAR_MODELS)},
+        "BVH_TEX_WIDTH": MAX_TEXTURE_WIDTH, "BVH_STACK_SIZE": bvh.STACK_SIZE, "BVH_COUNT_BITS": bvh.COUNT_BITS,
+        "BVH_EMPTY_ITEM": f"{bvh.EMPTY_ITEM}u", "BVH_RECORD_TEXELS": bvh.RECORD_TEXELS,
+        **IMAGE_UNITS, "LOOP_LIMIT_FLAG": f"{LOOP_LIMIT_FLAG:#x}u",
+    }
 
 
 def texture_width(texels: int) -> int:
@@ -100,7 +122,7 @@ def specialise(scene: Scene, settings: RenderSettings, path: str) -> Specialisat
     materials = used_materials(scene)
     accel = choose_accel(len(scene.spheres), settings.accel)
     bounces = settings.max_depth > 1
-    kinds = {kind: [light for light in scene.lights if light.type == kind] for kind in LIGHT_TEXELS}
+    kinds = {kind: [light for light in scene.lights if light.type == kind] for kind in LIGHT_ORDER}
     return Specialisation(
         path=path,
         spheres=len(scene.spheres) if accel == "none" else 0,  # the BVH's loops do not depend on it
@@ -125,11 +147,11 @@ def specialise(scene: Scene, settings: RenderSettings, path: str) -> Specialisat
 
 def shader_source(spec: Specialisation) -> str:
     version = "#version 430\n" if spec.path == "compute" else "#version 330\n"
-    # Optional: votes let the shadow-ray traversal wait for every lane (trace.glsl, occluded).
+    # Optional: votes let the shadow-ray traversal wait for every lane (bvh.glsl, occluded).
     extensions = "#extension GL_ARB_shader_group_vote : enable\n"
-    entry = "compute.glsl" if spec.path == "compute" else "fragment.glsl"
-    return version + extensions + spec.defines() + "".join((SHADER_DIR / name).read_text()
-                                              for name in ("geometry.glsl", "trace.glsl", entry))
+    accel = "bvh" if spec.accel == "bvh" else "brute_force"
+    parts = [name.format(accel=accel) for name in SHADER_PARTS] + [f"{spec.path}.glsl"]
+    return version + extensions + spec.defines() + "".join((SHADER_DIR / name).read_text() for name in parts)
 
 
 def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:
@@ -153,7 +175,7 @@ def pack_materials(scene: Scene) -> np.ndarray:
     rows = []
     for m in scene.materials:
         rows += [[*m.color, m.ka], [*m.specular_color, m.ks], [*m.emission, m.kd],
-                 [m.kr, m.kt, m.ior, m.shininess], [m.roughness, FRESNEL_KINDS[m.fresnel], 0.0, 0.0]]
+                 [m.kr, m.kt, m.ior, m.shininess], [m.roughness, FRESNEL_KINDS.index(m.fresnel), 0.0, 0.0]]
     return np.array(rows, dtype=np.float32).reshape(-1, 4)
 
 
@@ -175,11 +197,5 @@ def _light_texels(light) -> list[list[float]]:
 
 
 def pack_lights(scene: Scene) -> np.ndarray:
-    rows = [texel for kind in LIGHT_TEXELS for light in scene.lights if light.type == kind
-            for texel in _light_texels(light)]
+    rows = [texel for light in ordered_lights(scene) for texel in _light_texels(light)]
     return np.array(rows or [[0.0] * 4], dtype=np.float32).reshape(-1, 4)
-
-
-def ordered_lights(scene: Scene) -> list:
-    """Lights in the order the shader visits them (its light index selects the sample scramble)."""
-    return [light for kind in LIGHT_TEXELS for light in scene.lights if light.type == kind]

@@ -1,4 +1,4 @@
-"""Float64 reference renderer: the same model as shaders/trace.glsl, written independently in numpy.
+"""Float64 reference renderer: the same model as the shaders, written independently in numpy.
 
 It traces the same ray tree with the same sample positions (tracer/sampling.py mirrors the shader's
 integer hashing bit for bit), vectorised over all rays of one tree level at a time instead of a
@@ -13,12 +13,11 @@ import time
 import numpy as np
 
 from . import sampling
-from .program import ordered_lights
-from .renderer import RenderResult, differs_from_neighbours
+from .frame import RenderResult, differs_from_neighbours, ordered_lights
 from .scene import AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
 
-FRESNEL_DIELECTRIC, FRESNEL_CONDUCTOR, FRESNEL_NONE = 0, 1, 2
-F64_ERROR = 8.0 * 2.0 ** -53  # the shader's error bound, with float64's unit roundoff
+UNIT_ROUNDOFF = 2.0 ** -53
+REPROJECTION_ERROR = 8.0 * UNIT_ROUNDOFF  # the shader's bound (geometry.glsl), with float64's roundoff
 SINGULAR_ALPHA2 = 2e-10  # Cycles' BSDF_ROUGHNESS_SQ_THRESH: alpha_x * alpha_y at or under it is a delta lobe
 
 
@@ -51,6 +50,22 @@ def fresnel_schlick(f0: np.ndarray, cos_i: np.ndarray) -> np.ndarray:
     return f0 + (1.0 - f0) * m ** 5
 
 
+def is_singular(roughness: np.ndarray) -> np.ndarray:
+    """A lobe Cycles treats as a delta: it evaluates no highlight from a light sample."""
+    return roughness ** 4 <= SINGULAR_ALPHA2
+
+
+def ggx_d(cos_h: np.ndarray, a2: np.ndarray) -> np.ndarray:
+    """Trowbridge-Reitz (GGX) distribution of normals at cos(n, h), alpha squared a2."""
+    denominator = cos_h * cos_h * (a2 - 1.0) + 1.0
+    return a2 / (math.pi * denominator * denominator)
+
+
+def smith_g1(cos_w: np.ndarray, a2: np.ndarray) -> np.ndarray:
+    """Smith's masking of one direction at cos(n, w), separable: G = G1(l) G1(v)."""
+    return 2.0 * cos_w / (cos_w + np.sqrt(a2 + (1.0 - a2) * cos_w * cos_w))
+
+
 def specular_albedo(cos_v: np.ndarray, roughness: np.ndarray, ior: np.ndarray) -> np.ndarray:
     """Directional albedo of a dielectric GGX layer seen from cos_v (Karis' fit of the split-sum table,
     Schlick Fresnel with F0 from the IOR): the part of the base that Principled's layering takes away."""
@@ -70,8 +85,7 @@ class _Materials:
         self.emission = np.array([m.emission for m in ms])
         for name in ("ka", "kd", "ks", "kr", "kt", "ior", "shininess", "roughness"):
             setattr(self, name, np.array([getattr(m, name) for m in ms], dtype=np.float64))
-        kinds = {"dielectric": FRESNEL_DIELECTRIC, "conductor": FRESNEL_CONDUCTOR, "none": FRESNEL_NONE}
-        self.fresnel = np.array([kinds[m.fresnel] for m in ms])
+        self.fresnel = np.array([m.fresnel for m in ms])
 
 
 class ReferenceRenderer:
@@ -120,7 +134,7 @@ class ReferenceRenderer:
         return blocked
 
     def _offset(self, p: np.ndarray, n: np.ndarray, sphere: np.ndarray) -> np.ndarray:
-        bound = (np.abs(self.centers[sphere]) + self.radii[sphere][:, None]) * F64_ERROR
+        bound = (np.abs(self.centers[sphere]) + self.radii[sphere][:, None]) * REPROJECTION_ERROR
         moved = p + _dot(np.abs(n), bound)[:, None] * n
         return np.nextafter(moved, moved + n)
 
@@ -136,20 +150,15 @@ class ReferenceRenderer:
             lobe = np.maximum(_dot(r, v), 0.0) ** m.shininess[mat]
             return diffuse + (m.ks[mat] * lobe)[:, None] * m.specular_color[mat] * ii
         cos_v = np.maximum(_dot(n, v), 1e-6)
-        dielectric = m.fresnel[mat] == FRESNEL_DIELECTRIC
+        dielectric = m.fresnel[mat] == "dielectric"
         layer = np.where(dielectric, 1.0 - m.ks[mat] * specular_albedo(cos_v, m.roughness[mat], m.ior[mat]), 1.0)
-        # Cycles evaluates no microfacet lobe with alpha_x * alpha_y <= 2e-10 (singular): no highlight.
-        singular = m.roughness[mat] ** 4 <= SINGULAR_ALPHA2
         h = _normalize(l + v)
         alpha = np.maximum(m.roughness[mat] ** 2, 1e-3)
         a2 = alpha * alpha
-        cos_h = np.maximum(_dot(n, h), 0.0)
-        denominator = cos_h * cos_h * (a2 - 1.0) + 1.0
-        distribution = a2 / (math.pi * denominator * denominator)
-        g_l = 2.0 * cos_l / (cos_l + np.sqrt(a2 + (1.0 - a2) * cos_l * cos_l))
-        g_v = 2.0 * cos_v / (cos_v + np.sqrt(a2 + (1.0 - a2) * cos_v * cos_v))
+        distribution = ggx_d(np.maximum(_dot(n, h), 0.0), a2)
+        g_l, g_v = smith_g1(cos_l, a2), smith_g1(cos_v, a2)
         f = self._reflectance(mat, _dot(h, v), m.ior[mat])
-        lobe = np.where(singular, 0.0, m.ks[mat] * distribution * g_l * g_v / (4.0 * cos_v))
+        lobe = np.where(is_singular(m.roughness[mat]), 0.0, m.ks[mat] * distribution * g_l * g_v / (4.0 * cos_v))
         specular = irradiance_perp * f * lobe[:, None]
         return diffuse * layer[:, None] + specular
 
@@ -157,15 +166,15 @@ class ReferenceRenderer:
         m = self.m
         kind = m.fresnel[mat][:, None]
         cs = m.specular_color[mat]
-        return np.where(kind == FRESNEL_DIELECTRIC, fresnel_dielectric(cos_i, eta)[:, None] * cs,
-                        np.where(kind == FRESNEL_CONDUCTOR, fresnel_schlick(cs, cos_i), cs))
+        return np.where(kind == "dielectric", fresnel_dielectric(cos_i, eta)[:, None] * cs,
+                        np.where(kind == "conductor", fresnel_schlick(cs, cos_i), cs))
 
     def _transmission_split(self, mat, cos_i, eta):
         m = self.m
         kind = m.fresnel[mat]
         conductor = fresnel_schlick(m.specular_color[mat], cos_i).max(axis=1)
-        return np.where(kind == FRESNEL_DIELECTRIC, fresnel_dielectric(cos_i, eta),
-                        np.where(kind == FRESNEL_CONDUCTOR, conductor, 0.0))
+        return np.where(kind == "dielectric", fresnel_dielectric(cos_i, eta),
+                        np.where(kind == "conductor", conductor, 0.0))
 
     def _shadowed(self, mat, p, n, v, l, dist, irradiance_perp, active):
         """Response of light samples, zero where behind the surface, inactive or blocked."""
@@ -180,61 +189,17 @@ class ReferenceRenderer:
         return out
 
     def _direct(self, mat, p, n, v, seeds, sample, code):
-        settings = self.settings
+        """Direct light at points p: per light, the mean of its samples' shadowed responses."""
         total = np.zeros((len(p), 3))
         for light_index, light in enumerate(self.lights):
             scramble = sampling.light_scramble(seeds, code, light_index)
-            power = light.color * light.strength
-            sized = (isinstance(light, (PointLight, SpotLight)) and light.radius > 0
-                     or isinstance(light, SunLight) and light.angle_deg > 0 or isinstance(light, AreaLight))
-            count = settings.shadow_samples if sized else 1
-            mask = np.ones(len(p))
-            if isinstance(light, SpotLight):
-                cos_half = math.cos(math.radians(light.spot_angle_deg) / 2)
-                smooth = light.blend * (1.0 - cos_half)
-                cos_axis = _dot(_normalize(p - light.position), np.broadcast_to(light.direction, p.shape))
-                mask = (_smoothstep((cos_axis - cos_half) / smooth) if smooth > 0
-                        else (cos_axis > cos_half).astype(np.float64))
-            active = mask > 0.0
+            sized = _is_sized(light)
+            count = self.settings.shadow_samples if sized else 1
+            sample_light = _light_sampler(light, p)
             light_sum = np.zeros((len(p), 3))
             for k in range(count):
                 u = sampling.sobol_2d(sample * count + k, scramble) if sized else None
-                if isinstance(light, SunLight):
-                    to_sun = np.broadcast_to(-light.direction, p.shape)
-                    l = to_sun
-                    if sized:
-                        t, b = sampling.orthonormal_basis(to_sun)
-                        dx, dy = sampling.concentric_disk(*u)
-                        spread = math.tan(math.radians(light.angle_deg) / 2)
-                        l = _normalize(to_sun + (dx * spread)[:, None] * t + (dy * spread)[:, None] * b)
-                    dist = np.full(len(p), np.inf)
-                    irradiance = np.broadcast_to(power, p.shape)
-                    cos_light = np.ones(len(p))
-                else:
-                    if isinstance(light, AreaLight):
-                        dx, dy = sampling.concentric_disk(*u)
-                        lx, ly = (0.5 * dx, 0.5 * dy) if light.shape == "disk" else (u[0] - 0.5, u[1] - 0.5)
-                        q = (light.position + (lx * light.size[0])[:, None] * light.axis_u
-                             + (ly * light.size[1])[:, None] * light.axis_v())
-                    elif sized:
-                        axis = _normalize(p - light.position)
-                        t, b = sampling.orthonormal_basis(axis)
-                        dx, dy = sampling.concentric_disk(*u)
-                        q = light.position + (dx * light.radius)[:, None] * t + (dy * light.radius)[:, None] * b
-                    else:
-                        q = np.broadcast_to(light.position, p.shape)
-                    to_light = q - p
-                    dist = np.linalg.norm(to_light, axis=1)
-                    l = to_light / dist[:, None]
-                    cos_light = np.ones(len(p))
-                    scale = mask / dist ** 2
-                    if isinstance(light, AreaLight):
-                        sx, sy = light.size
-                        area = sx * sy * (math.pi / 4 if light.shape == "disk" else 1.0)
-                        cos_light = -(l @ light.direction)
-                        scale = area * cos_light / dist ** 2
-                    irradiance = power * scale[:, None]
-                light_sum += self._shadowed(mat, p, n, v, l, dist, irradiance, active & (cos_light > 0.0))
+                light_sum += self._shadowed(mat, p, n, v, *sample_light(u))
             total += light_sum / count
         return total
 
@@ -348,6 +313,78 @@ class ReferenceRenderer:
                  "render_ms": round(render_ms, 3), "cpu_ms": round((time.process_time() - cpu_start) * 1000.0, 3),
                  "rays": self.rays, "rays_per_s": round(self.rays / max(render_ms / 1000.0, 1e-9), 1)}
         return RenderResult(image=image.reshape(height, width, 4), stats=stats)
+
+
+def _is_sized(light) -> bool:
+    """Whether the light has a size, and so takes shadow_samples samples."""
+    return (isinstance(light, (PointLight, SpotLight)) and light.radius > 0
+            or isinstance(light, SunLight) and light.angle_deg > 0 or isinstance(light, AreaLight))
+
+
+def _light_sampler(light, p: np.ndarray):
+    """A function of a sample u (None for a light without a size) giving, at points p, the direction to
+    the light sample, its distance, its irradiance on a surface facing it, and where it counts."""
+    power = light.color * light.strength
+    if isinstance(light, SunLight):
+        return _sun_sampler(light, p, power)
+    if isinstance(light, AreaLight):
+        return _area_sampler(light, p, power)
+    return _disk_sampler(light, p, power)
+
+
+def _sun_sampler(light: SunLight, p: np.ndarray, power: np.ndarray):
+    to_sun = np.broadcast_to(-light.direction, p.shape)
+    spread = math.tan(math.radians(light.angle_deg) / 2)
+
+    def sample(u):
+        l = to_sun
+        if u is not None:
+            t, b = sampling.orthonormal_basis(to_sun)
+            dx, dy = sampling.concentric_disk(*u)
+            l = _normalize(to_sun + (dx * spread)[:, None] * t + (dy * spread)[:, None] * b)
+        return l, np.full(len(p), np.inf), np.broadcast_to(power, p.shape), np.ones(len(p), dtype=bool)
+    return sample
+
+
+def _disk_sampler(light: PointLight | SpotLight, p: np.ndarray, power: np.ndarray):
+    """Point and spot lights: a disk of the light's radius facing each point; a spot's cone as a mask."""
+    mask = np.ones(len(p))
+    if isinstance(light, SpotLight):
+        cos_half = math.cos(math.radians(light.spot_angle_deg) / 2)
+        smooth = light.blend * (1.0 - cos_half)
+        cos_axis = _dot(_normalize(p - light.position), np.broadcast_to(light.direction, p.shape))
+        mask = (_smoothstep((cos_axis - cos_half) / smooth) if smooth > 0
+                else (cos_axis > cos_half).astype(np.float64))
+
+    def sample(u):
+        if u is None:
+            q = np.broadcast_to(light.position, p.shape)
+        else:
+            t, b = sampling.orthonormal_basis(_normalize(p - light.position))
+            dx, dy = sampling.concentric_disk(*u)
+            q = light.position + (dx * light.radius)[:, None] * t + (dy * light.radius)[:, None] * b
+        to_light = q - p
+        dist = np.linalg.norm(to_light, axis=1)
+        return to_light / dist[:, None], dist, power * (mask / dist ** 2)[:, None], mask > 0.0
+    return sample
+
+
+def _area_sampler(light: AreaLight, p: np.ndarray, power: np.ndarray):
+    """A one-sided rectangle or disk (ellipse) emitting along its direction."""
+    sx, sy = light.size
+    area = sx * sy * (math.pi / 4 if light.shape == "disk" else 1.0)
+
+    def sample(u):
+        dx, dy = sampling.concentric_disk(*u)
+        lx, ly = (0.5 * dx, 0.5 * dy) if light.shape == "disk" else (u[0] - 0.5, u[1] - 0.5)
+        q = (light.position + (lx * light.size[0])[:, None] * light.axis_u
+             + (ly * light.size[1])[:, None] * light.axis_v())
+        to_light = q - p
+        dist = np.linalg.norm(to_light, axis=1)
+        l = to_light / dist[:, None]
+        cos_light = -(l @ light.direction)
+        return l, dist, power * (area * cos_light / dist ** 2)[:, None], cos_light > 0.0
+    return sample
 
 
 def render_reference(scene: Scene, settings: RenderSettings) -> RenderResult:

@@ -1,6 +1,6 @@
 """Sampling shared by the GPU tracer and the float64 reference.
 
-The integer functions mirror ``shaders/trace.glsl`` bit for bit (uint32 arithmetic), so both renderers
+The integer functions mirror ``shaders/sampling.glsl`` bit for bit (uint32 arithmetic), so both renderers
 use the same sample positions; the pixel filter's inverse-CDF table is built here and uploaded.
 """
 

@@ -21,9 +21,11 @@ class SceneError(ValueError):
 
 
 # Positions reach at most this far from the origin, so that the BVH's slab distances (min - o) / d stay
-# finite with |1/d| clamped to 1e20 (shaders/trace.glsl, visit_record); float32 resolves nothing
+# finite with |1/d| clamped to 1e20 (shaders/bvh.glsl, visit_record); float32 resolves nothing
 # useful out there anyway (its spacing at 1e15 is 6e7).
 MAX_COORDINATE = 1e15
+FresnelKind = Literal["dielectric", "conductor", "none"]
+FRESNEL_KINDS: tuple[str, ...] = FresnelKind.__args__
 
 
 def _vec(value, n: int, where: str) -> np.ndarray:
@@ -136,7 +138,7 @@ class Material:
     kr: float = 0.0
     kt: float = 0.0
     ior: float = 1.5
-    fresnel: Literal["dielectric", "conductor", "none"] = "dielectric"
+    fresnel: FresnelKind = "dielectric"
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def validate(self, index: int) -> None:
@@ -149,7 +151,7 @@ class Material:
         self.shininess = _num(self.shininess, f"{w}.shininess", 0.0, low_open=True)
         self.roughness = _num(self.roughness, f"{w}.roughness", 0.0, 1.0)
         self.ior = _num(self.ior, f"{w}.ior", 0.0, low_open=True)
-        if self.fresnel not in ("dielectric", "conductor", "none"):
+        if self.fresnel not in FRESNEL_KINDS:
             raise SceneError(f"{w}.fresnel: unknown {self.fresnel!r}")
 
 

@@ -1,0 +1,26 @@
+// The scene's spheres: their texels and the range test both traversals (bvh.glsl, brute_force.glsl)
+// share.
+
+uniform isampler2D u_sphere_material;
+
+// Per sphere: centre.xyz, radius. The compute path reads spheres and BVH nodes with image loads:
+// llvmpipe gathers them across a SIMD vector, where it loads a storage buffer one lane and one
+// component at a time behind a bounds-check branch each. GL 3.3 (the fragment path) has only texel
+// fetches.
+#if IMAGE_LOADS
+layout(rgba32f, binding = SPHERE_IMAGE_UNIT) uniform readonly image2D u_sphere_image;
+vec4 sphere_at(int i) { return imageLoad(u_sphere_image, texel(i, SPHERE_TEX_WIDTH)); }
+#else
+uniform sampler2D u_spheres;
+vec4 sphere_at(int i) { return texelFetch(u_spheres, texel(i, SPHERE_TEX_WIDTH), 0); }
+#endif
+
+int sphere_material_at(int i) { return texelFetch(u_sphere_material, texel(i, SPHERE_TEX_WIDTH), 0).r; }
+
+// Whether ray (o, d) meets sphere i at a t in (0, t_max): origins are offset off surfaces, so no epsilon.
+bool hit_in_range(vec3 o, vec3 d, int i, float t_max, out float t) {
+    float t0, t1;
+    if (!intersect_sphere(o, d, sphere_at(i), t0, t1)) return false;
+    t = t0 > 0.0 ? t0 : t1;
+    return t > 0.0 && t < t_max;
+}
