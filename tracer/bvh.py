@@ -156,6 +156,38 @@ def _area(extent: np.ndarray) -> np.ndarray:
     return e[..., 0] * e[..., 1] + e[..., 1] * e[..., 2] + e[..., 2] * e[..., 0]
 
 
+def _best_splits(owner: np.ndarray, k: int, c: np.ndarray, c_lo: np.ndarray, extent: np.ndarray,
+                 elem_lo: np.ndarray, elem_hi: np.ndarray):
+    """Binned SAH for the k nodes of a level at once: each element's bin on every axis, and per node the
+    cheapest split's cost (inf: none), axis and bin."""
+    # Bin every element on every axis, then per (node, axis, bin): count and box.
+    scale = np.where(extent > 0, BINS / np.where(extent > 0, extent, 1.0), 0.0)
+    bins = np.minimum(((c - c_lo[owner]) * scale[owner]).astype(np.int64), BINS - 1)   # (m, 3)
+    best_cost = np.full(k, np.inf)
+    best_axis = np.zeros(k, dtype=np.int64)
+    best_split = np.zeros(k, dtype=np.int64)
+    for axis in range(3):
+        key = owner * BINS + bins[:, axis]
+        counts = np.bincount(key, minlength=k * BINS).reshape(k, BINS)
+        b_lo = np.full((k * BINS, 3), np.inf)
+        b_hi = np.full((k * BINS, 3), -np.inf)
+        np.minimum.at(b_lo, key, elem_lo)
+        np.maximum.at(b_hi, key, elem_hi)
+        b_lo, b_hi = b_lo.reshape(k, BINS, 3), b_hi.reshape(k, BINS, 3)
+        left_n = np.cumsum(counts, axis=1)[:, :-1]
+        right_n = np.cumsum(counts[:, ::-1], axis=1)[:, ::-1][:, 1:]
+        left_area = _area(np.maximum.accumulate(b_hi, axis=1) - np.minimum.accumulate(b_lo, axis=1))[:, :-1]
+        right_area = _area(np.maximum.accumulate(b_hi[:, ::-1], axis=1)
+                           - np.minimum.accumulate(b_lo[:, ::-1], axis=1))[:, ::-1][:, 1:]
+        cost = left_n * left_area + right_n * right_area
+        cost = np.where((left_n > 0) & (right_n > 0), cost, np.inf)
+        split = np.argmin(cost, axis=1)
+        axis_cost = cost[np.arange(k), split]
+        better = axis_cost < best_cost
+        best_cost[better], best_axis[better], best_split[better] = axis_cost[better], axis, split[better]
+    return bins, best_cost, best_axis, best_split
+
+
 def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
     start = time.perf_counter()
     n = len(radii)
@@ -182,32 +214,7 @@ def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
         hi = np.maximum.reduceat(elem_hi, offsets, axis=0)
         c_lo = np.minimum.reduceat(c, offsets, axis=0)
         c_hi = np.maximum.reduceat(c, offsets, axis=0)
-        extent = c_hi - c_lo
-        # Bin every element on every axis, then per (node, axis, bin): count and box.
-        scale = np.where(extent > 0, BINS / np.where(extent > 0, extent, 1.0), 0.0)
-        bins = np.minimum(((c - c_lo[owner]) * scale[owner]).astype(np.int64), BINS - 1)   # (m, 3)
-        best_cost = np.full(k, np.inf)
-        best_axis = np.zeros(k, dtype=np.int64)
-        best_split = np.zeros(k, dtype=np.int64)
-        for axis in range(3):
-            key = owner * BINS + bins[:, axis]
-            counts = np.bincount(key, minlength=k * BINS).reshape(k, BINS)
-            b_lo = np.full((k * BINS, 3), np.inf)
-            b_hi = np.full((k * BINS, 3), -np.inf)
-            np.minimum.at(b_lo, key, elem_lo)
-            np.maximum.at(b_hi, key, elem_hi)
-            b_lo, b_hi = b_lo.reshape(k, BINS, 3), b_hi.reshape(k, BINS, 3)
-            left_n = np.cumsum(counts, axis=1)[:, :-1]
-            right_n = np.cumsum(counts[:, ::-1], axis=1)[:, ::-1][:, 1:]
-            left_area = _area(np.maximum.accumulate(b_hi, axis=1) - np.minimum.accumulate(b_lo, axis=1))[:, :-1]
-            right_area = _area(np.maximum.accumulate(b_hi[:, ::-1], axis=1)
-                               - np.minimum.accumulate(b_lo[:, ::-1], axis=1))[:, ::-1][:, 1:]
-            cost = left_n * left_area + right_n * right_area
-            cost = np.where((left_n > 0) & (right_n > 0), cost, np.inf)
-            split = np.argmin(cost, axis=1)
-            axis_cost = cost[np.arange(k), split]
-            better = axis_cost < best_cost
-            best_cost[better], best_axis[better], best_split[better] = axis_cost[better], axis, split[better]
+        bins, best_cost, best_axis, best_split = _best_splits(owner, k, c, c_lo, c_hi - c_lo, elem_lo, elem_hi)
         parent_area = np.maximum(_area(hi - lo), 1e-300)
         sah = TRAVERSAL_COST + best_cost / parent_area
         # Leaves: small nodes, and nodes no split improves; nodes whose centroids coincide (no bin

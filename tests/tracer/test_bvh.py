@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tracer import Material, PointLight, RenderSettings, Renderer, Scene, Spheres, World, Camera
+from tracer import Camera, Material, PointLight, RenderSettings, Scene, Spheres, World
 from tracer.bvh import build_bvh
 from tracer.sphereflake import sphereflake
 
@@ -24,10 +24,10 @@ def random_scene(seed: int, count: int) -> Scene:
 # 8000 spheres: the records span two rows of the BVH texture.
 @pytest.mark.parametrize("seed, count, spp", [(5, 3, 1), (1, 40, 2), (2, 300, 2), (3, 2000, 1), (3, 2000, 2),
                                               (6, 8000, 1)])
-def test_bvh_image_equals_brute_force(seed, count, spp):
+def test_bvh_image_equals_brute_force(compute_renderer, seed, count, spp):
     scene = random_scene(seed, count)
     settings = RenderSettings(width=64, height=48, spp=spp, shadow_samples=2, max_depth=4)
-    renderer = Renderer("compute")
+    renderer = compute_renderer
     brute = renderer.render(scene, RenderSettings(**{**settings.__dict__, "accel": "none"}))
     bvh = renderer.render(scene, RenderSettings(**{**settings.__dict__, "accel": "bvh"}))
     assert bvh.stats["accel"] == "bvh" and brute.stats["accel"] == "none"
@@ -35,7 +35,7 @@ def test_bvh_image_equals_brute_force(seed, count, spp):
     assert bvh.stats["rays"] == brute.stats["rays"]
 
 
-def test_rays_in_a_box_face_miss_no_box():
+def test_rays_in_a_box_face_miss_no_box(compute_renderer):
     """The slab test's worst case, 3e4 units from the world origin: an orthographic camera looking down
     the z axis (two direction components exactly 0) whose rays run exactly in the side faces of boxes
     and touch their spheres there. A lattice of spheres of radius 0.5, 1.25 apart, puts every sphere's
@@ -56,20 +56,18 @@ def test_rays_in_a_box_face_miss_no_box():
                   [PointLight(position=offset + [4.0, -4.0, 8.0], strength=60.0)],
                   World(background=np.array([0.2, 0.3, 0.5]))).validate()
     settings = RenderSettings(width=16, height=16, max_depth=4, pixel_filter="box", filter_width=1e-9)
-    renderer = Renderer("compute")
-    brute, bvh = (renderer.render(scene, RenderSettings(**{**settings.__dict__, "accel": accel}))
+    brute, bvh = (compute_renderer.render(scene, RenderSettings(**{**settings.__dict__, "accel": accel}))
                   for accel in ("none", "bvh"))
     touching = brute.image[0:16:2, 0:16:2, 3]          # rays in a face plane, through a sphere's centre line
     assert touching.all()                              # ... touch a sphere (brute force)
     np.testing.assert_array_equal(bvh.image, brute.image)
 
 
-def test_shadow_any_hit_equals_nearest_hit_visibility():
+def test_shadow_any_hit_equals_nearest_hit_visibility(fragment_renderer):
     """Depth 1 with lights: each pixel's light is blocked (any-hit) exactly where brute force says."""
     scene = random_scene(4, 500)
     settings = RenderSettings(width=48, height=36, max_depth=1, shadow_samples=4)
-    renderer = Renderer("fragment")
-    lit = [renderer.render(scene, RenderSettings(**{**settings.__dict__, "accel": accel})).image
+    lit = [fragment_renderer.render(scene, RenderSettings(**{**settings.__dict__, "accel": accel})).image
            for accel in ("none", "bvh")]
     np.testing.assert_array_equal(lit[0], lit[1])
 

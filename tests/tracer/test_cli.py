@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from tracer import Renderer, load_scene, with_settings
+from tracer import load_scene, with_settings
 from tracer.images import linear_to_srgb, read_exr
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -23,7 +23,7 @@ def run(*args):
                           env=env, cwd=ROOT, timeout=120)
 
 
-def test_render_png_with_stats_matches_a_direct_render(tmp_path, scenes_dir):
+def test_render_png_with_stats_matches_a_direct_render(compute_renderer, tmp_path, scenes_dir):
     out = tmp_path / "whitted.png"
     done = run("render", scenes_dir / "whitted.json", "-o", out, "--width", 48, "--height", 36, "--spp", 2,
                "--max-depth", 4, "--min-contribution", 0.01, "--specular", "phong", "--stats")
@@ -33,7 +33,7 @@ def test_render_png_with_stats_matches_a_direct_render(tmp_path, scenes_dir):
     assert (stats["width"], stats["height"], stats["spp"], stats["spheres"], stats["lights"]) == (48, 36, 2, 6, 2)
     assert stats["rays"] > 48 * 36 * 2 and stats["rays_per_s"] > 0
     scene, settings = load_scene(scenes_dir / "whitted.json")
-    direct = Renderer().render(scene, with_settings(settings, width=48, height=36, spp=2, max_depth=4,
+    direct = compute_renderer.render(scene, with_settings(settings, width=48, height=36, spp=2, max_depth=4,
                                                     min_contribution=0.01, specular="phong"))
     assert direct.stats["rays"] == stats["rays"]
     expected = np.round(linear_to_srgb(direct.image[..., :3]) * 255).astype(np.uint8)

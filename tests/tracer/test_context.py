@@ -19,11 +19,12 @@ def test_host_context_stays_current_and_usable(scenes_dir):
     assert host_handle
     target = host.simple_framebuffer((4, 4))
     try:
-        renderer = Renderer("compute")  # creating a context must not steal the host's
-        assert EGL.eglGetCurrentContext() == host_handle
-        scene, settings = load_scene(scenes_dir / "whitted.json")
-        image = renderer.render(scene, with_settings(settings, width=32, height=24)).image
-        assert EGL.eglGetCurrentContext() == host_handle
+        with Renderer("compute") as renderer:  # creating a context must not steal the host's
+            assert EGL.eglGetCurrentContext() == host_handle
+            scene, settings = load_scene(scenes_dir / "whitted.json")
+            image = renderer.render(scene, with_settings(settings, width=32, height=24)).image
+            assert EGL.eglGetCurrentContext() == host_handle
+        assert EGL.eglGetCurrentContext() == host_handle  # closing it must not either
         assert image[..., 3].max() == 1.0 and image[..., :3].max() > 0.1  # not zeros read from the host
         # The host's own calls, made without entering any context, still reach the host.
         target.use()
@@ -35,11 +36,11 @@ def test_host_context_stays_current_and_usable(scenes_dir):
         host.release()
 
 
-def test_render_is_right_whatever_context_is_current(scenes_dir):
+def test_render_is_right_whatever_context_is_current(compute_renderer, scenes_dir):
     """A foreign current context (as after a Blender render) does not change the tracer's image."""
     scene, settings = load_scene(scenes_dir / "light_point.json")
     settings = with_settings(settings, width=32, height=24)
-    renderer = Renderer("compute")
+    renderer = compute_renderer
     alone = renderer.render(scene, settings).image
     other = moderngl.create_standalone_context(backend="egl")
     other.__enter__()

@@ -22,16 +22,17 @@ def last_sphere_fills_the_view(count: int) -> Scene:
 @pytest.mark.parametrize("path", ["compute", "fragment"])
 def test_brute_force_finishes_every_sample(path):
     """2000 spheres x 128 samples: 256,000 sphere tests per pixel, far above 65,535 single iterations."""
-    image = Renderer(path).render(last_sphere_fills_the_view(2000),
-                                  RenderSettings(width=16, height=8, spp=128, max_depth=1, accel="none")).image
+    with Renderer(path) as renderer:
+        image = renderer.render(last_sphere_fills_the_view(2000),
+                                RenderSettings(width=16, height=8, spp=128, max_depth=1, accel="none")).image
     assert image[..., 3].min() == 1.0
 
 
 @pytest.mark.parametrize("path", ["compute", "fragment"])
 def test_work_beyond_the_driver_budget_is_reported(path):
-    renderer = Renderer(path)
-    if "llvmpipe" not in renderer.device:
-        pytest.skip("only llvmpipe limits loop iterations")
-    with pytest.raises(RenderError, match="loop iterations.*llvmpipe stops after 65,535"):
-        renderer.render(last_sphere_fills_the_view(2000),
-                        RenderSettings(width=16, height=8, spp=400, max_depth=1, accel="none"))
+    with Renderer(path) as renderer:
+        if "llvmpipe" not in renderer.device:
+            pytest.skip("only llvmpipe limits loop iterations")
+        with pytest.raises(RenderError, match="loop iterations.*llvmpipe stops after 65,535"):
+            renderer.render(last_sphere_fills_the_view(2000),
+                            RenderSettings(width=16, height=8, spp=400, max_depth=1, accel="none"))

@@ -44,11 +44,10 @@ def test_gpu_matches_float64_reference(renderer, scenes_dir, name):
     assert abs(gpu.stats["rays"] - reference.stats["rays"]) <= 1e-3 * reference.stats["rays"]
 
 
-def test_compute_and_fragment_paths_agree_bit_for_bit(scenes_dir):
-    from tracer import Renderer
+def test_compute_and_fragment_paths_agree_bit_for_bit(compute_renderer, fragment_renderer, scenes_dir):
     scene, settings = load(scenes_dir, "whitted", **SMALL)
-    compute = Renderer("compute").render(scene, settings)
-    fragment = Renderer("fragment").render(scene, settings)
+    compute = compute_renderer.render(scene, settings)
+    fragment = fragment_renderer.render(scene, settings)
     np.testing.assert_array_equal(compute.image, fragment.image)
     assert compute.stats["rays"] == fragment.stats["rays"]
 
