@@ -18,13 +18,14 @@ REPEATS = 7
 def main() -> None:
     scene, settings = load_scene(ROOT / "tests/scenes/whitted.json")
     settings = with_settings(settings, width=640, height=480, spp=1)
-    renderers = {path: Renderer(path) for path in ("compute", "fragment")}
-    runs = {path: [] for path in renderers}
-    for path, renderer in renderers.items():
-        renderer.render(scene, settings)  # compile and warm up outside the timed runs
-    for _ in range(REPEATS):
+    with Renderer("compute") as compute, Renderer("fragment") as fragment:
+        renderers = {"compute": compute, "fragment": fragment}
+        runs = {path: [] for path in renderers}
         for path, renderer in renderers.items():
-            runs[path].append(renderer.render(scene, settings).stats)
+            renderer.render(scene, settings)  # compile and warm up outside the timed runs
+        for _ in range(REPEATS):
+            for path, renderer in renderers.items():
+                runs[path].append(renderer.render(scene, settings).stats)
     summary = {}
     for path, stats in runs.items():
         summary[path] = {
@@ -40,7 +41,7 @@ def main() -> None:
                                                     "repeats": REPEATS, "device": runs["compute"][0]["device"],
                                                     "summary": summary, "runs": runs}, indent=1) + "\n")
     print(f"{'path':10} {'render ms':>10} {'cpu ms':>10} {'Mrays/s':>10}")
-    for path in renderers:
+    for path in runs:
         s = summary[path]
         print(f"{path:10} {s['render_ms_median']:10.1f} {s['cpu_ms_median']:10.1f} {s['rays_per_s_median'] / 1e6:10.2f}")
     print(f"fragment / compute wall time: {summary['fragment_over_compute_wall']:.2f}")

@@ -70,53 +70,53 @@ def alternated(renderer: Renderer, scene: Scene, settings: RenderSettings, sched
 
 
 def main() -> None:
-    renderer = Renderer("compute")
-    flakes = []
-    for level in LEVELS:
-        scene, settings = sphereflake(level)
-        settings = with_settings(settings, width=512, height=512, max_depth=5)
-        row = {"level": level, "spheres": len(scene.spheres)}
-        medians, speedups = alternated(renderer, scene, settings,
-                                       "bnbnbnb" if level <= BRUTE_FORCE_MAX_LEVEL else "bbbbb")
-        row["bvh"] = medians["bvh"]
-        row["bvh_build_ms"] = build_bvh(scene.spheres.centers, scene.spheres.radii).build_ms
-        if level <= BRUTE_FORCE_MAX_LEVEL:
-            row["brute_force"] = medians["none"]
-            row["bvh_speedup_cpu_per_frame_runs"] = speedups
-            row["bvh_speedup_cpu_per_frame"] = float(np.median(speedups))
-            row["bvh_speedup_cpu_per_ray"] = (row["bvh_speedup_cpu_per_frame"] * row["bvh"]["rays"]
-                                              / row["brute_force"]["rays"])
-        row["gpu_bytes_per_sphere"] = row["bvh"]["gpu_scene_bytes"] / row["spheres"]
-        flakes.append(row)
-        print(f"level {level}: {row['spheres']:>7} spheres  bvh {row['bvh']['cpu_ms']:9.1f} ms cpu  "
-              f"{row['bvh']['rays_per_s'] / 1e6:6.2f} Mrays/s  build {row['bvh_build_ms']:8.1f} ms"
-              + (f"  brute {row['brute_force']['cpu_ms']:9.1f} ms cpu  speed-up/ray {row['bvh_speedup_cpu_per_ray']:.1f}x"
-                 if "brute_force" in row else ""), flush=True)
+    with Renderer("compute") as renderer:
+        flakes = []
+        for level in LEVELS:
+            scene, settings = sphereflake(level)
+            settings = with_settings(settings, width=512, height=512, max_depth=5)
+            row = {"level": level, "spheres": len(scene.spheres)}
+            medians, speedups = alternated(renderer, scene, settings,
+                                           "bnbnbnb" if level <= BRUTE_FORCE_MAX_LEVEL else "bbbbb")
+            row["bvh"] = medians["bvh"]
+            row["bvh_build_ms"] = build_bvh(scene.spheres.centers, scene.spheres.radii).build_ms
+            if level <= BRUTE_FORCE_MAX_LEVEL:
+                row["brute_force"] = medians["none"]
+                row["bvh_speedup_cpu_per_frame_runs"] = speedups
+                row["bvh_speedup_cpu_per_frame"] = float(np.median(speedups))
+                row["bvh_speedup_cpu_per_ray"] = (row["bvh_speedup_cpu_per_frame"] * row["bvh"]["rays"]
+                                                  / row["brute_force"]["rays"])
+            row["gpu_bytes_per_sphere"] = row["bvh"]["gpu_scene_bytes"] / row["spheres"]
+            flakes.append(row)
+            print(f"level {level}: {row['spheres']:>7} spheres  bvh {row['bvh']['cpu_ms']:9.1f} ms cpu  "
+                  f"{row['bvh']['rays_per_s'] / 1e6:6.2f} Mrays/s  build {row['bvh_build_ms']:8.1f} ms"
+                  + (f"  brute {row['brute_force']['cpu_ms']:9.1f} ms cpu  speed-up/ray {row['bvh_speedup_cpu_per_ray']:.1f}x"
+                     if "brute_force" in row else ""), flush=True)
 
-    crossover = []
-    for count in CROSSOVER_COUNTS:
-        scene = random_scene(count)
-        settings = RenderSettings(width=256, height=192, spp=1, shadow_samples=1, max_depth=5)
-        medians, _ = alternated(renderer, scene, settings, "nb" * 5)
-        pair = {accel: medians[accel]["cpu_ms"] for accel in ("none", "bvh")}
-        crossover.append({"spheres": count, "brute_force_cpu_ms": pair["none"], "bvh_cpu_ms": pair["bvh"],
-                          "bvh_over_brute_force": pair["bvh"] / pair["none"]})
-        print(f"random {count:4} spheres: bvh/brute force CPU time {pair['bvh'] / pair['none']:.2f}", flush=True)
-    level4, level6 = flakes[3], flakes[5]
-    summary = {
-        "level4_bvh_speedup_cpu_per_ray": level4["bvh_speedup_cpu_per_ray"],
-        "level4_bvh_speedup_cpu_per_frame": level4["bvh_speedup_cpu_per_frame"],
-        "level6_over_level4_cpu_per_frame": level6["bvh"]["cpu_ms"] / level4["bvh"]["cpu_ms"],
-        "crossover_spheres_in_use": BVH_CROSSOVER,
-    }
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "scaling.json").write_text(json.dumps({
-        "device": renderer.device, "image": "512x512, depth 5, 1 spp (sphereflake)", "summary": summary,
-        "sphereflake": flakes, "crossover_random_256x192": crossover}, indent=1) + "\n")
-    _chart(flakes)
-    print(f"level 4: BVH {summary['level4_bvh_speedup_cpu_per_ray']:.1f}x brute force per ray "
-          f"({summary['level4_bvh_speedup_cpu_per_frame']:.1f}x per frame); level 6 / level 4 frame time "
-          f"{summary['level6_over_level4_cpu_per_frame']:.2f}")
+        crossover = []
+        for count in CROSSOVER_COUNTS:
+            scene = random_scene(count)
+            settings = RenderSettings(width=256, height=192, spp=1, shadow_samples=1, max_depth=5)
+            medians, _ = alternated(renderer, scene, settings, "nb" * 5)
+            pair = {accel: medians[accel]["cpu_ms"] for accel in ("none", "bvh")}
+            crossover.append({"spheres": count, "brute_force_cpu_ms": pair["none"], "bvh_cpu_ms": pair["bvh"],
+                              "bvh_over_brute_force": pair["bvh"] / pair["none"]})
+            print(f"random {count:4} spheres: bvh/brute force CPU time {pair['bvh'] / pair['none']:.2f}", flush=True)
+        level4, level6 = flakes[3], flakes[5]
+        summary = {
+            "level4_bvh_speedup_cpu_per_ray": level4["bvh_speedup_cpu_per_ray"],
+            "level4_bvh_speedup_cpu_per_frame": level4["bvh_speedup_cpu_per_frame"],
+            "level6_over_level4_cpu_per_frame": level6["bvh"]["cpu_ms"] / level4["bvh"]["cpu_ms"],
+            "crossover_spheres_in_use": BVH_CROSSOVER,
+        }
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        (RESULTS / "scaling.json").write_text(json.dumps({
+            "device": renderer.device, "image": "512x512, depth 5, 1 spp (sphereflake)", "summary": summary,
+            "sphereflake": flakes, "crossover_random_256x192": crossover}, indent=1) + "\n")
+        _chart(flakes)
+        print(f"level 4: BVH {summary['level4_bvh_speedup_cpu_per_ray']:.1f}x brute force per ray "
+              f"({summary['level4_bvh_speedup_cpu_per_frame']:.1f}x per frame); level 6 / level 4 frame time "
+              f"{summary['level6_over_level4_cpu_per_frame']:.2f}")
 
 
 def _chart(flakes: list) -> None:

@@ -305,109 +305,109 @@ def measure_scene(name: str, bpy, bu, log) -> dict:
     tracer_scene = exported.scene
     tints = metal_tints(bpy)
     bu.use_cycles_whitted(scene, defaults.max_depth)
-    renderer = Renderer()
+    with Renderer() as renderer:
 
-    # The .blend as it is (coarse meshes, the world lighting rough glossy lobes), for the budget: cached.
-    blend_cache = RESULTS / f"speed_vs_accuracy_{name}_blend_cycles.npz"
-    if blend_cache.exists() and np.load(blend_cache)["image"].shape[1] == WIDTH:
-        as_blend = np.load(blend_cache)["image"]
-    else:
-        as_blend, wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
-        np.savez_compressed(blend_cache, image=as_blend.astype(np.float32), wall_s=wall, samples=CONVERGED_SAMPLES,
-                            variant="the .blend as it is", blender=bpy.app.version_string)
-    refine_spheres(bpy)
-    fine_full_world, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
-    whitted_world(scene)
-    cache = RESULTS / f"speed_vs_accuracy_{name}_cycles.npz"
-    cached = np.load(cache) if cache.exists() else None
-    if (cached is not None and cached["image"].shape[1] == WIDTH and "variant" in cached
-            and str(cached["variant"]) == TRUTH_VARIANT and int(cached["samples"]) == CONVERGED_SAMPLES):
-        physical, physical_wall = cached["image"], float(cached["wall_s"])
-    else:
-        log(f"  {name}: converged Cycles, {CONVERGED_SAMPLES} samples")
-        physical, physical_wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
-        np.savez_compressed(cache, image=physical.astype(np.float32), wall_s=physical_wall,
-                            samples=CONVERGED_SAMPLES, variant=TRUTH_VARIANT, blender=bpy.app.version_string)
-    truth_budget, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
+        # The .blend as it is (coarse meshes, the world lighting rough glossy lobes), for the budget: cached.
+        blend_cache = RESULTS / f"speed_vs_accuracy_{name}_blend_cycles.npz"
+        if blend_cache.exists() and np.load(blend_cache)["image"].shape[1] == WIDTH:
+            as_blend = np.load(blend_cache)["image"]
+        else:
+            as_blend, wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
+            np.savez_compressed(blend_cache, image=as_blend.astype(np.float32), wall_s=wall, samples=CONVERGED_SAMPLES,
+                                variant="the .blend as it is", blender=bpy.app.version_string)
+        refine_spheres(bpy)
+        fine_full_world, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
+        whitted_world(scene)
+        cache = RESULTS / f"speed_vs_accuracy_{name}_cycles.npz"
+        cached = np.load(cache) if cache.exists() else None
+        if (cached is not None and cached["image"].shape[1] == WIDTH and "variant" in cached
+                and str(cached["variant"]) == TRUTH_VARIANT and int(cached["samples"]) == CONVERGED_SAMPLES):
+            physical, physical_wall = cached["image"], float(cached["wall_s"])
+        else:
+            log(f"  {name}: converged Cycles, {CONVERGED_SAMPLES} samples")
+            physical, physical_wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
+            np.savez_compressed(cache, image=physical.astype(np.float32), wall_s=physical_wall,
+                                samples=CONVERGED_SAMPLES, variant=TRUTH_VARIANT, blender=bpy.app.version_string)
+        truth_budget, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
 
-    # Model truth, small.
-    model_settings = with_settings(defaults, width=MODEL_WIDTH, height=round(MODEL_WIDTH * defaults.height / defaults.width))
-    start = time.perf_counter()
-    model = render_reference(tracer_scene, with_settings(model_settings, **MODEL_TRUTH)).image
-    model_truth_s = time.perf_counter() - start
-    log(f"  {name}: model truth {model_truth_s:.1f} s")
+        # Model truth, small.
+        model_settings = with_settings(defaults, width=MODEL_WIDTH, height=round(MODEL_WIDTH * defaults.height / defaults.width))
+        start = time.perf_counter()
+        model = render_reference(tracer_scene, with_settings(model_settings, **MODEL_TRUTH)).image
+        model_truth_s = time.perf_counter() - start
+        log(f"  {name}: model truth {model_truth_s:.1f} s")
 
-    settings_list = _settings_list(defaults)
-    images, times = _timed_tracer(renderer, tracer_scene, settings_list)
-    small_list = [(f, v, with_settings(s, width=model_settings.width, height=model_settings.height))
-                  for f, v, s in settings_list]
-    small_images, small_times = _timed_tracer(renderer, tracer_scene, small_list)
-    tracer_points = []
-    for i, (field, value, settings) in enumerate(settings_list):
-        e = errors(images[i], physical=physical)
-        m = errors(small_images[i], model=model)
-        tracer_points.append({"sweep": field, "value": value, **times[i], **e, **m,
-                              "model_wall_s": small_times[i]["wall_s"], "model_cpu_s": small_times[i]["cpu_s"],
-                              "settings": {k: getattr(settings, k) for k in ("spp", "max_depth", "min_contribution",
-                                                                             "shadow_samples", "specular")}})
+        settings_list = _settings_list(defaults)
+        images, times = _timed_tracer(renderer, tracer_scene, settings_list)
+        small_list = [(f, v, with_settings(s, width=model_settings.width, height=model_settings.height))
+                      for f, v, s in settings_list]
+        small_images, small_times = _timed_tracer(renderer, tracer_scene, small_list)
+        tracer_points = []
+        for i, (field, value, settings) in enumerate(settings_list):
+            e = errors(images[i], physical=physical)
+            m = errors(small_images[i], model=model)
+            tracer_points.append({"sweep": field, "value": value, **times[i], **e, **m,
+                                  "model_wall_s": small_times[i]["wall_s"], "model_cpu_s": small_times[i]["cpu_s"],
+                                  "settings": {k: getattr(settings, k) for k in ("spp", "max_depth", "min_contribution",
+                                                                                 "shadow_samples", "specular")}})
 
-    # Cycles' curve; a tracer-defaults run beside every Cycles run.
-    cycles_runs = {s: [] for s in CYCLES_SAMPLES}
-    paired = []
-    for repeat in range(CYCLES_REPEATS):
-        for samples in CYCLES_SAMPLES:
-            if repeat and samples > 64:
-                continue
-            image, wall, cpu = _cycles(bpy, bu, scene, samples)
-            stats = renderer.render(tracer_scene, defaults).stats
-            cycles_runs[samples].append((image, wall, cpu))
-            paired.append({"samples": samples, "cycles_wall_s": wall, "cycles_cpu_s": cpu,
-                           "tracer_wall_s": stats["render_ms"] / 1e3, "tracer_cpu_s": stats["cpu_ms"] / 1e3})
-    cycles_points = []
-    for samples, runs in cycles_runs.items():
-        cycles_points.append({"samples": samples, "wall_s": statistics.median(r[1] for r in runs),
-                              "cpu_s": statistics.median(r[2] for r in runs), **errors(runs[0][0], physical=physical)})
-    log(f"  {name}: Cycles curve done")
+        # Cycles' curve; a tracer-defaults run beside every Cycles run.
+        cycles_runs = {s: [] for s in CYCLES_SAMPLES}
+        paired = []
+        for repeat in range(CYCLES_REPEATS):
+            for samples in CYCLES_SAMPLES:
+                if repeat and samples > 64:
+                    continue
+                image, wall, cpu = _cycles(bpy, bu, scene, samples)
+                stats = renderer.render(tracer_scene, defaults).stats
+                cycles_runs[samples].append((image, wall, cpu))
+                paired.append({"samples": samples, "cycles_wall_s": wall, "cycles_cpu_s": cpu,
+                               "tracer_wall_s": stats["render_ms"] / 1e3, "tracer_cpu_s": stats["cpu_ms"] / 1e3})
+        cycles_points = []
+        for samples, runs in cycles_runs.items():
+            cycles_points.append({"samples": samples, "wall_s": statistics.median(r[1] for r in runs),
+                                  "cpu_s": statistics.median(r[2] for r in runs), **errors(runs[0][0], physical=physical)})
+        log(f"  {name}: Cycles curve done")
 
-    budget_result = budget(name, bpy, bu, scene, renderer, tracer_scene, defaults, physical, truth_budget, as_blend,
-                           fine_full_world, images[0], tints, SINGULAR_ALPHA2)
+        budget_result = budget(name, bpy, bu, scene, renderer, tracer_scene, defaults, physical, truth_budget, as_blend,
+                               fine_full_world, images[0], tints, SINGULAR_ALPHA2)
 
-    fronts = {key: _pareto(tracer_points, key) for key in ("error", "flip")}
-    fronts.update({key: _pareto(tracer_points, key, "model_wall_s") for key in ("error_model", "flip_model")})
-    default = tracer_points[0]
-    c16 = next(p for p in cycles_points if p["samples"] == 16)
-    c64 = next(p for p in cycles_points if p["samples"] == 64)
-    pairs16 = [p for p in paired if p["samples"] == 16]
-    ratio16 = statistics.median(p["cycles_wall_s"] / p["tracer_wall_s"] for p in pairs16)
-    ratio16_cpu = statistics.median(p["cycles_cpu_s"] / p["tracer_cpu_s"] for p in pairs16)
-    return {
-        "scene": name, "resolution": list(physical.shape[1::-1]), "model_resolution": [model_settings.width, model_settings.height],
-        "spheres": len(tracer_scene.spheres),
-        "engine_defaults": {k: getattr(defaults, k) for k in ("spp", "max_depth", "min_contribution", "shadow_samples",
-                                                              "specular", "pixel_filter", "filter_width")},
-        "physical_truth": {"samples": CONVERGED_SAMPLES, "variant": TRUTH_VARIANT, "wall_s": physical_wall, "cache": cache.name},
-        "model_truth": {**MODEL_TRUTH, "wall_s": model_truth_s},
-        "cycles": cycles_points, "tracer": tracer_points, "pareto_front": fronts, "paired_runs": paired,
-        "error_budget": budget_result,
-        "defaults_vs_cycles": {
-            "error": default["error"], "flip": default["flip"], "wall_s": default["wall_s"], "cpu_s": default["cpu_s"],
-            "cycles_16": {k: c16[k] for k in ("error", "flip", "wall_s", "cpu_s")},
-            "cycles_64": {k: c64[k] for k in ("error", "flip", "wall_s", "cpu_s")},
-            "beats_cycles_16_error": default["error"] < c16["error"],
-            "beats_cycles_16_flip": default["flip"] < c16["flip"],
-            "cycles16_time_over_tracer_time_paired": {"wall": ratio16, "cpu": ratio16_cpu},
-            "under_1_50_of_cycles16_time": ratio16 > 50,
-            "equal_quality_speedup": {"relative_mse": _speedup(default, cycles_points, "error"),
-                                      "flip": _speedup(default, cycles_points, "flip")},
-            "equal_quality_speedup_on_front": [
-                {"sweep": tracer_points[i]["sweep"], "value": tracer_points[i]["value"],
-                 "error": tracer_points[i]["error"], "wall_s": tracer_points[i]["wall_s"],
-                 **{f"speedup_{t}": v for t, v in _speedup(tracer_points[i], cycles_points, "error").items()}}
-                for i in fronts["error"]],
-            "equal_quality_note": "Cycles' time to the tracer's error / the tracer's time (None: the tracer's "
-                                  "error is outside Cycles' 1..1024-sample range, no crossing)",
-        },
-    }
+        fronts = {key: _pareto(tracer_points, key) for key in ("error", "flip")}
+        fronts.update({key: _pareto(tracer_points, key, "model_wall_s") for key in ("error_model", "flip_model")})
+        default = tracer_points[0]
+        c16 = next(p for p in cycles_points if p["samples"] == 16)
+        c64 = next(p for p in cycles_points if p["samples"] == 64)
+        pairs16 = [p for p in paired if p["samples"] == 16]
+        ratio16 = statistics.median(p["cycles_wall_s"] / p["tracer_wall_s"] for p in pairs16)
+        ratio16_cpu = statistics.median(p["cycles_cpu_s"] / p["tracer_cpu_s"] for p in pairs16)
+        return {
+            "scene": name, "resolution": list(physical.shape[1::-1]), "model_resolution": [model_settings.width, model_settings.height],
+            "spheres": len(tracer_scene.spheres),
+            "engine_defaults": {k: getattr(defaults, k) for k in ("spp", "max_depth", "min_contribution", "shadow_samples",
+                                                                  "specular", "pixel_filter", "filter_width")},
+            "physical_truth": {"samples": CONVERGED_SAMPLES, "variant": TRUTH_VARIANT, "wall_s": physical_wall, "cache": cache.name},
+            "model_truth": {**MODEL_TRUTH, "wall_s": model_truth_s},
+            "cycles": cycles_points, "tracer": tracer_points, "pareto_front": fronts, "paired_runs": paired,
+            "error_budget": budget_result,
+            "defaults_vs_cycles": {
+                "error": default["error"], "flip": default["flip"], "wall_s": default["wall_s"], "cpu_s": default["cpu_s"],
+                "cycles_16": {k: c16[k] for k in ("error", "flip", "wall_s", "cpu_s")},
+                "cycles_64": {k: c64[k] for k in ("error", "flip", "wall_s", "cpu_s")},
+                "beats_cycles_16_error": default["error"] < c16["error"],
+                "beats_cycles_16_flip": default["flip"] < c16["flip"],
+                "cycles16_time_over_tracer_time_paired": {"wall": ratio16, "cpu": ratio16_cpu},
+                "under_1_50_of_cycles16_time": ratio16 > 50,
+                "equal_quality_speedup": {"relative_mse": _speedup(default, cycles_points, "error"),
+                                          "flip": _speedup(default, cycles_points, "flip")},
+                "equal_quality_speedup_on_front": [
+                    {"sweep": tracer_points[i]["sweep"], "value": tracer_points[i]["value"],
+                     "error": tracer_points[i]["error"], "wall_s": tracer_points[i]["wall_s"],
+                     **{f"speedup_{t}": v for t, v in _speedup(tracer_points[i], cycles_points, "error").items()}}
+                    for i in fronts["error"]],
+                "equal_quality_note": "Cycles' time to the tracer's error / the tracer's time (None: the tracer's "
+                                      "error is outside Cycles' 1..1024-sample range, no crossing)",
+            },
+        }
 
 
 def budget(name, bpy, bu, scene, renderer, tracer_scene, defaults, physical, truth_budget, as_blend,

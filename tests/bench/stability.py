@@ -509,16 +509,16 @@ def fuzz_survey(seeds: int = FUZZ_SURVEY_SEEDS) -> dict:
     from tests.tracer.test_fuzz import FUZZ_BOUND, fuzz_errors
     from tracer import Renderer
 
-    renderer = Renderer("compute")
-    runs = [fuzz_errors(renderer, seed) for seed in range(seeds)]
-    quantiles = {key: {f"p{q}": float(np.percentile([r[key] for r in runs], q)) for q in (50, 90, 99, 100)}
-                 for key in ("median", "over_1e-2", "max", "coverage")}
-    return {"seeds": seeds, "bound": FUZZ_BOUND, "all_finite": all(r["finite"] for r in runs),
-            "within_bound": sum(r["median"] <= FUZZ_BOUND["median"] and r["over_1e-2"] <= FUZZ_BOUND["over_1e-2"]
-                                for r in runs),
-            "quantiles_over_scenes": quantiles, "runs": runs,
-            "metric": "per pixel, worst channel of |gpu - ref| / (|ref| + 0.01); per scene its median, "
-                      "the fraction of pixels over 1e-2, and the max"}
+    with Renderer("compute") as renderer:
+        runs = [fuzz_errors(renderer, seed) for seed in range(seeds)]
+        quantiles = {key: {f"p{q}": float(np.percentile([r[key] for r in runs], q)) for q in (50, 90, 99, 100)}
+                     for key in ("median", "over_1e-2", "max", "coverage")}
+        return {"seeds": seeds, "bound": FUZZ_BOUND, "all_finite": all(r["finite"] for r in runs),
+                "within_bound": sum(r["median"] <= FUZZ_BOUND["median"] and r["over_1e-2"] <= FUZZ_BOUND["over_1e-2"]
+                                    for r in runs),
+                "quantiles_over_scenes": quantiles, "runs": runs,
+                "metric": "per pixel, worst channel of |gpu - ref| / (|ref| + 0.01); per scene its median, "
+                          "the fraction of pixels over 1e-2, and the max"}
 
 
 def main() -> None:
