@@ -1,0 +1,425 @@
+"""The tables of docs/benchmarks.md and README.md, generated from tests/bench/results/*.json.
+
+Each generated table sits between two marker comments in the Markdown,
+
+    <!-- table:NAME -->
+    ...                      (rewritten from the JSON)
+    <!-- /table -->
+
+and everything outside the markers is written by hand. `python -m tests.bench report` rewrites the
+tables without measuring anything; `make bench` does it after the benchmarks. tests/test_docs.py
+checks that the committed tables are what this module makes of the committed JSON, so the numbers in
+the docs cannot drift from the measurements.
+
+When and where each benchmark ran is in results/measured.json (written by tests/bench/__main__.py
+after each benchmark); the device string comes from the benchmark's own JSON where it records one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from functools import lru_cache
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+RESULTS = Path(__file__).parent / "results"
+MEASURED = RESULTS / "measured.json"
+DOCUMENTS = [ROOT / "README.md", ROOT / "docs" / "benchmarks.md"]
+MARKER = re.compile(r"(<!-- table:([\w-]+) -->\n)(.*?)(<!-- /table -->)", re.S)
+# Result files written by a benchmark of another name.
+BENCHMARK_OF = {"stability_intersection": "stability", "stability_offsets": "stability", "fuzz": "stability"}
+SCENE_NAMES = {"whitted": "Whitted", "lights": "lights", "instances": "instances"}
+
+
+# ---- reading and formatting ---------------------------------------------------------------------------
+
+@lru_cache(maxsize=None)
+def load(name: str) -> dict:
+    return json.loads((RESULTS / f"{name}.json").read_text())
+
+
+def stamp(name: str) -> dict:
+    stamps = json.loads(MEASURED.read_text()) if MEASURED.exists() else {}
+    return stamps.get(BENCHMARK_OF.get(name, name), {})
+
+
+def measured(*names: str) -> str:
+    """One line saying when, and on what, the named result files were measured."""
+    groups: dict[str, list[str]] = {}
+    for name in names:
+        data, when = load(name), stamp(name)
+        where = data.get("device") or when.get("device", "an unrecorded device")
+        if "cpus" in when:
+            where += f" with {when['cpus']} CPUs ({when.get('machine', '?')})"
+        file = f"`{name}.json` {when.get('date', '(undated)')}"
+        if "blender" in data:
+            file += f" (Blender {data['blender']})"
+        groups.setdefault(where, []).append(file)
+    return "*Measured: " + "; ".join(f"{', '.join(files)} on {where}" for where, files in groups.items()) + ".*"
+
+
+def table(header: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(cell).replace("|", "\\|") for cell in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def block(caption: str, *tables: str) -> str:
+    return "\n\n".join([caption, *tables]) + "\n\n"  # a blank line ends the table before the marker
+
+
+def sci(x: float, digits: int = 2) -> str:
+    """`digits` significant digits: 2.6e-7 (not 2.6e-07) below 0.001, 0.0016, 464, 4,649."""
+    if x == 0:
+        return "0"
+    if abs(x) >= 10 ** digits:
+        return f"{x:,.0f}"
+    if abs(x) >= 1e-3:
+        return f"{x:.{digits}g}"
+    mantissa, exponent = f"{x:.{digits - 1}e}".split("e")
+    return f"{mantissa}e{int(exponent)}"
+
+
+def decade(x: float) -> str:
+    """A power of ten as 1e-4, 1, 1e6."""
+    exponent = round(math.log10(x))
+    return "1" if exponent == 0 else f"1e{exponent}"
+
+
+def signed(x: float) -> str:
+    return ("+" if x > 0 else "") + sci(x)
+
+
+def pct(x: float) -> str:
+    return f"{100 * x:.1f}%"
+
+
+def times(x: float | None) -> str:
+    return "—" if x is None else f"{x:.1f}×" if x >= 10 else f"{x:.2f}×"
+
+
+def mega(x: float) -> str:
+    return f"{x / 1e6:.2f} M"
+
+
+# ---- paths ----------------------------------------------------------------------------------------------
+
+def paths() -> str:
+    data = load("paths")
+    rows = [[path, f"{s['render_ms_median']:.0f}", f"{s['cpu_ms_median']:.0f}", f"{s['rays']:,}",
+             mega(s["rays_per_s_median"])] for path, s in data["summary"].items() if isinstance(s, dict)]
+    caption = (measured("paths") + f" {data['scene'].capitalize()} scene, {data['width']}×{data['height']}, "
+               f"{data['spp']} spp, medians of {data['repeats']} interleaved runs; fragment / compute wall "
+               f"time {data['summary']['fragment_over_compute_wall']:.2f}.")
+    return block(caption, table(["path", "wall ms", "CPU ms", "rays", "rays/s"], rows))
+
+
+# ---- stability ------------------------------------------------------------------------------------------
+
+def intersection() -> str:
+    data = load("stability_intersection")
+    methods = data["methods"]
+    shown = [1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6, 1e7]
+    rows = []
+    for by_method in zip(*methods.values()):   # one row per distance ratio, in every method's list
+        ratio = by_method[0]["distance_over_radius"]
+        if any(abs(ratio - s) <= 1e-9 * s for s in shown):
+            rows.append([decade(ratio)] + [sci(r["max_relative_error_t"]) for r in by_method])
+    errors = table(["distance / radius"] + [f"{m}: max relative error of t" for m in methods], rows)
+    decisions = []
+    for ratio, by_method in data["summary"].items():
+        if isinstance(by_method, dict):
+            for method, r in by_method.items():
+                decisions.append([ratio, method, sci(r["max_relative_error_t"]), sci(r["max_error_t_in_radii"]),
+                                  pct(r["decision_error_rate_across"]), pct(r["decision_error_rate_silhouette"])])
+    decision_table = table(["distance / radius", "method", "max relative error of t", "error of t in radii",
+                            "wrong hit/miss, rays across", "wrong hit/miss, near the silhouette"], decisions)
+    caption = (measured("stability_intersection") + f" {data['rays']:,} float32 rays, radii "
+               f"{decade(data['radii'][0])} to {decade(data['radii'][-1])}; the geometric method is "
+               f"{data['summary']['geometric_over_tracer_error_at_1e6']:.0f}× the tracer's error at 10⁶.")
+    return block(caption, errors, decision_table)
+
+
+def offsets() -> str:
+    data = load("stability_offsets")
+    totals = data["totals_per_scale"]
+    scales = [f"{s:g}" for s in data["scales"]]  # the JSON's keys
+    per_scale = table(["method (acne / leaks)"] + [f"scale {decade(s)}" for s in data["scales"]],
+                      [[m] + [f"{t['acne'][s]} / {t['leaks'][s]}" for s in scales] for m, t in totals.items()])
+    kinds = list(next(iter(totals.values())))
+    overall = table(["method"] + [k.replace("_", " ") for k in kinds],
+                    [[m] + [sum(t[k].values()) for k in kinds] for m, t in totals.items()])
+    rows = data["rows"]
+    caption = (measured("stability_offsets") + f" Per scale, {len(data['sun_elevations_deg'])} sun elevations "
+               f"pooled ({', '.join(f'{e:g}°' for e in data['sun_elevations_deg'])}); about "
+               f"{sum(r['lit_samples'] for r in rows) // len(scales)} lit and "
+               f"{sum(r['contact_shadow_samples'] for r in rows) // len(scales)} contact-shadow samples per scale.")
+    methods = table(["method", "ray origin"], [[m, text] for m, text in data["methods"].items()])
+    return block(caption, methods, per_scale, "Totals over all scales:", overall)
+
+
+def fuzz() -> str:
+    data = load("fuzz")
+    q, bound = data["quantiles_over_scenes"], data["bound"]
+    names = {"median": "median pixel error", "over_1e-2": "fraction of pixels over 1e-2",
+             "max": "worst pixel error", "coverage": "coverage (fraction of pixels hit)"}
+    rows = [[names[key], *(sci(q[key][p]) for p in ("p50", "p90", "p99", "p100")),
+             sci(bound[key]) if key in bound else ""] for key in names]
+    caption = (measured("fuzz") + f" {data['seeds']} seeded scenes; all pixels finite: "
+               f"{'yes' if data['all_finite'] else 'NO'}; within the test's bound: {data['within_bound']}.")
+    return block(caption, table(["per scene", "50%", "90%", "99%", "worst scene", "bound"], rows))
+
+
+# ---- scaling ----------------------------------------------------------------------------------------------
+
+def _flake_row(row: dict) -> list:
+    bvh, brute = row["bvh"], row.get("brute_force")
+    return [f"level {row['level']}", f"{row['spheres']:,}", f"{bvh['cpu_ms'] / 1000:.2f}",
+            mega(bvh["rays"] / (bvh["cpu_ms"] / 1000)),
+            f"{brute['cpu_ms'] / 1000:.2f}" if brute else "(not run)",
+            times(row["bvh_speedup_cpu_per_ray"]) if brute else ""]
+
+
+def _build_time(ms: float) -> str:
+    return f"{ms:.1f} ms" if ms < 1000 else f"{ms / 1000:.1f} s"
+
+
+def scaling() -> str:
+    data = load("scaling")
+    flakes = table(["sphereflake", "spheres", "BVH CPU s", "BVH rays per CPU s", "brute force CPU s",
+                    "BVH speed-up (per ray)", "BVH build", "GPU bytes per sphere"],
+                   [_flake_row(r) + [_build_time(r["bvh_build_ms"]), f"{r['gpu_bytes_per_sphere']:.1f}"]
+                    for r in data["sphereflake"]])
+    crossover = table(["random spheres", "brute force CPU ms", "BVH CPU ms", "BVH / brute force"],
+                      [[r["spheres"], f"{r['brute_force_cpu_ms']:.1f}", f"{r['bvh_cpu_ms']:.1f}",
+                        f"{r['bvh_over_brute_force']:.2f}"] for r in data["crossover_random_256x192"]])
+    s = data["summary"]
+    level4 = data["sphereflake"][3]
+    caption = (measured("scaling") + f" {data['image']}. Level 4: BVH speed-up per ray "
+               f"{times(s['level4_bvh_speedup_cpu_per_ray'])} (its pairs "
+               + ", ".join(times(x) for x in level4["bvh_speedup_cpu_per_frame_runs"])
+               + f"); level 6 takes {times(s['level6_over_level4_cpu_per_frame'])} level 4's time.")
+    return block(caption, flakes, f"Crossover (random scenes at 256×192; `auto` uses the BVH from "
+                 f"{s['crossover_spheres_in_use']} spheres on):", crossover)
+
+
+# ---- speed against accuracy -------------------------------------------------------------------------------
+
+def _scenes() -> list[dict]:
+    return load("speed_vs_accuracy")["scenes"]
+
+
+def sva_defaults() -> str:
+    rows = []
+    for s in _scenes():
+        d = s["defaults_vs_cycles"]
+        mse, flip = d["equal_quality_speedup"]["relative_mse"], d["equal_quality_speedup"]["flip"]
+        rows.append([SCENE_NAMES[s["scene"]], f"{s['resolution'][0]}×{s['resolution'][1]}", s["spheres"],
+                     sci(d["error"]), sci(d["flip"]), f"{1000 * d['wall_s']:.0f} / {1000 * d['cpu_s']:.0f}",
+                     sci(d["cycles_16"]["error"]), f"{d['cycles_16']['wall_s']:.2f}",
+                     f"{times(mse['wall_s'])} / {times(mse['cpu_s'])}",
+                     f"{times(flip['wall_s'])} / {times(flip['cpu_s'])}"])
+    defaults = _scenes()[0]["engine_defaults"]
+    caption = (measured("speed_vs_accuracy") + " Engine defaults: " + ", ".join(
+        f"{k.replace('_', ' ')} {v:g}" if isinstance(v, float) else f"{k.replace('_', ' ')} {v}"
+        for k, v in defaults.items()) + ".")
+    return block(caption, table(["scene", "size", "spheres", "tracer rel. MSE", "tracer FLIP",
+                                 "tracer ms wall / CPU", "Cycles 16 spp rel. MSE", "Cycles 16 spp s wall",
+                                 "equal-quality speed-up by rel. MSE, wall / CPU",
+                                 "by FLIP, wall / CPU"], rows))
+
+
+def sva_cycles() -> str:
+    scenes = _scenes()
+    rows = []
+    for i, point in enumerate(scenes[0]["cycles"]):
+        rows.append([point["samples"]] + [f"{sci(s['cycles'][i]['error'])} · {s['cycles'][i]['wall_s']:.2f} s"
+                                          for s in scenes])
+    return block(measured("speed_vs_accuracy") + " Relative MSE against the physical truth · wall time.",
+                 table(["Cycles samples"] + [SCENE_NAMES[s["scene"]] for s in scenes], rows))
+
+
+def _setting(point: dict) -> str:
+    sweep, value = point["sweep"], point["value"]
+    if sweep == "defaults":
+        return "**defaults**"
+    if sweep == "spp x shadow":
+        return f"{value.replace('x', ' × ')} (samples × shadow samples)"
+    if sweep == "specular":
+        return f"{value} highlights"
+    return f"{sweep.replace('_', ' ')} {value:g}" if isinstance(value, float) else f"{sweep.replace('_', ' ')} {value}"
+
+
+def sva_sweeps() -> str:
+    scenes = _scenes()
+    rows = []
+    for i, point in enumerate(scenes[0]["tracer"]):
+        cells = []
+        for s in scenes:
+            p = s["tracer"][i]
+            front = "¹" if i in s["pareto_front"]["error"] else ""
+            cells.append(f"{sci(p['error'])}{front} · {1000 * p['wall_s']:.0f} ms")
+        rows.append([_setting(point)] + cells)
+    caption = (measured("speed_vs_accuracy") + " One setting changed from the defaults at a time, then "
+               "samples × shadow samples; relative MSE against the physical truth · wall time. "
+               "¹ on the Pareto front of error against time.")
+    return block(caption, table(["setting"] + [SCENE_NAMES[s["scene"]] for s in scenes], rows))
+
+
+def sva_budget() -> str:
+    scenes = _scenes()
+    budgets = [s["error_budget"] for s in scenes]
+    rows = [["bias of the converged tracer"] + [sci(b["bias_converged_tracer"]) for b in budgets],
+            ["Cycles' own noise at 256 samples"] + [sci(b["cycles_noise"]) for b in budgets],
+            ["left when both sides drop the specular layer"]
+            + [sci(b["residual_without_specular_layer"]) for b in budgets]]
+    for cause in budgets[0]["causes_delta_relative_mse"]:
+        rows.append([cause] + [signed(b["causes_delta_relative_mse"][cause]) for b in budgets])
+    converged = budgets[0]["converged_tracer"]
+    caption = (measured("speed_vs_accuracy") + " Converged tracer: " + ", ".join(
+        f"{k.replace('_', ' ')} {v:g}" for k, v in converged.items()) + "; relative MSE against the "
+        "physical truth, and the change each cause makes when it alone is put back.")
+    return block(caption, table(["cause"] + [SCENE_NAMES[s["scene"]] for s in scenes], rows))
+
+
+# ---- the sphereflake against Cycles ---------------------------------------------------------------------------
+
+def _tracer_at(data: dict, samples: int) -> dict:
+    return next(t for t in data["tracer"] if t["samples"] == samples)
+
+
+def flake() -> str:
+    data = load("cycles_sphereflake")
+    spp, q, fit = data["engine_settings"]["samples"], data["equal_quality"], data["cycles_fit"]
+    t = _tracer_at(data, spp)
+    below = max((c for c in data["cycles"] if c["samples"] <= q["cycles_samples"]), key=lambda c: c["samples"])
+    above = min((c for c in data["cycles"] if c["samples"] > q["cycles_samples"]), key=lambda c: c["samples"])
+    end_to_end = data["pixels"] * q["cycles_samples"] / q["cycles_op_wall_s"]
+    rows = [
+        ["samples per pixel", f"{spp} (the .blend's engine setting)",
+         f"{q['cycles_samples']:.1f} (equal quality, between {below['samples']} and {above['samples']})"],
+        [f"relative MSE against Cycles {data['converged']['samples']} spp", sci(q["tracer_error"], 3),
+         f"{sci(q['tracer_error'], 3)} ({below['samples']} spp: {sci(below['error'], 3)}, "
+         f"{above['samples']} spp: {sci(above['error'], 3)})"],
+        ["rays/s", f"{mega(t['rays_per_s'])} ({t['rays']:,} rays)", "not reported by Cycles"],
+        ["camera samples/s", f"{t['camera_samples_per_s'] / 1e3:.0f} k (tracing)",
+         f"{fit['sampling_camera_samples_per_s'] / 1e3:.0f} k (sampling, the fit's slope); "
+         f"{end_to_end / 1e3:.0f} k end to end"],
+        ["time per frame, render operator, wall", f"{t['op_wall_s']:.2f} s (export {t['export_s']:.2f} s)",
+         f"{q['cycles_op_wall_s']:.2f} s (setup {fit['setup_wall_s']:.2f} s)"],
+        ["time per frame, render operator, CPU", f"{t['op_cpu_s']:.2f} s", f"{q['cycles_op_cpu_s']:.2f} s"],
+        ["tracing only, wall / CPU", f"{t['render_s']:.2f} s / {t['render_cpu_s']:.2f} s",
+         f"{q['cycles_sampling_wall_s']:.2f} s / {q['cycles_sampling_cpu_s']:.2f} s (samples × slope)"],
+        ["**speed-up at equal quality** (Cycles' time / the tracer's)",
+         f"**{times(q['speedup_op_wall'])} wall, {times(q['speedup_op_cpu'])} CPU**",
+         f"tracing only: {times(q['speedup_sampling_vs_tracer_render'])} wall, "
+         f"{times(q['speedup_sampling_cpu_vs_tracer_render_cpu'])} CPU"],
+    ]
+    load_avg = ", ".join(f"{x:.1f}" for x in data["load_avg_before"])
+    caption = (measured("cycles_sphereflake") + f" {data['size'][0]}×{data['size'][1]}, {data['spheres']:,} "
+               f"spheres; load average (1, 5, 15 min) at the start {load_avg}.")
+    return block(caption, table(["", "tracer (WHITTED_GL)", f"Cycles {data['cycles_settings']['device']}"], rows))
+
+
+def flake_sweep() -> str:
+    data = load("cycles_sphereflake")
+    rows = [[t["samples"], sci(t["error"], 3), f"{t['equal_quality_cycles_samples']:.1f}",
+             f"{t['op_wall_s']:.2f}", times(t["equal_quality_speedup_op_wall"])] for t in data["tracer"]]
+    direct = data["tracer_direct_sphereflake4"]
+    caption = (measured("cycles_sphereflake") + f" The CLI's own sphereflake(4) scene ({direct['width']}×"
+               f"{direct['height']}, {direct['spp']} spp, depth {direct['max_depth']}, {direct['specular']}): "
+               f"{mega(direct['rays_per_s'])} rays/s.")
+    return block(caption, table(["tracer samples", "relative MSE", "Cycles samples at equal quality",
+                                 "operator wall s", "speed-up at equal quality (wall)"], rows))
+
+
+# ---- README headlines -------------------------------------------------------------------------------------------
+
+def readme_accuracy() -> str:
+    q, bound = load("fuzz")["quantiles_over_scenes"], load("fuzz")["bound"]
+    at_1e6 = load("stability_intersection")["summary"]["1e6"]
+    totals = load("stability_offsets")["totals_per_scale"]
+    faults = {m: sum(t["acne"].values()) + sum(t["leaks"].values()) for m, t in totals.items()}
+    errors = ", ".join(sci(s["defaults_vs_cycles"]["error"]) for s in _scenes())
+    rows = [
+        [f"GPU against the float64 reference, {load('fuzz')['seeds']} random scenes: worst scene's median "
+         "pixel error", f"{sci(q['median']['p100'])} (bound {sci(bound['median'])})"],
+        ["… and its share of pixels off by more than 1e-2",
+         f"{pct(q['over_1e-2']['p100'])} (bound {pct(bound['over_1e-2'])})"],
+        ["ray–sphere distance t at distance/radius 10⁶, relative error: tracer / textbook geometric",
+         f"{sci(at_1e6['tracer']['max_relative_error_t'])} / {sci(at_1e6['geometric']['max_relative_error_t'])}"],
+        ["shadow acne + light leaks at a contact, scales 1e-3 to 1e5: error-bounded offset / fixed epsilon",
+         f"{faults['error_bounded']:,} / {faults['fixed_epsilon']:,}"],
+        ["relative MSE against converged Cycles at the engine defaults (Whitted, lights, instances)", errors],
+    ]
+    return block(measured("fuzz", "stability_intersection", "stability_offsets", "speed_vs_accuracy"),
+                 table(["accuracy", "measured"], rows))
+
+
+def readme_speed() -> str:
+    paths_summary = load("paths")["summary"]
+    scenes = _scenes()
+    flake_data = load("cycles_sphereflake")
+    q = flake_data["equal_quality"]
+    rows = [
+        ["Whitted scene, 640×480, 1 spp, depth 5: compute / fragment path",
+         f"{mega(paths_summary['compute']['rays_per_s_median'])} / "
+         f"{mega(paths_summary['fragment']['rays_per_s_median'])} rays/s", ""],
+        ["three .blend scenes, 160 px wide, engine defaults: Whitted / lights / instances",
+         " / ".join(f"{1000 * s['defaults_vs_cycles']['wall_s']:.0f}" for s in scenes) + " ms",
+         " / ".join(times(s["defaults_vs_cycles"]["equal_quality_speedup"]["relative_mse"]["wall_s"])
+                    for s in scenes) + " (wall)"],
+        [f"sphereflake, {flake_data['spheres']:,} spheres, {flake_data['size'][0]}×{flake_data['size'][1]}, "
+         f"{flake_data['engine_settings']['samples']} spp, through Blender",
+         f"{_tracer_at(flake_data, flake_data['engine_settings']['samples'])['op_wall_s']:.2f} s",
+         f"{times(q['speedup_op_wall'])} wall, {times(q['speedup_op_cpu'])} CPU"],
+    ]
+    return block(measured("paths", "speed_vs_accuracy", "cycles_sphereflake"),
+                 table(["speed", "tracer", "faster than Cycles at equal error"], rows))
+
+
+def readme_scaling() -> str:
+    data = load("scaling")
+    rows = [[cells[i] for i in (0, 1, 2, 4, 5)] for cells in map(_flake_row, data["sphereflake"])]
+    caption = (measured("scaling") + f" {data['image']}; level 6 takes "
+               f"{times(data['summary']['level6_over_level4_cpu_per_frame'])} level 4's time.")
+    return block(caption, table(["sphereflake", "spheres", "BVH CPU s", "brute force CPU s",
+                                 "BVH speed-up per ray"], rows))
+
+
+TABLES = {
+    "paths": paths, "stability-intersection": intersection, "stability-offsets": offsets, "fuzz": fuzz,
+    "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
+    "speed-budget": sva_budget, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
+    "readme-accuracy": readme_accuracy, "readme-speed": readme_speed, "readme-scaling": readme_scaling,
+}
+
+
+# ---- filling the documents ----------------------------------------------------------------------------------------
+
+def fill(text: str) -> str:
+    """`text` with every marked table regenerated from the JSON."""
+    def replace(match: re.Match) -> str:
+        name = match.group(2)
+        if name not in TABLES:
+            raise KeyError(f"unknown table marker {name!r}; known: {', '.join(TABLES)}")
+        return match.group(1) + TABLES[name]() + match.group(4)
+
+    return MARKER.sub(replace, text)
+
+
+def main() -> None:
+    load.cache_clear()
+    for document in DOCUMENTS:
+        old = document.read_text()
+        new = fill(old)
+        if new != old:
+            document.write_text(new)
+        print(f"{document.relative_to(ROOT)}: {len(MARKER.findall(new))} tables, "
+              f"{'rewritten' if new != old else 'unchanged'}")
+
+
+if __name__ == "__main__":
+    main()
