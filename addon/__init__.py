@@ -1,7 +1,8 @@
 """whitted-gl's Blender add-on: the Whitted GL render engine (WHITTED_GL).
 
-Split as BlendLuxCore: ``engine`` (the RenderEngine), ``export`` (depsgraph -> scene model),
-``materials`` (node trees -> tracer materials), ``properties`` (scene settings), ``ui`` (panels).
+Split as BlendLuxCore: ``engine`` (``render_scene`` and the RenderEngine), ``export`` (depsgraph ->
+scene model), ``materials`` (shader node trees -> tracer materials and the world's background),
+``properties`` (scene settings), ``ui`` (panels).
 Importable from the project root as the package ``addon``; packaged as the extension ``whitted_gl``.
 """
 
@@ -15,22 +16,36 @@ bl_info = {  # for Blender's legacy add-on loader; extensions use blender_manife
     "category": "Render",
 }
 
-_modules = None
+# The add-on's modules, each after those it imports: Blender's Reload Scripts re-executes this file
+# only, so it re-executes them here in this order (``register`` below imports them on first use).
+SUBMODULES = ("tracer_link", "materials", "export", "engine", "properties", "ui")
 
 
-def _load():
-    global _modules
-    if _modules is None:
-        from . import engine, properties, ui
-        _modules = (properties, engine, ui)
-    return _modules
+def _reload_submodules() -> None:
+    import importlib
+    import sys
+    for name in SUBMODULES:
+        module = sys.modules.get(f"{__name__}.{name}")
+        if module is not None:
+            importlib.reload(module)
+
+
+if "register" in globals():   # this file runs again in the same module: Reload Scripts
+    _reload_submodules()
+
+
+def _registered_modules():
+    from . import engine, properties, ui
+    return properties, engine, ui
 
 
 def register():
-    for module in _load():
+    for module in _registered_modules():
         module.register()
 
 
 def unregister():
-    for module in reversed(_load()):
+    for module in reversed(_registered_modules()):
         module.unregister()
+    from .tracer_link import tracer
+    tracer.release_shared_renderer()   # its OpenGL context and compiled programs

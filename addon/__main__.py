@@ -2,9 +2,10 @@
 
     python -m addon FILE.blend -o OUT.png [--frame N] [--stats]
 
-Registers the engine, selects it, renders with ``bpy.ops.render.render`` and writes the image with
-Blender's colour management (``Image.save_render``); the format follows OUT's extension.
-``--stats`` prints the tracer's stats as one JSON line. Exit status 1 on any render error."""
+Registers the engine, selects it, renders with ``bpy.ops.render.render`` (recording the render's stats
+with ``engine.recorded_renders``) and writes the image with Blender's colour management
+(``Image.save_render``); the format follows OUT's extension. ``--stats`` prints the tracer's stats as
+one JSON line. Exit status 1 on any render error."""
 
 from __future__ import annotations
 
@@ -43,20 +44,21 @@ def main(argv=None) -> int:
     scene.render.engine = "WHITTED_GL"
     if args.frame is not None:
         scene.frame_set(args.frame)
-    engine.last_stats = {}
     try:
-        bpy.ops.render.render(write_still=False)
+        with engine.recorded_renders() as renders:
+            bpy.ops.render.render(write_still=False)
     except RuntimeError as error:
         print(f"error: {error}".strip(), file=sys.stderr)
         return 1
-    if not engine.last_stats or engine.last_stats.get("cancelled"):
+    if not renders or renders[-1][1]["cancelled"]:
         print("error: the render did not complete (see the messages above)", file=sys.stderr)
         return 1
+    _, stats = renders[-1]
     output.parent.mkdir(parents=True, exist_ok=True)
     scene.render.image_settings.file_format = file_format
     bpy.data.images["Render Result"].save_render(str(output.resolve()), scene=scene)
     if args.stats:
-        print(json.dumps(engine.last_stats))
+        print(json.dumps(stats))
     return 0
 
 

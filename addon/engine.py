@@ -1,14 +1,17 @@
-"""The WHITTED_GL render engine: a thin shell around export -> tracer -> Combined pass.
+"""The WHITTED_GL render engine: :func:`render_scene` (export -> tracer, tiles in Blender's layout) and
+the RenderEngine, a thin door around it as in Cycles' add-on.
 
-Tiles go to Blender as they finish (``begin_result``/``end_result`` per tile, so the Image Editor
-fills in), ``update_progress`` follows them, and ``test_break`` is asked between tiles (Esc).
-Errors end up in the render's status and in the reports, never as a silent black frame.
+The door writes each tile into Blender's render result as it finishes (``begin_result``/``end_result``,
+so the Image Editor fills in), follows them with ``update_progress``, and asks ``test_break`` (Esc)
+before each tile. Errors end up in the render's status and in the reports, never as a silent black frame.
 """
 
 from __future__ import annotations
 
-import json
 import time
+import traceback
+from contextlib import contextmanager
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -17,9 +20,17 @@ import bpy
 from . import export
 from .tracer_link import tracer
 
-last_stats: dict = {}       # the tracer's stats for the last render in this process (for the CLI)
-last_export = None          # the last export (tests, CLI)
-cancel_hook = None          # tests: a callable(engine) -> bool asked instead of test_break()
+
+class RenderFailed(Exception):
+    """The scene cannot be rendered; the message says why, as the user reads it."""
+
+
+class FinishedTile(NamedTuple):
+    """One finished tile, placed and laid out as Blender's render result takes it."""
+    done: int              # tiles finished so far, this one included
+    total: int
+    rect: tuple            # (x, y, width, height) in the render result, from its bottom-left corner
+    pixels: np.ndarray     # (height, width, 4) float32 Combined pass, bottom row first
 
 
 def to_blender_pixels(rgba: np.ndarray, background: np.ndarray, transparent: bool) -> np.ndarray:
@@ -35,6 +46,57 @@ def to_blender_pixels(rgba: np.ndarray, background: np.ndarray, transparent: boo
     return pixels
 
 
+def _tiles_for_blender(progress: Callable[[FinishedTile], None], exported: export.Export, transparent: bool):
+    """A progress callback for the tracer (tiles placed from the region's top-left, rows top first) that
+    hands ``progress`` each tile as a :class:`FinishedTile` in Blender's layout."""
+    region_height = exported.settings.window()[3]
+    background = exported.scene.world.background
+
+    def on_tile(done, total, tile, rgba):
+        x, y, width, height = tile
+        progress(FinishedTile(done, total, (x, region_height - y - height, width, height),
+                              to_blender_pixels(rgba, background, transparent)))
+    return on_tile
+
+
+def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile], None] | None = None,
+                 should_cancel: Callable[[], bool] | None = None,
+                 warn: Callable[[str], None] | None = None) -> tuple[export.Export, dict]:
+    """Export what ``depsgraph`` (evaluated) shows through ``camera_object`` (evaluated; default: the
+    scene's camera) and render it with the shared renderer.
+
+    ``warn(message)`` hears each export warning before the render starts, ``progress(tile)`` each
+    :class:`FinishedTile`, and ``should_cancel()`` is asked before each tile. Returns the export and the
+    stats: the tracer's, plus ``export_ms``, ``frame``, ``cancelled`` and ``warnings`` (their count).
+    Raises :class:`RenderFailed` when there is nothing to render or the export or the tracer fails."""
+    scene = depsgraph.scene
+    start = time.perf_counter()
+    try:
+        exported = export.export_scene(depsgraph, camera_object)
+    except tracer.SceneError as error:
+        raise RenderFailed(f"cannot export the scene: {error}") from error
+    export_ms = (time.perf_counter() - start) * 1000.0
+    if warn is not None:
+        for warning in exported.warnings:
+            warn(warning)
+    if len(exported.scene.spheres) == 0:
+        raise RenderFailed("nothing to render: no spheres in the scene"
+                           + (f" ({len(exported.left_out)} object(s) left out)" if exported.left_out else ""))
+    on_tile = None if progress is None else _tiles_for_blender(progress, exported,
+                                                                bool(scene.render.film_transparent))
+    try:
+        result = tracer.shared_renderer().render(exported.scene, exported.settings, progress=on_tile,
+                                                 should_cancel=should_cancel)
+    except (tracer.RenderError, tracer.SceneError) as error:
+        raise RenderFailed(str(error)) from error
+    stats = dict(result.stats)
+    stats["export_ms"] = round(export_ms, 3)
+    stats["frame"] = scene.frame_current
+    stats["cancelled"] = result.cancelled
+    stats["warnings"] = len(exported.warnings)
+    return exported, stats
+
+
 class WhittedGLRenderEngine(bpy.types.RenderEngine):
     bl_idname = "WHITTED_GL"
     bl_label = "Whitted GL"
@@ -42,85 +104,88 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
     bl_use_postprocess = True
     bl_use_shading_nodes_custom = False     # materials are edited with the standard shader nodes
 
-    def _fail(self, message: str) -> None:
+    def render(self, depsgraph):
+        self.update_stats("", "Whitted GL | exporting")
+        camera = self.camera_override
+        layer = depsgraph.view_layer.name
+        try:
+            exported, stats = render_scene(depsgraph, camera.evaluated_get(depsgraph) if camera else None,
+                                           progress=lambda tile: self.write_tile(tile, layer),
+                                           should_cancel=self.cancel_requested, warn=self.warn)
+        except RenderFailed as error:
+            self.fail(str(error))
+            return
+        except Exception as error:  # a bug: still say so in the render's status, never a blank frame
+            traceback.print_exc()
+            self.fail(f"internal error: {type(error).__name__}: {error}")
+            return
+        self.finished(exported, stats)
+
+    def write_tile(self, tile: FinishedTile, layer: str) -> None:
+        x, y, width, height = tile.rect
+        result = self.begin_result(x, y, width, height, layer=layer)
+        combined = result.layers[0].passes["Combined"]
+        if len(combined.rect) != width * height:
+            self.end_result(result, cancel=True)
+            raise RenderFailed(f"Blender's render result for tile {tile.rect} has {len(combined.rect)} "
+                               f"pixels, not {width * height}: border region mismatch")
+        combined.rect.foreach_set(tile.pixels.ravel())
+        self.end_result(result)
+        self.update_progress(tile.done / tile.total)
+        self.update_stats("", f"Whitted GL | tile {tile.done}/{tile.total}")
+
+    def cancel_requested(self) -> bool:
+        """Esc; a Python method (unlike ``test_break``) so that a subclass can stand in for the user."""
+        return self.test_break()
+
+    def warn(self, message: str) -> None:
+        print(f"Whitted GL: warning: {message}")
+        self.report({"WARNING"}, f"Whitted GL: {message}")
+
+    def fail(self, message: str) -> None:
         message = f"Whitted GL: {message}"
         print(message)
         self.report({"ERROR"}, message)
         self.error_set(message)
         self.update_stats("", f"Error: {message}")
 
-    def render(self, depsgraph):
-        try:
-            self._render(depsgraph)
-        except Exception as error:  # a bug: still say so in the render's status, never a blank frame
-            import traceback
-            traceback.print_exc()
-            self._fail(f"internal error: {type(error).__name__}: {error}")
-
-    def _render(self, depsgraph):
-        global last_stats, last_export
-        scene = depsgraph.scene
-        self.update_stats("", "Whitted GL | exporting")
-        start = time.perf_counter()
-        try:
-            camera = self.camera_override or scene.camera
-            exported = export.export_scene(depsgraph, camera.evaluated_get(depsgraph) if camera else None)
-        except tracer.SceneError as error:
-            self._fail(f"cannot export the scene: {error}")
-            return
-        export_ms = (time.perf_counter() - start) * 1000.0
-        last_export = exported
-        for warning in exported.warnings:
-            print(f"Whitted GL: warning: {warning}")
-            self.report({"WARNING"}, f"Whitted GL: {warning}")
-        if len(exported.scene.spheres) == 0:
-            self._fail("nothing to render: no spheres in the scene"
-                       + (f" ({len(exported.left_out)} object(s) left out)" if exported.left_out else ""))
-            return
-        settings = exported.settings
-        region_w, region_h = settings.window()[2:]
-        layer = depsgraph.view_layer.name
-        background = exported.scene.world.background
-        transparent = bool(scene.render.film_transparent)
-
-        def progress(done, total, tile, rgba):
-            x, y, w, h = tile
-            result = self.begin_result(x, region_h - y - h, w, h, layer=layer)
-            combined = result.layers[0].passes["Combined"]
-            if len(combined.rect) != w * h:
-                self.end_result(result, cancel=True)
-                raise tracer.RenderError(f"Blender's render result for tile {tile} has {len(combined.rect)} "
-                                         f"pixels, not {w * h}: border region mismatch")
-            combined.rect.foreach_set(to_blender_pixels(rgba, background, transparent).ravel())
-            self.end_result(result)
-            self.update_progress(done / total)
-            self.update_stats("", f"Whitted GL | tile {done}/{total}")
-
-        def should_cancel():
-            return cancel_hook(self) if cancel_hook is not None else self.test_break()
-
-        try:
-            renderer = tracer.shared_renderer()
-            result = renderer.render(exported.scene, settings, progress=progress,
-                                     should_cancel=should_cancel)
-        except (tracer.RenderError, tracer.SceneError) as error:
-            self._fail(str(error))
-            return
-        stats = dict(result.stats)
-        stats["export_ms"] = round(export_ms, 3)
-        stats["frame"] = scene.frame_current
-        stats["cancelled"] = result.cancelled
-        stats["warnings"] = len(exported.warnings)
-        last_stats = stats
-        if result.cancelled:
+    def finished(self, exported: export.Export, stats: dict) -> None:
+        """The render completed or was cancelled: say so in the status line."""
+        if stats["cancelled"]:
             self.update_stats("", "Whitted GL | cancelled")
             return
         self.update_stats("", f"Whitted GL | {stats['render_ms'] / 1000:.2f} s, "
                               f"{len(exported.scene.spheres)} spheres, {len(exported.scene.lights)} lights")
 
-    @staticmethod
-    def stats_line() -> str:
-        return json.dumps(last_stats)
+
+@contextmanager
+def engine_class_in_use(engine_class: type):
+    """Within the block, WHITTED_GL renders with ``engine_class``: a subclass of
+    :class:`WhittedGLRenderEngine` that extends its hooks (``cancel_requested``, ``finished``)."""
+    bpy.utils.unregister_class(WhittedGLRenderEngine)
+    bpy.utils.register_class(engine_class)
+    try:
+        yield
+    finally:
+        bpy.utils.unregister_class(engine_class)
+        bpy.utils.register_class(WhittedGLRenderEngine)
+
+
+@contextmanager
+def recorded_renders(engine_class: type = WhittedGLRenderEngine):
+    """Within the block, each WHITTED_GL render that completes or is cancelled (through
+    ``bpy.ops.render.render``, say) appends its ``(Export, stats)`` to the list it yields."""
+    renders: list[tuple[export.Export, dict]] = []
+
+    class RecordingEngine(engine_class):
+        bl_idname = WhittedGLRenderEngine.bl_idname
+
+        def finished(self, exported, stats):
+            super().finished(exported, stats)
+            renders.append((exported, stats))
+
+    with engine_class_in_use(RecordingEngine):
+        yield renders
 
 
 def register():

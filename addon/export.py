@@ -14,8 +14,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-import bpy
-
 from . import materials as material_mapping
 from .tracer_link import tracer
 
@@ -23,7 +21,7 @@ SPHERE_TOLERANCE = 1e-3      # relative spread of vertex distances from the cent
 SCALE_TOLERANCE = 1e-4       # relative: how uniform (and orthogonal) an instance's scale must be
 MIN_SPHERE_VERTICES = 12
 
-IGNORED_TYPES = {"CAMERA", "EMPTY", "LIGHT_PROBE", "SPEAKER", "ARMATURE", "LATTICE", "LIGHT"}
+IGNORED_TYPES = {"CAMERA", "EMPTY", "LIGHT_PROBE", "SPEAKER", "ARMATURE", "LATTICE"}
 
 
 @dataclass
@@ -32,7 +30,6 @@ class Export:
     settings: "tracer.RenderSettings"
     warnings: list = field(default_factory=list)
     left_out: list = field(default_factory=list)      # "Name (reason)", each object once
-    frame_size: tuple = (0, 0)                         # full frame before the border crop
 
 
 # ---- spheres --------------------------------------------------------------------------------------
@@ -61,8 +58,8 @@ def mesh_sphere(mesh):
 
 def uniform_scales(matrices: np.ndarray) -> np.ndarray:
     """The uniform scale of each (N, 4, 4) matrix's linear part; NaN where it is not rotation x uniform
-    scale. One numpy pass for all of a scene's instances (per instance, numpy's call overhead was half
-    of a 7,381-instance export)."""
+    scale. One numpy pass for all of a scene's instances, since numpy's overhead per call is large next
+    to the work for one instance."""
     linear = matrices[:, :3, :3]
     gram = np.einsum("nji,njk->nik", linear, linear)
     scale2 = np.trace(gram, axis1=1, axis2=2) / 3.0
@@ -147,7 +144,7 @@ def convert_light(light, matrix: np.ndarray, name: str, warnings: list):
         if not getattr(light, "normalize", True):
             power *= area          # un-normalised: the power is per unit area
         # A one-sided Lambertian emitter of power P over area A has radiance P / (pi A) [W/(m^2 sr)]
-        # (measured against Cycles: tests/addon/test_cycles_calibration.py).
+        # (measured against Cycles: tests/addon/test_addon_cycles.py).
         radiance = power / (math.pi * area) if area > 0 else 0.0
         return tracer.AreaLight(position=position, direction=direction, axis_u=axis_u / max(scale_u, 1e-12),
                                 size=[size_u, size_v], shape=shape, color=colour, strength=radiance)
@@ -230,30 +227,6 @@ def convert_camera(camera_object, render, width: int, height: int, warnings: lis
             if data.dof.aperture_blades >= 3:
                 warnings.append("camera: polygonal bokeh (aperture blades) is not modelled; round aperture used")
     return camera
-
-
-# ---- world ----------------------------------------------------------------------------------------
-
-def world_background(world, warnings: list) -> np.ndarray:
-    if world is None:
-        return np.zeros(3)
-    tree = world.node_tree
-    uses_nodes = tree is not None and (bpy.app.version >= (5, 0, 0) or world.use_nodes)
-    if not uses_nodes:
-        return np.array(world.color[:3], dtype=np.float64)
-    output = material_mapping.output_node(tree, "world")
-    node = None
-    if output is not None:
-        node, _ = material_mapping._follow(output.inputs.get("Surface"))
-    if node is None:
-        return np.zeros(3)
-    if node.bl_idname != "ShaderNodeBackground":
-        warnings.append(f"world {world.name!r}: surface node '{node.name}' is not a Background node; "
-                        f"the world colour is used")
-        return np.array(world.color[:3], dtype=np.float64)
-    reader = material_mapping._Reader(node, f"world {world.name!r}", warnings)
-    colour = np.array(reader.colour("Color", default=(0.05, 0.05, 0.05)))
-    return colour * max(reader.value("Strength", default=1.0), 0.0)
 
 
 # ---- settings -------------------------------------------------------------------------------------
@@ -352,7 +325,7 @@ class _Exporter:
         for instance in self.depsgraph.object_instances:
             obj = instance.object
             kind = obj.type
-            if kind in IGNORED_TYPES and kind != "LIGHT":
+            if kind in IGNORED_TYPES:
                 continue
             if hasattr(instance, "show_self") and not instance.show_self:
                 continue
@@ -379,7 +352,7 @@ class _Exporter:
         if camera_object is None:
             raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
         camera = convert_camera(camera_object, render, width, height, self.warnings)
-        world = tracer.World(background=world_background(scene.world, self.warnings))
+        world = tracer.World(background=material_mapping.world_background(scene.world, self.warnings))
         spheres, materials = self.placed_spheres()
         tracer_scene = tracer.Scene(camera=camera, spheres=spheres, materials=materials,
                                     lights=self.lights, world=world)
@@ -389,7 +362,7 @@ class _Exporter:
         if left_out:
             warnings.insert(0, left_out_message(left_out))
         return Export(scene=tracer_scene.validate(), settings=settings, warnings=warnings,
-                      left_out=left_out, frame_size=(width, height))
+                      left_out=left_out)
 
 
 def left_out_message(left_out: list) -> str:

@@ -1,4 +1,5 @@
-"""Blender materials -> the tracer's :class:`Material` (see docs/blender.md for the table).
+"""Blender materials -> the tracer's :class:`Material` (see docs/blender.md for the table), and the
+world's node tree -> the background colour.
 
 The active material output for this engine is found as Cycles finds it (``get_output_node('CYCLES')``:
 an output targeting Cycles, else one targeting All), links are followed through reroutes (and muted
@@ -282,12 +283,13 @@ def _viewport(material) -> Material:
                     ior=1.5)
 
 
-def _uses_nodes(material) -> bool:
-    if material.node_tree is None:
+def _uses_nodes(datablock) -> bool:
+    """Whether a material's or world's node tree is what renders it."""
+    if datablock.node_tree is None:
         return False
-    if bpy.app.version >= (5, 0, 0):  # use_nodes is deprecated there: materials always use nodes
+    if bpy.app.version >= (5, 0, 0):  # use_nodes is deprecated there: node trees are always used
         return True
-    return bool(material.use_nodes)
+    return bool(datablock.use_nodes)
 
 
 def convert_material(material, warnings: list[str]) -> Material:
@@ -315,3 +317,27 @@ def _convert(material, warnings: list[str]) -> Material:
     result = _shader(node, name, warnings)
     result.name = name
     return result
+
+
+# ---- the world ------------------------------------------------------------------------------------
+
+def world_background(world, warnings: list[str]) -> np.ndarray:
+    """What rays leaving the scene see: the colour x strength of the Background node on the active
+    World Output; the world colour without nodes; black without a world."""
+    if world is None:
+        return np.zeros(3)
+    if not _uses_nodes(world):
+        return np.array(world.color[:3], dtype=np.float64)
+    output = output_node(world.node_tree, "world")
+    node = None
+    if output is not None:
+        node, _ = _follow(output.inputs.get("Surface"))
+    if node is None:
+        return np.zeros(3)
+    if node.bl_idname != "ShaderNodeBackground":
+        warnings.append(f"world {world.name!r}: surface node '{node.name}' is not a Background node; "
+                        f"the world colour is used")
+        return np.array(world.color[:3], dtype=np.float64)
+    reader = _Reader(node, f"world {world.name!r}", warnings)
+    colour = np.array(reader.colour("Color", default=(0.05, 0.05, 0.05)))
+    return colour * max(reader.value("Strength", default=1.0), 0.0)

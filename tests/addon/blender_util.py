@@ -118,6 +118,16 @@ def render(scene) -> np.ndarray:
     return read_render_result(scene)
 
 
+def render_recorded(scene):
+    """Render through bpy.ops.render.render with WHITTED_GL: the image as :func:`render` reads it, the
+    render's Export and its stats."""
+    from addon import engine
+    with engine.recorded_renders() as renders:
+        image = render(scene)
+    ((exported, stats),) = renders
+    return image, exported, stats
+
+
 def read_render_result(scene) -> np.ndarray:
     import OpenEXR
     settings = scene.render.image_settings

@@ -22,14 +22,16 @@ bpy.ops.wm.open_mainfile(filepath=blend)
 scene = bpy.context.scene
 scene.render.engine = "WHITTED_GL"
 scene.render.resolution_percentage = 25
-bpy.ops.render.render()
+engine = sys.modules[module + ".engine"]
+with engine.recorded_renders() as renders:
+    bpy.ops.render.render()
+((_, stats),) = renders
 scene.render.image_settings.file_format = "PNG"
 bpy.data.images["Render Result"].save_render(out, scene=scene)
-engine = sys.modules[module + ".engine"]
 tracer = sys.modules[module + ".tracer"]
 assert "tracer" not in sys.modules, "the installed add-on used the checkout's tracer"
 shader_dir = sys.modules[module + ".tracer.program"].SHADER_DIR
 assert Path(shader_dir).is_relative_to(Path(bpy.utils.user_resource("EXTENSIONS"))), shader_dir
 import moderngl
 print("moderngl from", moderngl.__file__)
-print("STATS", engine.last_stats["spheres"], engine.last_stats["width"], engine.last_stats["height"])
+print("STATS", stats["spheres"], stats["width"], stats["height"])

@@ -145,9 +145,7 @@ def test_material_mapping_of_the_principled_variants():
 def test_left_out_objects_are_named_once_in_one_warning(capfd):
     scene = bu.open_blend("mixed")
     scene.render.resolution_percentage = 25
-    bpy.ops.render.render()
-    from addon import engine
-    result = engine.last_export
+    _, result, _ = bu.render_recorded(scene)
     assert sorted(n.split(" (")[0] for n in result.left_out) == sorted(i["name"] for i in SCENES["mixed"]["left_out"])
     left_out_warnings = [w for w in result.warnings if "left out" in w]
     assert len(left_out_warnings) == 1

@@ -1,6 +1,7 @@
 """The engine end to end through bpy.ops.render.render: equal to the tracer's own render of the
 exported scene, border renders, transparent film, errors, cancel, animation, Blender's own renders
-before and after, the panels and the command line."""
+before and after, the panels, unregister and Reload Scripts, and the command line. And
+engine.render_scene on its own: its tiles, its errors, its cancel."""
 
 import json
 import os
@@ -34,8 +35,7 @@ def small_whitted(percentage=25):
 
 def test_render_equals_the_tracers_direct_render():
     scene = small_whitted()
-    ours = bu.render(scene)
-    exported = engine.last_export
+    ours, exported, _ = bu.render_recorded(scene)
     assert ours.shape == (120, 160, 4)
     reference = direct_render(exported)
     assert float(reference[..., :3].mean()) > 0.05
@@ -48,8 +48,8 @@ def test_render_of_every_blend_scene_is_not_black():
         scene = bu.open_blend(name)
         scene.render.resolution_percentage = 20
         scene.whitted_gl.samples = 1
-        ours = bu.render(scene)
-        reference = direct_render(engine.last_export)
+        ours, exported, _ = bu.render_recorded(scene)
+        reference = direct_render(exported)
         np.testing.assert_allclose(ours[..., :3], reference[..., :3], atol=1e-6, err_msg=name)
         assert ours[..., :3].mean() > 0.02, name
 
@@ -57,9 +57,9 @@ def test_render_of_every_blend_scene_is_not_black():
 def test_transparent_film_takes_the_background_out():
     scene = small_whitted()
     scene.render.film_transparent = True
-    ours = bu.render(scene)
-    reference = direct_render(engine.last_export)
-    background = engine.last_export.scene.world.background
+    ours, exported, _ = bu.render_recorded(scene)
+    reference = direct_render(exported)
+    background = exported.scene.world.background
     np.testing.assert_allclose(ours[..., 3], reference[..., 3], atol=1e-6)
     expected = reference[..., :3] - (1 - reference[..., 3:4]) * background
     np.testing.assert_allclose(ours[..., :3], np.maximum(expected, 0), atol=1e-5)
@@ -80,9 +80,9 @@ def test_border_render(crop, border, resolution):
     scene.render.use_crop_to_border = crop
     (scene.render.border_min_x, scene.render.border_max_x,
      scene.render.border_min_y, scene.render.border_max_y) = border
-    part = bu.render(scene)
-    x, y, w, h = engine.last_export.settings.region
-    region = direct_render(engine.last_export)
+    part, exported, _ = bu.render_recorded(scene)
+    x, y, w, h = exported.settings.region
+    region = direct_render(exported)
     assert region.shape[:2] == (h, w)
     if crop:
         assert part.shape[:2] == (h, w)
@@ -109,8 +109,8 @@ def workbench(scene):
 
 def ours(scene):
     scene.render.engine = "WHITTED_GL"
-    image = bu.render(scene)
-    return image, direct_render(engine.last_export)
+    image, exported, _ = bu.render_recorded(scene)
+    return image, direct_render(exported)
 
 
 def test_blenders_own_renders_before_and_after():
@@ -147,29 +147,86 @@ def test_errors_are_reported_not_black_frames():
         bpy.ops.render.render()
 
 
-def test_cancel_stops_between_tiles_within_a_second_at_1080p():
+def full_hd_whitted():
     scene = bu.open_blend("whitted")
     bu.set_resolution(scene, 1920, 1080)
     scene.whitted_gl.samples = 1
     scene.whitted_gl.tile_size = 128
+    return scene
+
+
+def test_esc_stops_the_render_between_tiles_within_a_second_at_1080p():
+    full_hd_whitted()
     asked = []
 
-    def hook(_engine):
-        asked.append(time.perf_counter())
-        return len(asked) > 3            # "Esc" after three tiles
+    class EscAfterThreeTiles(engine.WhittedGLRenderEngine):
+        bl_idname = engine.WhittedGLRenderEngine.bl_idname
 
-    engine.cancel_hook = hook
-    try:
+        def cancel_requested(self):
+            asked.append(time.perf_counter())
+            return len(asked) > 3
+
+    with engine.recorded_renders(EscAfterThreeTiles) as renders:
         start = time.perf_counter()
         bpy.ops.render.render()
         end = time.perf_counter()
-    finally:
-        engine.cancel_hook = None
-    stats = engine.last_stats
+    ((_, stats),) = renders
     assert stats["cancelled"] is True
     assert len(asked) == 4
     assert end - asked[-1] < 1.0, f"took {end - asked[-1]:.2f} s to stop after the cancel"
     assert end - start < 60
+
+
+def test_render_scene_cancels_between_tiles_within_a_second_at_1080p():
+    full_hd_whitted()
+    asked, tiles = [], []
+
+    def cancel_after_three_tiles():
+        asked.append(time.perf_counter())
+        return len(asked) > 3
+
+    exported, stats = engine.render_scene(bpy.context.evaluated_depsgraph_get(), progress=tiles.append,
+                                          should_cancel=cancel_after_three_tiles)
+    end = time.perf_counter()
+    assert stats["cancelled"] is True and len(asked) == 4
+    assert [tile.done for tile in tiles] == [1, 2, 3]
+    assert tiles[0].total == 15 * 9 == stats["tiles"]
+    assert end - asked[-1] < 1.0, f"took {end - asked[-1]:.2f} s to stop after the cancel"
+
+
+def test_render_scene_gives_every_tile_in_blenders_layout():
+    scene = small_whitted()
+    scene.whitted_gl.tile_size = 48           # 4 x 3 tiles, the last row and column partial
+    tiles = []
+    exported, stats = engine.render_scene(bpy.context.evaluated_depsgraph_get(), progress=tiles.append)
+    assert not stats["cancelled"] and stats["export_ms"] > 0 and stats["frame"] == scene.frame_current
+    assert [tile.done for tile in tiles] == list(range(1, 13)) and {tile.total for tile in tiles} == {12}
+    assembled = np.full((120, 160, 4), np.nan, dtype=np.float32)
+    for tile in tiles:
+        x, y, w, h = tile.rect                # from the bottom-left
+        assert tile.pixels.shape == (h, w, 4) and tile.pixels.dtype == np.float32
+        assert np.isnan(assembled[y:y + h, x:x + w]).all(), f"tile {tile.rect} overlaps another"
+        assembled[y:y + h, x:x + w] = tile.pixels
+    reference = direct_render(exported)
+    np.testing.assert_allclose(assembled[::-1, :, :3], reference[..., :3], atol=1e-6)
+    assert np.all(assembled[..., 3] == 1.0)    # opaque film
+
+
+def test_render_scene_raises_what_the_engine_reports():
+    scene = bu.empty_scene()
+    bu.set_resolution(scene, 32, 24)
+    bu.add_camera(scene, (0, -5, 0), (0, 0, 0))
+    cube = bpy.data.objects.new("Cube", bpy.data.meshes.new("Cube"))
+    cube.data.from_pydata([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], [], [])
+    scene.collection.objects.link(cube)
+    heard = []
+    with pytest.raises(engine.RenderFailed, match=r"nothing to render: no spheres in the scene \(1 object"):
+        engine.render_scene(bpy.context.evaluated_depsgraph_get(), warn=heard.append)
+    assert len(heard) == 1 and heard[0].startswith("left out 1 object(s)") and "Cube" in heard[0]
+    bu.add_sphere(scene, (0, 0, 0), 1.0)
+    scene.camera = None
+    with pytest.raises(engine.RenderFailed, match="cannot export the scene: the scene has no camera"):
+        engine.render_scene(bpy.context.evaluated_depsgraph_get())
 
 
 def test_animation_reexports_and_reuses_programs():
@@ -186,15 +243,15 @@ def test_animation_reexports_and_reuses_programs():
     scene.whitted_gl.keyframe_insert("samples", frame=1)
     scene.whitted_gl.samples = 3
     scene.whitted_gl.keyframe_insert("samples", frame=2)
-    scene.frame_set(1)
-    bpy.ops.render.render()
-    first = engine.last_export
-    first_stats = engine.last_stats
-    scene.frame_set(2)
-    bpy.ops.render.render()
-    second = engine.last_export
-    assert engine.last_stats["compile_ms"] == 0.0           # the same program serves frame 2
-    assert (first_stats["spp"], engine.last_stats["spp"]) == (1, 3)
+    with engine.recorded_renders() as renders:
+        scene.frame_set(1)
+        bpy.ops.render.render()
+        scene.frame_set(2)
+        bpy.ops.render.render()
+    (first, first_stats), (second, second_stats) = renders
+    assert (first_stats["frame"], second_stats["frame"]) == (1, 2)
+    assert second_stats["compile_ms"] == 0.0                # the same program serves frame 2
+    assert (first_stats["spp"], second_stats["spp"]) == (1, 3)
     heights = sorted(c[2] for c in first.scene.spheres.centers), sorted(c[2] for c in second.scene.spheres.centers)
     assert 2.0 in [round(z, 4) for z in heights[1]] and 2.0 not in [round(z, 4) for z in heights[0]]
 
@@ -227,15 +284,47 @@ def test_panel_settings_reach_the_tracer():
         props.samples, props.adaptive_samples, props.adaptive_threshold, props.max_depth = saved
 
 
-def test_unregister_removes_the_engine_and_panels():
+def test_unregister_removes_the_engine_and_panels_and_releases_the_renderer():
     import addon
+    import tracer.renderer
+    scene = small_whitted(percentage=10)
+    bu.render(scene)
+    assert tracer.renderer._shared is not None
     addon.unregister()
     try:
         assert "WHITTED_GL" not in bpy.types.RENDER_PT_format.COMPAT_ENGINES
         assert not hasattr(bpy.types.Scene, "whitted_gl")
+        assert tracer.renderer._shared is None          # its OpenGL context released
     finally:
         addon.register()
     assert "WHITTED_GL" in bpy.types.RENDER_PT_format.COMPAT_ENGINES
+    image, exported, _ = bu.render_recorded(scene)     # a new renderer
+    np.testing.assert_allclose(image[..., :3], direct_render(exported)[..., :3], atol=1e-6)
+
+
+def test_reload_scripts_reloads_the_addons_modules():
+    import importlib
+
+    import addon
+    from addon import materials, properties, ui
+    before = {module: vars(module).copy() for module in (materials, export, engine, properties, ui)}
+    export.SPHERE_TOLERANCE = 0.5                       # a stale value that a reload must reset
+    addon.unregister()                                  # what Reload Scripts does: unregister,
+    importlib.reload(addon)                             # re-execute the package, register
+    addon.register()
+    assert export.SPHERE_TOLERANCE == 1e-3
+    for module, old in before.items():
+        functions = [name for name, value in old.items() if callable(value)
+                     and getattr(value, "__module__", None) == module.__name__]
+        assert functions, module.__name__
+        for name in functions:
+            assert getattr(module, name) is not old[name], f"{module.__name__}.{name} was not reloaded"
+    assert engine.WhittedGLRenderEngine.is_registered
+    assert not before[engine]["WhittedGLRenderEngine"].is_registered
+    scene = small_whitted(percentage=10)
+    assert type(scene.whitted_gl) is properties.WhittedGLSceneSettings
+    image, exported, _ = bu.render_recorded(scene)
+    np.testing.assert_allclose(image[..., :3], direct_render(exported)[..., :3], atol=1e-6)
 
 
 def run_cli(*args):

@@ -8,7 +8,6 @@ import numpy as np
 import bpy
 
 import blender_util as bu
-from addon import engine
 from tracer import shared_renderer
 from tracer.sphereflake import sphereflake
 
@@ -31,8 +30,7 @@ def test_the_blend_holds_one_instanced_sphere_mesh_not_7381_objects():
 
 def test_sphereflake_blend_renders_7381_spheres_with_the_bvh_equal_to_the_direct_render():
     scene = small_flake()
-    image = bu.render(scene)
-    exported, stats = engine.last_export, engine.last_stats
+    image, exported, stats = bu.render_recorded(scene)
     assert len(exported.scene.spheres) == SPHERES
     assert exported.warnings == [] and exported.left_out == []
     assert len(exported.scene.materials) == 1

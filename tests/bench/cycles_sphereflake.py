@@ -111,8 +111,9 @@ def measure() -> dict:
     def tracer_run(samples: int):
         scene.render.engine = "WHITTED_GL"
         props.samples = samples
-        image, wall, cpu = _timed(bpy, bu, scene)
-        stats = dict(engine.last_stats)
+        with engine.recorded_renders() as renders:
+            image, wall, cpu = _timed(bpy, bu, scene)
+        ((_, stats),) = renders
         if stats.get("accel") != "bvh" or stats.get("spheres") != 7381:
             raise RuntimeError(f"the engine did not render 7381 spheres with the BVH: {stats}")
         return image, wall, cpu, stats
