@@ -31,7 +31,7 @@ of one smooth UV sphere (128 x 64), its three point lights, camera and backgroun
   The machine is shared: CPU time (this process's, all threads) is the figure least moved by others' load.
 
 Writes results/cycles_sphereflake.json and .png (error against time, and the three images) and prints the
-table that README.md's "Sphereflake against Cycles" section shows. Asserts no time.
+tables docs/benchmarks.md shows (tests/bench/report.py). Asserts no time.
 """
 
 from __future__ import annotations
@@ -299,54 +299,12 @@ def chart(result: dict, tracer_image, cycles_images: dict, converged, path: Path
     plt.close(fig)
 
 
-def table(result: dict) -> str:
-    """The README's table (Markdown) from a result."""
-    eq, fit = result["equal_quality"], result["cycles_fit"]
-    t = next(p for p in result["tracer"] if p["samples"] == result["engine_settings"]["samples"])
-    near = {p["samples"]: p for p in result["cycles"]}
-    if not eq.get("cycles_samples"):
-        return f"equal quality: {eq['note']}"
-    n = eq["cycles_samples"]
-    below = max(k for k in near if k <= n)
-    above = min(k for k in near if k >= n)
-    pixels = result["pixels"]
-    rows = [
-        ("samples per pixel", f"{t['samples']} (the .blend's engine setting)",
-         f"{n:.1f} (equal quality; interpolated between {below} and {above})"),
-        (f"error: relative MSE against Cycles {result['converged']['samples']} spp", f"{t['error']:.4f}",
-         f"{t['error']:.4f} ({below} spp: {near[below]['error']:.4f}, {above} spp: {near[above]['error']:.4f})"),
-        ("rays/s", f"{t['rays_per_s'] / 1e6:.2f} M ({t['rays']:,} rays: camera and shadow; the material has no mirror ray)",
-         "not reported by Cycles"),
-        ("camera samples/s (pixels × spp / time)",
-         f"{t['camera_samples_per_s'] / 1e3:.0f} k (tracing)",
-         f"{fit['sampling_camera_samples_per_s'] / 1e3:.0f} k (sampling: slope over 1–64 spp); "
-         f"{pixels * n / eq['cycles_op_wall_s'] / 1e3:.0f} k end to end"),
-        ("time per frame, render operator, wall", f"{t['op_wall_s']:.2f} s (export {t['export_s']:.2f} s)",
-         f"{eq['cycles_op_wall_s']:.2f} s (setup {fit['setup_wall_s']:.2f} s)"),
-        ("time per frame, render operator, CPU", f"{t['op_cpu_s']:.2f} s", f"{eq['cycles_op_cpu_s']:.2f} s"),
-        ("tracing only, wall / CPU", f"{t['render_s']:.2f} s / {t['render_cpu_s']:.2f} s",
-         f"{eq['cycles_sampling_wall_s']:.2f} s / {eq['cycles_sampling_cpu_s']:.2f} s (spp × slope)"),
-        ("**speed-up at equal quality** (Cycles time / tracer time)",
-         f"**{eq['speedup_op_wall']:.2f}× wall, {eq['speedup_op_cpu']:.2f}× CPU**",
-         f"tracing only: {eq['speedup_sampling_vs_tracer_render']:.2f}× wall, "
-         f"{eq['speedup_sampling_cpu_vs_tracer_render_cpu']:.2f}× CPU"),
-    ]
-    lines = ["| | tracer (WHITTED_GL, llvmpipe) | Cycles CPU |", "|---|---|---|"]
-    lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
-    sweep = ", ".join(f"{p['samples']} spp: {p['error']:.4f}, "
-                      + (f"{p['equal_quality_speedup_op_wall']:.2f}×" if p["equal_quality_speedup_op_wall"]
-                         else "no crossing") for p in result["tracer"])
-    d = result["tracer_direct_sphereflake4"]
-    lines += ["", f"Tracer sweep (one run each but 4 spp; error, speed-up at equal quality, wall): {sweep}.",
-              f"The CLI's own sphereflake(4) scene ({d['width']}×{d['height']}, {d['spp']} spp, depth "
-              f"{d['max_depth']}, {d['specular']}): {d['rays_per_s'] / 1e6:.2f} M rays/s.",
-              f"Load average (1, 5, 15 min) before {', '.join(f'{v:.1f}' for v in result['load_avg_before'])}, "
-              f"after {', '.join(f'{v:.1f}' for v in result['load_avg_after'])}."]
-    return "\n".join(lines)
-
-
 def main() -> None:
-    print(table(measure()))
+    from tests.bench import report
+
+    measure()
+    print(report.flake())
+    print(report.flake_sweep())
 
 
 if __name__ == "__main__":
