@@ -6,6 +6,8 @@ uniform ivec2 u_image_size;       // full frame, pixels
 uniform ivec2 u_region_origin;    // top-left of the rendered region in the frame
 uniform int u_spp;                // samples in this pass, numbered from u_first_sample
 uniform int u_first_sample;
+uniform bool u_continue;          // add this pass's samples to the sums of the earlier ones
+uniform sampler2D u_previous;     // region-sized: those sums
 uniform bool u_refine_only;       // second pass of adaptive sampling: only pixels marked in the mask
 uniform usampler2D u_refine_mask; // region-sized, non-zero where neighbouring pixels differed
 uniform float u_min_contribution;
@@ -128,8 +130,9 @@ uint loop_limit_reached() {
     return iterations < u_sentinel_iterations ? LOOP_LIMIT_FLAG : 0u;
 }
 
-// Linear RGB averaged over this pass's samples; alpha = fraction of camera samples that hit.
-// `rays` returns the number of rays traced.
+// Linear RGB summed over the samples so far; alpha = how many camera samples hit. The host divides by
+// the sample count: continuing the sums adds each sample in the order one long pass would, so any
+// split of the samples into passes gives the same image bit for bit. `rays` returns the rays traced.
 vec4 render_pixel(ivec2 pixel, out uint rays) {
     g_rays = 0u;
     if (u_refine_only && texelFetch(u_refine_mask, pixel - u_region_origin, 0).r == 0u) {
@@ -139,8 +142,9 @@ vec4 render_pixel(ivec2 pixel, out uint rays) {
     uint seed = pixel_seed_of(pixel);
     uint film_scramble = hash_pair(seed, 0u);
     uint lens_scramble = hash_pair(seed, 1u);
-    vec3 sum = vec3(0.0);
-    float coverage = 0.0;
+    vec4 previous = u_continue ? texelFetch(u_previous, pixel - u_region_origin, 0) : vec4(0.0);
+    vec3 sum = previous.rgb;
+    float coverage = previous.a;
     for (int pass_sample = 0; pass_sample < u_spp; ++pass_sample) {
         uint s = uint(u_first_sample + pass_sample);
         vec2 u = sobol_2d(s, film_scramble);
@@ -152,5 +156,5 @@ vec4 render_pixel(ivec2 pixel, out uint rays) {
         coverage += covered ? 1.0 : 0.0;
     }
     rays = g_rays | loop_limit_reached();
-    return vec4(sum, coverage) / float(u_spp);
+    return vec4(sum, coverage);
 }

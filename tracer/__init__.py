@@ -1,14 +1,16 @@
 """whitted-gl's tracer: a scene model, a GLSL Whitted ray tracer run through moderngl, and a float64
 reference of the same model. Knows nothing of Blender."""
 
-from .renderer import Renderer, RenderError, RenderResult, release_shared_renderer, shared_renderer
+from .frame import RenderError, RenderResult
+from .renderer import Renderer, release_shared_renderer, shared_renderer
+from .session import RenderSession
 from .scene import (AreaLight, Camera, Material, PointLight, RenderSettings, Scene, SceneError, Spheres,
                     SpotLight, SunLight, World, load_scene, save_scene, scene_from_dict, scene_to_dict,
                     with_settings)
 
 __all__ = [
     "AreaLight", "Camera", "Material", "PointLight", "RenderError", "RenderResult", "RenderSettings",
-    "Renderer", "Scene", "SceneError", "Spheres", "SpotLight", "SunLight", "World", "load_scene",
+    "RenderSession", "Renderer", "Scene", "SceneError", "Spheres", "SpotLight", "SunLight", "World", "load_scene",
     "release_shared_renderer",
     "save_scene", "scene_from_dict", "scene_to_dict", "shared_renderer", "with_settings",
 ]

@@ -1,5 +1,6 @@
-"""What the GPU renderer and the float64 reference share: a render's result, the order in which lights
-are visited (a light's place selects its sample scramble) and the pixels adaptive supersampling refines."""
+"""What the GPU renderer and the float64 reference share: a render's result (or its error), the order in
+which lights are visited (a light's place selects its sample scramble) and the pixels adaptive
+supersampling refines."""
 
 from __future__ import annotations
 
@@ -10,6 +11,10 @@ import numpy as np
 from .scene import Scene
 
 LIGHT_ORDER = ("point", "spot", "sun", "area")
+
+
+class RenderError(RuntimeError):
+    """The GPU could not render (no context, a shader that does not compile, a scene over a limit)."""
 
 
 @dataclass

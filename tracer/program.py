@@ -27,7 +27,7 @@ LIGHT_TEXELS = {"point": 2, "spot": 3, "sun": 2, "area": 4}
 MAX_TEXTURE_WIDTH = 4096
 # Texture units (texelFetch) and, on the compute path, image units (imageLoad/imageStore).
 TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
-                 "u_refine_mask": 5}
+                 "u_refine_mask": 5, "u_previous": 6}
 IMAGE_UNITS = {"COLOR_IMAGE_UNIT": 0, "RAYS_IMAGE_UNIT": 1, "SPHERE_IMAGE_UNIT": 2, "BVH_IMAGE_UNIT": 3}
 LOOP_LIMIT_FLAG = 0x80000000  # set in a pixel's ray count when llvmpipe cut its loops short
 SPECULAR_MODELS = ("none", "phong", "ggx")

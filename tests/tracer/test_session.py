@@ -1,0 +1,82 @@
+"""Render sessions: the scene stays on the GPU, updates send only what changed, and samples added pass
+by pass give the one-shot render's image bit for bit."""
+
+import copy
+
+import numpy as np
+import pytest
+
+from tracer import load_scene, with_settings
+
+SMALL = dict(width=40, height=30, tile_size=16)
+
+
+def load(scenes_dir, name, **overrides):
+    scene, settings = load_scene(scenes_dir / f"{name}.json")
+    return scene, with_settings(settings, **{**SMALL, **overrides})
+
+
+@pytest.mark.parametrize("name, overrides", [("whitted", {}), ("area_light", {"shadow_samples": 2}),
+                                             ("depth_of_field", {}), ("glass_tir", {"accel": "bvh"})])
+def test_samples_added_pass_by_pass_equal_the_one_shot_render(renderer, scenes_dir, name, overrides):
+    scene, settings = load(scenes_dir, name, spp=7, **overrides)
+    one_shot = renderer.render(scene, settings)
+    with renderer.session() as session:
+        session.update(scene, settings)
+        passes = [session.advance(0.0) for _ in range(7)]   # no budget: one sample per pass
+        assert [p.stats["samples"] for p in passes] == list(range(1, 8))
+        np.testing.assert_array_equal(passes[-1].image, one_shot.image)
+        assert passes[-1].stats["rays"] == one_shot.stats["rays"]
+        session.update(scene, with_settings(settings, spp=7))  # the same inputs: the samples stay
+        assert session.samples == 7
+        assert session.advance(1e6).stats["samples"] == 7      # nothing left to add
+
+
+def test_a_large_budget_adds_the_samples_in_growing_passes(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "whitted", spp=11)
+    with compute_renderer.session() as session:
+        session.update(scene, settings)
+        result = session.advance(1e6)
+    assert result.stats["samples"] == 11
+    np.testing.assert_array_equal(result.image, compute_renderer.render(scene, settings).image)
+
+
+def test_updates_send_only_what_changed(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "whitted", spp=2)
+    with compute_renderer.session() as session:
+        first = session.update(scene, settings)
+        assert {"program", "spheres", "sphere materials", "materials", "lights", "frame"} <= first
+        session.advance(1e6)
+        assert session.update(scene, settings) == set() and session.samples == 2
+
+        moved_camera = copy.deepcopy(scene)
+        moved_camera.camera.position = moved_camera.camera.position + [0.1, 0.0, 0.0]
+        assert session.update(moved_camera, settings) == set()     # uniforms only ...
+        assert session.samples == 0                                 # ... but the samples start over
+        np.testing.assert_array_equal(session.advance(1e6).image,
+                                      compute_renderer.render(moved_camera, settings).image)
+
+        edited = copy.deepcopy(moved_camera)
+        edited.materials[0].color = np.array([0.9, 0.1, 0.1])
+        assert session.update(edited, settings) == {"materials"}
+
+        moved_sphere = copy.deepcopy(edited)
+        moved_sphere.spheres.centers[1] += [0.0, 0.0, 0.25]
+        assert session.update(moved_sphere, settings) == {"spheres"}
+
+        relit = copy.deepcopy(moved_sphere)
+        relit.lights[0].strength *= 2.0
+        assert session.update(relit, settings) == {"lights"}
+        np.testing.assert_array_equal(session.advance(1e6).image, compute_renderer.render(relit, settings).image)
+    assert session.uploads["materials"] == 2 and session.uploads["program"] == 1
+
+
+def test_a_changed_specialisation_recompiles_and_rebuilds_the_frame(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "whitted", spp=1)
+    with compute_renderer.session() as session:
+        session.update(scene, settings)
+        sent = session.update(scene, with_settings(settings, accel="bvh"))
+        assert {"program", "frame", "BVH nodes"} <= sent
+        back = session.update(scene, settings)
+        assert "BVH nodes" not in session._textures and "program" in back
+        np.testing.assert_array_equal(session.advance(1e6).image, compute_renderer.render(scene, settings).image)

@@ -1,0 +1,369 @@
+"""A render session: one scene kept on the GPU between frames, refined sample by sample.
+
+``update(scene, settings)`` sends only what differs from the last update (the program, and each scene
+texture by the digest of its texels; the camera, world and settings are uniforms) and starts the
+samples over when anything differs. ``advance(budget_ms)`` adds passes of samples that continue the
+same stratified sequence, so a session run to N samples equals a one-shot render of N samples bit for
+bit. ``render`` is the one-shot render, tile by tile with progress and cancel: ``Renderer.render``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import time
+from collections import Counter
+from contextlib import ExitStack
+from typing import Callable, NamedTuple
+
+import moderngl
+import numpy as np
+
+from . import program
+from .frame import RenderError, RenderResult, differs_from_neighbours
+from .sampling import filter_table
+from .scene import RenderSettings, Scene
+
+Region = tuple[int, int, int, int]
+ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
+LOOP_LIMIT_FLAG = np.uint32(program.LOOP_LIMIT_FLAG)
+
+
+class SceneTexture(NamedTuple):
+    """Scene data for one sampler: its texels laid out ``width`` to a row."""
+    texels: np.ndarray
+    width: int
+    what: str                 # for error messages
+    dtype: str                # moderngl's: "f4", "i4", "u4"
+    sampler: str              # the uniform; its texture unit is program.TEXTURE_UNITS[sampler]
+    image_unit: str | None    # where the compute path reads it with imageLoad (program.IMAGE_UNITS)
+
+    def digest(self) -> bytes:
+        return hashlib.blake2b(self.texels.tobytes() + repr((self.width, self.dtype)).encode(),
+                               digest_size=16).digest()
+
+
+class RenderSession:
+    """Owns the GL objects of one scene on one renderer's context; close it (or use ``with``)."""
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+        self.uploads: Counter = Counter()   # what update() sent, by name: "program", "spheres", ...
+        self.samples = 0                    # samples per pixel accumulated since the last change
+        self.rays = 0
+        self.compile_ms = 0.0
+        self.scene_stats: dict = {}
+        self._textures: dict[str, tuple[bytes, moderngl.Texture, SceneTexture]] = {}
+        self._frame: _TiledFrame | None = None
+        self._frame_key = None
+        self._inputs = None
+        self._spec = self._compiled = self._scene = self._settings = None
+
+    def __enter__(self) -> "RenderSession":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self.renderer.closed:
+            return
+        with self.renderer.current():
+            self._release_frame()
+            for _, texture, _ in self._textures.values():
+                texture.release()
+        self._textures.clear()
+
+    # ---- what the GPU holds -----------------------------------------------------------------------
+
+    def update(self, scene: Scene, settings: RenderSettings) -> set[str]:
+        """Make the GPU hold ``scene`` with ``settings``; returns what was sent ("program", texture
+        names, "frame"); the accumulated samples start over when the scene or settings changed."""
+        renderer = self.renderer
+        scene.validate()
+        settings.validate()
+        if len(scene.spheres) == 0:
+            raise RenderError("nothing to render: the scene has no spheres")
+        spec = program.specialise(scene, settings, renderer.path)
+        textures, self.scene_stats = renderer.scene_textures(scene, spec)
+        sent = set()
+        with renderer.current():
+            if spec != self._spec:
+                self._compiled, self.compile_ms = renderer.program_for(spec)
+                self._spec = spec
+                sent.add("program")
+            else:
+                self.compile_ms = 0.0
+            for data in textures:
+                if self._upload(data):
+                    sent.add(data.what)
+            for what in set(self._textures) - {data.what for data in textures}:   # e.g. the BVH, now unused
+                self._textures.pop(what)[1].release()
+            frame_key = (settings.window(), settings.tile_size, settings.adaptive_spp > 0, spec)
+            if frame_key != self._frame_key:
+                self._release_frame()
+                self._frame = _TiledFrame(renderer.ctx, self._compiled, spec.path, settings)
+                self._frame_key = frame_key
+                sent.add("frame")
+        inputs = (spec, tuple(self._textures[d.what][0] for d in textures), _uniform_inputs(scene, settings))
+        if inputs != self._inputs:
+            self.samples = self.rays = 0
+            self._inputs = inputs
+        self._scene, self._settings = scene, settings
+        self.uploads.update(sent)
+        return sent
+
+    def _upload(self, data: SceneTexture) -> bool:
+        digest = data.digest()
+        held = self._textures.get(data.what)
+        if held is not None and held[0] == digest:
+            return False
+        if held is not None:
+            held[1].release()
+        self._textures[data.what] = (digest, self.renderer.texture(data), data)
+        return True
+
+    def _release_frame(self) -> None:
+        if self._frame is not None:
+            self._frame.release()
+            self._frame = None
+            self._frame_key = None
+
+    def _bind(self) -> None:
+        """Texture units, images and uniforms for this session: another session may have used the context."""
+        path = self._spec.path
+        for _, texture, data in self._textures.values():
+            texture.use(program.TEXTURE_UNITS[data.sampler])
+            if data.image_unit is not None and path == "compute":
+                texture.bind_to_image(program.IMAGE_UNITS[data.image_unit], read=True, write=False)
+        _set_uniforms(self._compiled, self._scene, self._settings)
+        self._frame.bind(self._compiled)
+
+    # ---- rendering --------------------------------------------------------------------------------
+
+    def advance(self, budget_ms: float) -> RenderResult:
+        """Add whole passes over the region until ``budget_ms`` is spent or ``settings.spp`` samples are
+        reached (at least one pass if any are left); returns the average of the samples so far."""
+        settings, frame = self._settings, self._frame
+        start = time.perf_counter()
+        batch = 1
+        with self.renderer.current():
+            self._bind()
+            while self.samples < settings.spp:
+                batch = min(batch, settings.spp - self.samples)
+                pass_start = time.perf_counter()
+                frame.run_pass(frame.tiles, self.samples, batch, self.samples + batch, continue_sums=self.samples > 0)
+                self.samples += batch
+                elapsed_ms = (time.perf_counter() - start) * 1000.0
+                if elapsed_ms >= budget_ms:
+                    break
+                if (time.perf_counter() - pass_start) * 1000.0 * 4 < budget_ms - elapsed_ms:
+                    batch *= 2   # passes this cheap leave room for twice the samples
+        self.renderer.check_loop_limit(frame)
+        self.rays += frame.take_rays()
+        return RenderResult(image=frame.image.copy(), stats={"samples": self.samples, "rays": self.rays})
+
+    def render(self, progress: ProgressCallback | None = None,
+               should_cancel: Callable[[], bool] | None = None) -> RenderResult:
+        """The one-shot render of ``settings.spp`` samples (and adaptive supersampling), tile by tile."""
+        settings, frame, renderer = self._settings, self._frame, self.renderer
+        with renderer.current():
+            self._bind()
+            frame.done = 0
+            compile_ms = self.compile_ms
+            if compile_ms > 0:  # just compiled; drivers such as llvmpipe compile at the first draw: count it
+                start = time.perf_counter()
+                frame.dispatch((0, 0, 1, 1))
+                renderer.ctx.finish()
+                compile_ms += (time.perf_counter() - start) * 1000.0
+            cpu_start, wall_start = time.process_time(), time.perf_counter()
+            tiles = frame.tiles
+            adaptive = settings.adaptive_spp > 0
+            total = 2 * len(tiles) if adaptive else len(tiles)
+            completed = frame.run_pass(tiles, 0, settings.spp, settings.spp, False, total, progress, should_cancel)
+            if adaptive and completed:
+                refine = frame.mark_for_refinement(settings.adaptive_threshold)
+                completed = frame.run_pass(refine, settings.spp, settings.adaptive_spp, settings.adaptive_spp,
+                                           False, len(tiles) + len(refine), progress, should_cancel)
+        frame.blank_unrendered()
+        renderer.check_loop_limit(frame)
+        self.samples = 0   # the frame now holds a one-shot image, not sums a session could continue
+        render_ms = (time.perf_counter() - wall_start) * 1000.0
+        cpu_ms = (time.process_time() - cpu_start) * 1000.0
+        return RenderResult(image=frame.image, cancelled=not completed,
+                            stats=self._stats(frame, compile_ms, render_ms, cpu_ms))
+
+    def _stats(self, frame: "_TiledFrame", compile_ms: float, render_ms: float, cpu_ms: float) -> dict:
+        settings, scene = self._settings, self._scene
+        height, width = frame.image.shape[:2]
+        rays = frame.take_rays()
+        return {
+            "width": width, "height": height, "spp": settings.spp, "max_depth": settings.max_depth,
+            "min_contribution": settings.min_contribution, "shadow_samples": settings.shadow_samples,
+            "specular": settings.specular, "spheres": len(scene.spheres), "lights": len(scene.lights),
+            "path": frame.path, "device": self.renderer.device, "compile_ms": round(compile_ms, 3),
+            "render_ms": round(render_ms, 3), "cpu_ms": round(cpu_ms, 3), "rays": rays,
+            "rays_per_s": round(rays / max(render_ms / 1000.0, 1e-9), 1), "tiles": len(frame.tiles),
+            "adaptive_spp": settings.adaptive_spp, **self.scene_stats,
+        }
+
+
+def _uniform_inputs(scene: Scene, settings: RenderSettings) -> bytes:
+    """A digest of what reaches the shader as uniforms: a change starts the samples over."""
+    camera, world = scene.camera, scene.world
+    values = [camera.position, *camera.basis(), camera.half_extent(settings.width, settings.height), camera.shift,
+              camera.aperture_radius, camera.focus_distance, world.background, world.ambient,
+              (settings.width, settings.height, settings.shadow_samples, settings.min_contribution,
+               settings.pixel_filter, settings.filter_width, settings.adaptive_threshold)]
+    return hashlib.blake2b(repr([np.asarray(v).tolist() for v in values]).encode(), digest_size=16).digest()
+
+
+def _set_uniforms(compiled, scene: Scene, settings: RenderSettings) -> None:
+    camera = scene.camera
+    right, up, forward = camera.basis()
+    half = np.array(camera.half_extent(settings.width, settings.height))
+    values = {
+        "u_image_size": (settings.width, settings.height),
+        "u_region_origin": settings.window()[:2],
+        "u_shadow_samples": settings.shadow_samples,
+        "u_min_contribution": settings.min_contribution,
+        "u_background": tuple(scene.world.background),
+        "u_ambient": tuple(scene.world.ambient),
+        "u_cam_position": tuple(camera.position),
+        "u_cam_right": tuple(right),
+        "u_cam_up": tuple(up),
+        "u_cam_forward": tuple(forward),
+        "u_cam_half_extent": tuple(half),
+        "u_cam_shift": tuple(camera.shift * 2.0 * half.max()),
+        "u_aperture_radius": camera.aperture_radius,
+        "u_focus_distance": camera.focus_distance,
+        "u_filter_table": tuple(filter_table(settings.pixel_filter, settings.filter_width)),
+        "u_sentinel_iterations": 2,
+        "u_refine_only": False,  # set per pass; a cached program keeps the last render's value
+        **program.TEXTURE_UNITS,
+    }
+    for name, value in values.items():
+        if name in compiled:  # the compiler drops uniforms a specialisation does not use
+            compiled[name].value = value
+
+
+class _TiledFrame:
+    """A region's GPU targets and its host image, filled tile by tile in passes of samples. Two sum
+    targets take turns: a pass that continues the sums reads one and writes the other. The second pass
+    of adaptive supersampling renders only the pixels its mask marks."""
+
+    def __init__(self, ctx: moderngl.Context, compiled, path: str, settings: RenderSettings):
+        _, _, width, height = settings.window()
+        self.ctx, self.path, self.spp = ctx, path, settings.spp
+        size = settings.tile_size
+        self.tiles = [(x, y, min(size, width - x), min(size, height - y))
+                      for y in range(0, height, size) for x in range(0, width, size)]
+        self.image = np.full((height, width, 4), np.nan, dtype=np.float32)  # poison: every pixel gets written
+        self.marked = None     # adaptive sampling's refine mask, once the first pass is done
+        self.rays = self.truncated = self.done = 0
+        self._owned = ExitStack()
+        try:
+            self._create(ctx, compiled, width, height, settings.adaptive_spp > 0)
+        except BaseException:
+            self._owned.close()
+            raise
+        self.latest = self.writing = 0   # the target holding the latest sums, the one being written
+
+    def _create(self, ctx, compiled, width: int, height: int, adaptive: bool) -> None:
+        def own(resource):
+            self._owned.callback(resource.release)
+            return resource
+
+        ray_counts = own(ctx.texture((width, height), 1, dtype="u4"))
+        self.sums = [own(ctx.texture((width, height), 4, dtype="f4")) for _ in range(2)]
+        self.framebuffers = [own(ctx.framebuffer(color_attachments=[sums, ray_counts])) for sums in self.sums]
+        self.ray_counts = ray_counts
+        # The refine mask of the second pass (a placeholder texel when there is none).
+        self.mask = own(ctx.texture((width, height) if adaptive else (1, 1), 1, dtype="u1"))
+        self.vao = own(ctx.vertex_array(compiled, [])) if self.path == "fragment" else None
+
+    def release(self) -> None:
+        self._owned.close()
+
+    def bind(self, compiled) -> None:
+        self.compiled = compiled
+        self.mask.use(program.TEXTURE_UNITS["u_refine_mask"])
+        if self.path == "compute":
+            self.ray_counts.bind_to_image(program.IMAGE_UNITS["RAYS_IMAGE_UNIT"], read=False, write=True)
+        self._target(self.latest)
+
+    def _target(self, index: int) -> None:
+        """Write the next tiles into sum target ``index``; the other one holds the earlier sums."""
+        self.sums[1 - index].use(program.TEXTURE_UNITS["u_previous"])
+        if self.path == "compute":
+            self.sums[index].bind_to_image(program.IMAGE_UNITS["COLOR_IMAGE_UNIT"], read=False, write=True)
+        else:
+            self.framebuffers[index].use()
+
+    def dispatch(self, tile: Region) -> None:
+        x, y, w, h = tile
+        if self.path == "compute":
+            self.compiled["u_tile_origin"].value = (x, y)
+            self.compiled["u_tile_size"].value = (w, h)
+            self.compiled.run((w + 7) // 8, (h + 7) // 8, 1)
+            self.ctx.memory_barrier(moderngl.FRAMEBUFFER_BARRIER_BIT | moderngl.TEXTURE_FETCH_BARRIER_BIT)
+        else:
+            self.framebuffers[self.writing].viewport = tile
+            self.vao.render(moderngl.TRIANGLES, vertices=3)
+
+    def _read(self, tile: Region) -> np.ndarray:
+        """The tile's sums; its ray counts go into the totals."""
+        x, y, w, h = tile
+        framebuffer = self.framebuffers[self.writing]
+        rgba = np.frombuffer(framebuffer.read(viewport=tile, components=4, dtype="f4", attachment=0),
+                             dtype=np.float32).reshape(h, w, 4)
+        rays = np.frombuffer(framebuffer.read(viewport=tile, components=1, dtype="u4", attachment=1),
+                             dtype=np.uint32).reshape(h, w)
+        self.truncated += int((rays >= LOOP_LIMIT_FLAG).sum())
+        self.rays += int((rays & ~LOOP_LIMIT_FLAG).sum(dtype=np.uint64))
+        return rgba
+
+    def take_rays(self) -> int:
+        rays, self.rays = self.rays, 0
+        return rays
+
+    def run_pass(self, tiles: list[Region], first_sample: int, samples: int, divisor: int, continue_sums: bool,
+                 total: int = 0, progress: ProgressCallback | None = None,
+                 should_cancel: Callable[[], bool] | None = None) -> bool:
+        """Render ``tiles`` with ``samples`` samples from ``first_sample``; the image gets the sums over
+        ``divisor``. False if cancelled."""
+        self.writing = 1 - self.latest if continue_sums else self.latest
+        self._target(self.writing)
+        self.compiled["u_first_sample"].value = first_sample
+        self.compiled["u_spp"].value = samples
+        if "u_continue" in self.compiled:
+            self.compiled["u_continue"].value = continue_sums
+        for tile in tiles:
+            if should_cancel is not None and should_cancel():
+                return False
+            self.dispatch(tile)
+            rgba = self._read(tile) / np.float32(divisor)
+            x, y, w, h = tile
+            window = self.image[y:y + h, x:x + w]
+            if first_sample == 0 or continue_sums:
+                window[...] = rgba
+            else:  # a sample-weighted average with the first pass, where the mask asked for more
+                refined = self.marked[y:y + h, x:x + w, None]
+                blended = (window * self.spp + rgba * samples) / (self.spp + samples)
+                window[...] = np.where(refined, blended, window)
+            self.done += 1
+            if progress is not None:
+                progress(self.done, total, tile, window.copy())
+        self.latest = self.writing
+        return True
+
+    def mark_for_refinement(self, threshold: float) -> list[Region]:
+        """Mark the pixels that differ from a neighbour, for the second pass; the tiles holding any."""
+        self.marked = differs_from_neighbours(self.image, threshold)
+        self.mask.write(np.ascontiguousarray(self.marked, dtype=np.uint8).tobytes())
+        self.compiled["u_refine_only"].value = True
+        return [(x, y, w, h) for x, y, w, h in self.tiles if self.marked[y:y + h, x:x + w].any()]
+
+    def blank_unrendered(self) -> None:
+        """Tiles a cancelled first pass never rendered come back black and transparent."""
+        for x, y, w, h in self.tiles[self.done:]:
+            self.image[y:y + h, x:x + w] = 0.0
