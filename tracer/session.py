@@ -1,8 +1,8 @@
 """A render session: one scene kept on the GPU between frames, refined sample by sample.
 
 ``update(scene, settings)`` sends only what differs from the last update (the program, and each scene
-texture by the digest of its texels; the camera, world and settings are uniforms) and starts the
-samples over when anything differs. ``advance(budget_ms)`` adds passes of samples that continue the
+texture whose texels differ from those the GPU holds; the camera, world and settings are uniforms) and
+starts the samples over when anything differs. ``advance(budget_ms)`` adds passes of samples that continue the
 same stratified sequence, so a session run to N samples equals a one-shot render of N samples bit for
 bit. ``render`` is the one-shot render, tile by tile with progress and cancel: ``Renderer.render``.
 """
@@ -37,9 +37,8 @@ class SceneTexture(NamedTuple):
     sampler: str              # the uniform; its texture unit is program.TEXTURE_UNITS[sampler]
     image_unit: str | None    # where the compute path reads it with imageLoad (program.IMAGE_UNITS)
 
-    def digest(self) -> bytes:
-        return hashlib.blake2b(self.texels.tobytes() + repr((self.width, self.dtype)).encode(),
-                               digest_size=16).digest()
+    def same_as(self, other: "SceneTexture") -> bool:
+        return (self.width, self.dtype) == (other.width, other.dtype) and np.array_equal(self.texels, other.texels)
 
 
 class RenderSession:
@@ -52,10 +51,10 @@ class RenderSession:
         self.rays = 0
         self.compile_ms = 0.0
         self.scene_stats: dict = {}
-        self._textures: dict[str, tuple[bytes, moderngl.Texture, SceneTexture]] = {}
+        self._textures: dict[str, tuple[moderngl.Texture, SceneTexture]] = {}   # by SceneTexture.what
         self._frame: _TiledFrame | None = None
         self._frame_key = None
-        self._inputs = None
+        self._uniforms = None    # _uniform_inputs of the last update
         self._spec = self._compiled = self._scene = self._settings = None
 
     def __enter__(self) -> "RenderSession":
@@ -69,7 +68,7 @@ class RenderSession:
             return
         with self.renderer.current():
             self._release_frame()
-            for _, texture, _ in self._textures.values():
+            for texture, _ in self._textures.values():
                 texture.release()
         self._textures.clear()
 
@@ -97,29 +96,29 @@ class RenderSession:
                 if self._upload(data):
                     sent.add(data.what)
             for what in set(self._textures) - {data.what for data in textures}:   # e.g. the BVH, now unused
-                self._textures.pop(what)[1].release()
+                self._textures.pop(what)[0].release()
             frame_key = (settings.window(), settings.tile_size, settings.adaptive_spp > 0, spec)
             if frame_key != self._frame_key:
                 self._release_frame()
                 self._frame = _TiledFrame(renderer.ctx, self._compiled, spec.path, settings)
                 self._frame_key = frame_key
                 sent.add("frame")
-        inputs = (spec, tuple(self._textures[d.what][0] for d in textures), _uniform_inputs(scene, settings))
-        if inputs != self._inputs:
+        uniforms = _uniform_inputs(scene, settings)
+        if sent or uniforms != self._uniforms:   # a new program, texture or frame, or new uniforms
             self.samples = self.rays = 0
-            self._inputs = inputs
+            self._uniforms = uniforms
         self._scene, self._settings = scene, settings
         self.uploads.update(sent)
         return sent
 
     def _upload(self, data: SceneTexture) -> bool:
-        digest = data.digest()
+        """Send ``data`` unless the GPU holds the same texels; whether it was sent."""
         held = self._textures.get(data.what)
-        if held is not None and held[0] == digest:
+        if held is not None and held[1].same_as(data):
             return False
         if held is not None:
-            held[1].release()
-        self._textures[data.what] = (digest, self.renderer.texture(data), data)
+            held[0].release()
+        self._textures[data.what] = (self.renderer.texture(data), data)
         return True
 
     def _release_frame(self) -> None:
@@ -131,12 +130,12 @@ class RenderSession:
     def _bind(self) -> None:
         """Texture units, images and uniforms for this session: another session may have used the context."""
         path = self._spec.path
-        for _, texture, data in self._textures.values():
+        for texture, data in self._textures.values():
             texture.use(program.TEXTURE_UNITS[data.sampler])
             if data.image_unit is not None and path == "compute":
                 texture.bind_to_image(program.IMAGE_UNITS[data.image_unit], read=True, write=False)
         _set_uniforms(self._compiled, self._scene, self._settings)
-        self._frame.bind(self._compiled)
+        self._frame.bind()
 
     # ---- rendering --------------------------------------------------------------------------------
 
@@ -253,7 +252,7 @@ class _TiledFrame:
 
     def __init__(self, ctx: moderngl.Context, compiled, path: str, settings: RenderSettings):
         _, _, width, height = settings.window()
-        self.ctx, self.path, self.spp = ctx, path, settings.spp
+        self.ctx, self.compiled, self.path, self.spp = ctx, compiled, path, settings.spp
         size = settings.tile_size
         self.tiles = [(x, y, min(size, width - x), min(size, height - y))
                       for y in range(0, height, size) for x in range(0, width, size)]
@@ -262,13 +261,15 @@ class _TiledFrame:
         self.rays = self.truncated = self.done = 0
         self._owned = ExitStack()
         try:
-            self._create(ctx, compiled, width, height, settings.adaptive_spp > 0)
+            self._create(width, height, settings.adaptive_spp > 0)
         except BaseException:
             self._owned.close()
             raise
         self.latest = self.writing = 0   # the target holding the latest sums, the one being written
 
-    def _create(self, ctx, compiled, width: int, height: int, adaptive: bool) -> None:
+    def _create(self, width: int, height: int, adaptive: bool) -> None:
+        ctx = self.ctx
+
         def own(resource):
             self._owned.callback(resource.release)
             return resource
@@ -279,13 +280,12 @@ class _TiledFrame:
         self.ray_counts = ray_counts
         # The refine mask of the second pass (a placeholder texel when there is none).
         self.mask = own(ctx.texture((width, height) if adaptive else (1, 1), 1, dtype="u1"))
-        self.vao = own(ctx.vertex_array(compiled, [])) if self.path == "fragment" else None
+        self.vao = own(ctx.vertex_array(self.compiled, [])) if self.path == "fragment" else None
 
     def release(self) -> None:
         self._owned.close()
 
-    def bind(self, compiled) -> None:
-        self.compiled = compiled
+    def bind(self) -> None:
         self.mask.use(program.TEXTURE_UNITS["u_refine_mask"])
         if self.path == "compute":
             self.ray_counts.bind_to_image(program.IMAGE_UNITS["RAYS_IMAGE_UNIT"], read=False, write=True)
