@@ -54,7 +54,15 @@ class BVH:
     count: np.ndarray    # spheres in a leaf; 0 for an interior node
     link: np.ndarray     # a leaf's first sphere slot, or an interior node's left child
     order: np.ndarray    # sphere index in the scene for each BVH sphere slot
+    level_starts: np.ndarray   # index of each tree level's first node (and the node count last)
     build_ms: float = 0.0
+
+    @property
+    def cost(self) -> float:
+        """The surface-area cost of a ray through the root box: interior visits plus sphere tests."""
+        area = _area(self.hi.astype(np.float64) - self.lo)
+        per_node = np.where(self.count > 0, area * self.count, area * TRAVERSAL_COST)
+        return float(per_node.sum() / max(area[0], 1e-300))
 
     @property
     def node_count(self) -> int:
@@ -241,6 +249,29 @@ def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
         level_first = np.stack([first, first + counts_left], axis=1).ravel()
         level_count = np.stack([counts_left, level_count[interior] - counts_left], axis=1).ravel()
         level_base = next_base
+    level_starts = np.cumsum([0] + [len(level) for level in node_lo])
     return BVH(lo=np.concatenate(node_lo), hi=np.concatenate(node_hi), count=np.concatenate(node_count),
-               link=np.concatenate(node_link), order=order,
+               link=np.concatenate(node_link), order=order, level_starts=level_starts,
+               build_ms=(time.perf_counter() - start) * 1000.0)
+
+
+def refit_bvh(bvh: BVH, centers: np.ndarray, radii: np.ndarray) -> BVH:
+    """``bvh``'s tree over spheres that moved or changed size (the same spheres, in number and
+    order): the same leaves, their boxes recomputed bottom-up. Much cheaper than a build; the tree
+    gets worse as spheres move away from where it was built (compare :attr:`BVH.cost`)."""
+    start = time.perf_counter()
+    box_lo, box_hi = (centers - radii[:, None])[bvh.order], (centers + radii[:, None])[bvh.order]
+    lo, hi = np.empty((bvh.node_count, 3)), np.empty((bvh.node_count, 3))
+    leaves = np.flatnonzero(bvh.count > 0)
+    leaves = leaves[np.argsort(bvh.link[leaves])]   # the leaves' slot ranges tile the sphere order
+    lo[leaves] = np.minimum.reduceat(box_lo, bvh.link[leaves], axis=0)
+    hi[leaves] = np.maximum.reduceat(box_hi, bvh.link[leaves], axis=0)
+    for first, end in zip(bvh.level_starts[-2::-1], bvh.level_starts[:0:-1]):   # deepest level first
+        nodes = np.arange(first, end)
+        nodes = nodes[bvh.count[nodes] == 0]
+        left = bvh.link[nodes]
+        lo[nodes] = np.minimum(lo[left], lo[left + 1])
+        hi[nodes] = np.maximum(hi[left], hi[left + 1])
+    lo32, hi32 = _outward(lo, hi)
+    return BVH(lo=lo32, hi=hi32, count=bvh.count, link=bvh.link, order=bvh.order, level_starts=bvh.level_starts,
                build_ms=(time.perf_counter() - start) * 1000.0)

@@ -15,16 +15,27 @@ import os
 import sys
 import time
 from contextlib import contextmanager
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import moderngl
 
 from . import program
-from .bvh import BVH, build_bvh
+from .bvh import BVH, build_bvh, refit_bvh
 from .frame import RenderError, RenderResult
 from .glstate import preserve_host_context
 from .scene import RenderSettings, Scene
 from .session import ProgressCallback, RenderSession, SceneTexture
+
+
+# A refitted tree is kept while its surface-area cost stays within this factor of the cost its tree
+# was built with; past it the spheres moved too far from where the tree was built, and it is rebuilt.
+REFIT_COST_LIMIT = 1.25
+
+
+class _CachedBVH(NamedTuple):
+    digest: bytes        # of the sphere centres and radii it bounds
+    bvh: BVH
+    built_cost: float    # BVH.cost when its tree was built (a refit keeps the tree)
 
 
 def _create_context() -> moderngl.Context:
@@ -46,7 +57,7 @@ class Renderer:
     host had current before is current again afterwards. Use it as a context manager (``with
     Renderer() as renderer:``) or call :meth:`close`; a closed renderer refuses work."""
 
-    def __init__(self, path: str = "auto"):
+    def __init__(self, path: str = "auto", refit_bvh: bool = False):
         if path not in ("auto", "compute", "fragment"):
             raise ValueError(f"path must be auto, compute or fragment, got {path!r}")
         with preserve_host_context():
@@ -61,7 +72,8 @@ class Renderer:
             finally:
                 self.ctx.__exit__(None, None, None)
         self._programs: dict[tuple, moderngl.ComputeShader | moderngl.Program] = {}
-        self._bvh_cache: tuple[bytes, BVH] | None = None
+        self._bvh_cache: _CachedBVH | None = None
+        self.refit_bvh = refit_bvh   # spheres that moved refit the last BVH (interactive sessions)
 
     def __enter__(self) -> "Renderer":
         return self
@@ -116,17 +128,28 @@ class Renderer:
     # ---- data -------------------------------------------------------------------------------------
 
     def _bvh(self, scene: Scene) -> tuple[BVH, float]:
-        """The BVH for the scene's spheres and its build time (0 when the geometry is unchanged)."""
+        """The BVH for the scene's spheres and its build time (0 when the geometry is unchanged). With
+        ``refit_bvh``, spheres that only moved refit the last tree while it stays within REFIT_COST_LIMIT
+        of the cost it was built with."""
         spheres = scene.spheres
         digest = hashlib.blake2b(spheres.centers.tobytes() + spheres.radii.tobytes(), digest_size=16).digest()
-        if self._bvh_cache is not None and self._bvh_cache[0] == digest:
-            return self._bvh_cache[1], 0.0
+        cached = self._bvh_cache
+        if cached is not None and cached.digest == digest:
+            return cached.bvh, 0.0
         try:
-            bvh = build_bvh(spheres.centers, spheres.radii)
+            bvh = None
+            if self.refit_bvh and cached is not None and len(cached.bvh.order) == len(spheres):
+                bvh = refit_bvh(cached.bvh, spheres.centers, spheres.radii)
+                built_cost = cached.built_cost
+                if bvh.cost > REFIT_COST_LIMIT * built_cost:
+                    bvh = None
+            if bvh is None:
+                bvh = build_bvh(spheres.centers, spheres.radii)
+                built_cost = bvh.cost
             bvh.records  # laid out once per geometry, like the tree
         except ValueError as error:
             raise RenderError(f"cannot build a BVH over {len(spheres)} spheres: {error}") from None
-        self._bvh_cache = (digest, bvh)
+        self._bvh_cache = _CachedBVH(digest, bvh, built_cost)
         return bvh, bvh.build_ms
 
     def scene_textures(self, scene: Scene, spec: program.Specialisation) -> tuple[list[SceneTexture], dict]:

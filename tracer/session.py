@@ -25,6 +25,7 @@ from .scene import RenderSettings, Scene
 
 Region = tuple[int, int, int, int]
 ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
+MAX_BATCH = 256   # samples per pass at most (a pass's batch grows while its tiles stay cheap)
 LOOP_LIMIT_FLAG = np.uint32(program.LOOP_LIMIT_FLAG)
 
 
@@ -55,6 +56,8 @@ class RenderSession:
         self._frame: _TiledFrame | None = None
         self._frame_key = None
         self._uniforms = None    # _uniform_inputs of the last update
+        self._pending: list[Region] = []   # tiles of the pass in progress still to render
+        self._batch = self._next_batch = 1     # samples of the pass in progress, and of the next one
         self._spec = self._compiled = self._scene = self._settings = None
 
     def __enter__(self) -> "RenderSession":
@@ -106,6 +109,8 @@ class RenderSession:
         uniforms = _uniform_inputs(scene, settings)
         if sent or uniforms != self._uniforms:   # a new program, texture or frame, or new uniforms
             self.samples = self.rays = 0
+            self._pending = []
+            self._batch = self._next_batch = 1
             self._uniforms = uniforms
         self._scene, self._settings = scene, settings
         self.uploads.update(sent)
@@ -139,27 +144,47 @@ class RenderSession:
 
     # ---- rendering --------------------------------------------------------------------------------
 
+    @property
+    def converged(self) -> bool:
+        """Every pixel has ``settings.spp`` samples: :meth:`advance` has nothing left to add."""
+        return self._settings is not None and self.samples >= self._settings.spp and not self._pending
+
     def advance(self, budget_ms: float) -> RenderResult:
-        """Add whole passes over the region until ``budget_ms`` is spent or ``settings.spp`` samples are
-        reached (at least one pass if any are left); returns the average of the samples so far."""
+        """Render tiles of passes over the region until ``budget_ms`` is spent (at least one tile) or
+        ``settings.spp`` samples are reached; a pass left unfinished goes on at the next call, so no
+        call runs much past its budget. Each pass adds a batch of samples sized so that one tile's GPU
+        call takes about a quarter of the budget. Returns the image: each pixel the average of its
+        samples so far (NaN where none were taken yet)."""
         settings, frame = self._settings, self._frame
         start = time.perf_counter()
-        batch = 1
         with self.renderer.current():
             self._bind()
-            while self.samples < settings.spp:
-                batch = min(batch, settings.spp - self.samples)
-                pass_start = time.perf_counter()
-                frame.run_pass(frame.tiles, self.samples, batch, self.samples + batch, continue_sums=self.samples > 0)
-                self.samples += batch
-                elapsed_ms = (time.perf_counter() - start) * 1000.0
-                if elapsed_ms >= budget_ms:
+            while not self.converged:
+                if not self._pending:
+                    self._batch = min(self._batch, settings.spp - self.samples)
+                    frame.begin_pass(self.samples, self._batch, self.samples + self._batch,
+                                     continue_sums=self.samples > 0)
+                    self._pending = list(frame.tiles)
+                tile = self._pending.pop(0)
+                tile_start = time.perf_counter()
+                frame.render_tile(tile)
+                self._learn_cost(tile, (time.perf_counter() - tile_start) * 1000.0, budget_ms)
+                if not self._pending:
+                    frame.end_pass()
+                    self.samples += self._batch
+                    self._batch = self._next_batch
+                if (time.perf_counter() - start) * 1000.0 >= budget_ms:
                     break
-                if (time.perf_counter() - pass_start) * 1000.0 * 4 < budget_ms - elapsed_ms:
-                    batch *= 2   # passes this cheap leave room for twice the samples
         self.renderer.check_loop_limit(frame)
         self.rays += frame.take_rays()
         return RenderResult(image=frame.image.copy(), stats={"samples": self.samples, "rays": self.rays})
+
+    def _learn_cost(self, tile: Region, elapsed_ms: float, budget_ms: float) -> None:
+        """Size the next pass's batch from what this tile cost per sample and pixel."""
+        pixels = tile[2] * tile[3]
+        per_sample_ms = elapsed_ms / self._batch * max(self._frame.tile_pixels / pixels, 1.0)
+        fits = int(budget_ms / 4.0 / max(per_sample_ms, 1e-6))
+        self._next_batch = max(1, min(fits, 2 * self._batch, MAX_BATCH))
 
     def render(self, progress: ProgressCallback | None = None,
                should_cancel: Callable[[], bool] | None = None) -> RenderResult:
@@ -186,6 +211,7 @@ class RenderSession:
         frame.blank_unrendered()
         renderer.check_loop_limit(frame)
         self.samples = 0   # the frame now holds a one-shot image, not sums a session could continue
+        self._pending, frame.current_pass = [], None
         render_ms = (time.perf_counter() - wall_start) * 1000.0
         cpu_ms = (time.process_time() - cpu_start) * 1000.0
         return RenderResult(image=frame.image, cancelled=not completed,
@@ -254,6 +280,7 @@ class _TiledFrame:
         _, _, width, height = settings.window()
         self.ctx, self.compiled, self.path, self.spp = ctx, compiled, path, settings.spp
         size = settings.tile_size
+        self.tile_pixels = size * size
         self.tiles = [(x, y, min(size, width - x), min(size, height - y))
                       for y in range(0, height, size) for x in range(0, width, size)]
         self.image = np.full((height, width, 4), np.nan, dtype=np.float32)  # poison: every pixel gets written
@@ -266,6 +293,7 @@ class _TiledFrame:
             self._owned.close()
             raise
         self.latest = self.writing = 0   # the target holding the latest sums, the one being written
+        self.current_pass = None         # (first sample, samples, divisor, continue sums) while one runs
 
     def _create(self, width: int, height: int, adaptive: bool) -> None:
         ctx = self.ctx
@@ -289,7 +317,10 @@ class _TiledFrame:
         self.mask.use(program.TEXTURE_UNITS["u_refine_mask"])
         if self.path == "compute":
             self.ray_counts.bind_to_image(program.IMAGE_UNITS["RAYS_IMAGE_UNIT"], read=False, write=True)
-        self._target(self.latest)
+        if self.current_pass is not None:   # resume it: another session may have used the program
+            self._configure_pass()
+        else:
+            self._target(self.latest)
 
     def _target(self, index: int) -> None:
         """Write the next tiles into sum target ``index``; the other one holds the earlier sums."""
@@ -326,34 +357,53 @@ class _TiledFrame:
         rays, self.rays = self.rays, 0
         return rays
 
-    def run_pass(self, tiles: list[Region], first_sample: int, samples: int, divisor: int, continue_sums: bool,
-                 total: int = 0, progress: ProgressCallback | None = None,
-                 should_cancel: Callable[[], bool] | None = None) -> bool:
-        """Render ``tiles`` with ``samples`` samples from ``first_sample``; the image gets the sums over
-        ``divisor``. False if cancelled."""
+    def begin_pass(self, first_sample: int, samples: int, divisor: int, continue_sums: bool) -> None:
+        """Start a pass of ``samples`` samples from ``first_sample``: its tiles' image pixels get the
+        sums over ``divisor``; ``continue_sums`` adds them to the sums of the earlier passes."""
         self.writing = 1 - self.latest if continue_sums else self.latest
+        self.current_pass = (first_sample, samples, divisor, continue_sums)
+        self._configure_pass()
+
+    def _configure_pass(self) -> None:
+        first_sample, samples, _, continue_sums = self.current_pass
         self._target(self.writing)
         self.compiled["u_first_sample"].value = first_sample
         self.compiled["u_spp"].value = samples
         if "u_continue" in self.compiled:
             self.compiled["u_continue"].value = continue_sums
+
+    def render_tile(self, tile: Region) -> np.ndarray:
+        """Render one tile of the pass in progress into the image; returns the tile's image pixels."""
+        first_sample, samples, divisor, continue_sums = self.current_pass
+        self.dispatch(tile)
+        rgba = self._read(tile) / np.float32(divisor)
+        x, y, w, h = tile
+        window = self.image[y:y + h, x:x + w]
+        if first_sample == 0 or continue_sums:
+            window[...] = rgba
+        else:  # a sample-weighted average with the first pass, where the mask asked for more
+            refined = self.marked[y:y + h, x:x + w, None]
+            blended = (window * self.spp + rgba * samples) / (self.spp + samples)
+            window[...] = np.where(refined, blended, window)
+        self.done += 1
+        return window
+
+    def end_pass(self) -> None:
+        self.latest = self.writing
+        self.current_pass = None
+
+    def run_pass(self, tiles: list[Region], first_sample: int, samples: int, divisor: int, continue_sums: bool,
+                 total: int = 0, progress: ProgressCallback | None = None,
+                 should_cancel: Callable[[], bool] | None = None) -> bool:
+        """A whole pass over ``tiles`` (see :meth:`begin_pass`); False if cancelled."""
+        self.begin_pass(first_sample, samples, divisor, continue_sums)
         for tile in tiles:
             if should_cancel is not None and should_cancel():
                 return False
-            self.dispatch(tile)
-            rgba = self._read(tile) / np.float32(divisor)
-            x, y, w, h = tile
-            window = self.image[y:y + h, x:x + w]
-            if first_sample == 0 or continue_sums:
-                window[...] = rgba
-            else:  # a sample-weighted average with the first pass, where the mask asked for more
-                refined = self.marked[y:y + h, x:x + w, None]
-                blended = (window * self.spp + rgba * samples) / (self.spp + samples)
-                window[...] = np.where(refined, blended, window)
-            self.done += 1
+            window = self.render_tile(tile)
             if progress is not None:
                 progress(self.done, total, tile, window.copy())
-        self.latest = self.writing
+        self.end_pass()
         return True
 
     def mark_for_refinement(self, threshold: float) -> list[Region]:

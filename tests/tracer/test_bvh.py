@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from tracer import Camera, Material, PointLight, RenderSettings, Scene, Spheres, World
-from tracer.bvh import build_bvh
+from tracer import Camera, Material, PointLight, RenderSettings, Renderer, Scene, Spheres, World
+from tracer.bvh import build_bvh, refit_bvh
 from tracer.sphereflake import sphereflake
 
 
@@ -76,11 +76,42 @@ def test_layout_covers_every_sphere_once_and_boxes_contain_them():
     rng = np.random.default_rng(5)
     centers = rng.normal(size=(5000, 3)) * 10.0 ** rng.uniform(-2, 2, (5000, 1))
     radii = 10.0 ** rng.uniform(-3, 0, 5000)
+    assert_bounds_every_sphere_once(build_bvh(centers, radii), centers, radii)
+
+
+def test_a_refit_bounds_moved_spheres_and_renders_as_a_rebuilt_tree():
+    rng = np.random.default_rng(8)
+    centers = rng.normal(size=(3000, 3)) * 4.0
+    radii = rng.uniform(0.01, 0.3, 3000)
     bvh = build_bvh(centers, radii)
+    moved = centers.copy()
+    moved[rng.choice(3000, 40, replace=False)] += rng.normal(size=(40, 3)) * 3.0
+    bigger = radii * 1.5
+    refitted = refit_bvh(bvh, moved, bigger)
+    assert_bounds_every_sphere_once(refitted, moved, bigger)
+    assert refitted.cost > bvh.cost   # the same tree over spheres it was not built for
+    # Through a renderer that refits: each move refits while the tree stays good, the image is the
+    # image of a freshly built tree, and a move that ruins the tree rebuilds it.
+    scene = random_scene(4, 2000)
+    settings = RenderSettings(width=48, height=36, spp=1, shadow_samples=1, max_depth=3, accel="bvh")
+    with Renderer(path="compute", refit_bvh=True) as refitting, Renderer(path="compute") as building:
+        refitting.render(scene, settings)
+        for shift, rebuilt in ((0.05, False), (30.0, True)):
+            scene.spheres.centers = scene.spheres.centers.copy()
+            scene.spheres.centers[:500, 0] += shift
+            refit_result = refitting.render(scene, settings)
+            assert (refitting._bvh_cache.built_cost == refitting._bvh_cache.bvh.cost) == rebuilt
+            np.testing.assert_array_equal(refit_result.image, building.render(scene, settings).image)
+
+
+def assert_bounds_every_sphere_once(bvh, centers, radii):
+    """Every node's box holds its spheres and its children; the shader's records, decoded exactly
+    (float64) and walked from the root, reach every sphere exactly once, inside every box on the way."""
     lo, hi, count, link = bvh.lo, bvh.hi, bvh.count, bvh.link
-    assert sorted(bvh.order) == list(range(5000))
+    n = len(radii)
+    assert sorted(bvh.order) == list(range(n))
     leaves = np.flatnonzero(count > 0)
-    assert count[leaves].sum() == 5000
+    assert count[leaves].sum() == n
     for node in leaves:
         members = bvh.order[link[node]:link[node] + count[node]]
         assert np.all(lo[node] <= centers[members] - radii[members, None])
@@ -88,10 +119,8 @@ def test_layout_covers_every_sphere_once_and_boxes_contain_them():
     interior = np.flatnonzero(count == 0)
     for child in (link[interior], link[interior] + 1):
         assert np.all(lo[child] >= lo[interior]) and np.all(hi[child] <= hi[interior])
-    # The shader's records, decoded exactly (float64) and walked from the root: every sphere reached
-    # exactly once, inside every decoded box on its way.
     records = bvh.records.reshape(-1, 16)
-    seen = np.zeros(5000, dtype=int)
+    seen = np.zeros(n, dtype=int)
     pending = [(0, [])]
     while pending:
         record, path = pending.pop()

@@ -23,10 +23,15 @@ def test_samples_added_pass_by_pass_equal_the_one_shot_render(renderer, scenes_d
     one_shot = renderer.render(scene, settings)
     with renderer.session() as session:
         session.update(scene, settings)
-        passes = [session.advance(0.0) for _ in range(7)]   # no budget: one sample per pass
-        assert [p.stats["samples"] for p in passes] == list(range(1, 8))
-        np.testing.assert_array_equal(passes[-1].image, one_shot.image)
-        assert passes[-1].stats["rays"] == one_shot.stats["rays"]
+        calls = []
+        while not session.converged:   # no budget: one tile per call, one sample per pass
+            calls.append(session.advance(0.0))
+        tiles = len(range(0, settings.width, 16)) * len(range(0, settings.height, 16))
+        assert len(calls) == 7 * tiles
+        assert [c.stats["samples"] for c in calls[tiles - 1::tiles]] == list(range(1, 8))
+        assert np.isnan(calls[0].image).any() and not np.isnan(calls[tiles - 1].image).any()
+        np.testing.assert_array_equal(calls[-1].image, one_shot.image)
+        assert calls[-1].stats["rays"] == one_shot.stats["rays"]
         session.update(scene, with_settings(settings, spp=7))  # the same inputs: the samples stay
         assert session.samples == 7
         assert session.advance(1e6).stats["samples"] == 7      # nothing left to add
@@ -36,9 +41,27 @@ def test_a_large_budget_adds_the_samples_in_growing_passes(compute_renderer, sce
     scene, settings = load(scenes_dir, "whitted", spp=11)
     with compute_renderer.session() as session:
         session.update(scene, settings)
+        batches = []
+        frame = session._frame
+        begin = frame.begin_pass
+        frame.begin_pass = lambda first, samples, *rest, **kw: (batches.append(samples), begin(first, samples, *rest, **kw))
         result = session.advance(1e6)
-    assert result.stats["samples"] == 11
+    assert result.stats["samples"] == 11 and sum(batches) == 11
+    assert batches[:3] == [1, 2, 4]   # cheap tiles: each pass doubles the batch
     np.testing.assert_array_equal(result.image, compute_renderer.render(scene, settings).image)
+
+
+def test_a_pass_left_unfinished_resumes_after_another_session_used_the_program(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "whitted", spp=3)
+    other_scene, other_settings = load(scenes_dir, "whitted", spp=5, width=24)
+    with compute_renderer.session() as session, compute_renderer.session() as other:
+        session.update(scene, settings)
+        other.update(other_scene, other_settings)
+        while not session.converged:
+            session.advance(0.0)      # one tile, then the other session renders in between
+            other.advance(0.0)
+        image = session.advance(0.0).image
+    np.testing.assert_array_equal(image, compute_renderer.render(scene, settings).image)
 
 
 def test_updates_send_only_what_changed(compute_renderer, scenes_dir):
