@@ -18,7 +18,7 @@ bl_info = {  # for Blender's legacy add-on loader; extensions use blender_manife
 
 # The add-on's modules, each after those it imports: Blender's Reload Scripts re-executes this file
 # only, so it re-executes them here in this order (``register`` below imports them on first use).
-SUBMODULES = ("tracer_link", "materials", "export", "engine", "properties", "ui")
+SUBMODULES = ("tracer_link", "materials", "export", "pixels", "view", "viewport", "engine", "properties", "ui")
 
 
 def _reload_submodules() -> None:
@@ -48,4 +48,6 @@ def unregister():
     for module in reversed(_registered_modules()):
         module.unregister()
     from .tracer_link import tracer
+    from .viewport import release_viewport_renderer
     tracer.release_shared_renderer()   # its OpenGL context and compiled programs
+    release_viewport_renderer()

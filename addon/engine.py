@@ -8,6 +8,7 @@ before each tile. Errors end up in the render's status and in the reports, never
 
 from __future__ import annotations
 
+import threading
 import time
 import traceback
 from contextlib import contextmanager
@@ -17,8 +18,11 @@ import numpy as np
 
 import bpy
 
-from . import export
+from . import export, pixels, viewport
 from .tracer_link import tracer
+
+
+_shared_renderer_lock = threading.Lock()
 
 
 class RenderFailed(Exception):
@@ -33,19 +37,6 @@ class FinishedTile(NamedTuple):
     pixels: np.ndarray     # (height, width, 4) float32 Combined pass, bottom row first
 
 
-def to_blender_pixels(rgba: np.ndarray, background: np.ndarray, transparent: bool) -> np.ndarray:
-    """Tracer RGBA (row 0 at the top, background in RGB, alpha = coverage) -> Blender's Combined
-    (row 0 at the bottom; opaque, or premultiplied over a transparent film)."""
-    pixels = np.array(rgba[::-1], dtype=np.float32, copy=True)
-    if transparent:
-        # Camera samples that missed every sphere added exactly the background: take it out again.
-        pixels[..., :3] -= (1.0 - pixels[..., 3:4]) * background.astype(np.float32)
-        np.maximum(pixels[..., :3], 0.0, out=pixels[..., :3])
-    else:
-        pixels[..., 3] = 1.0
-    return pixels
-
-
 def _tiles_for_blender(progress: Callable[[FinishedTile], None], exported: export.Export, transparent: bool):
     """A progress callback for the tracer (tiles placed from the region's top-left, rows top first) that
     hands ``progress`` each tile as a :class:`FinishedTile` in Blender's layout."""
@@ -55,7 +46,7 @@ def _tiles_for_blender(progress: Callable[[FinishedTile], None], exported: expor
     def on_tile(done, total, tile, rgba):
         x, y, width, height = tile
         progress(FinishedTile(done, total, (x, region_height - y - height, width, height),
-                              to_blender_pixels(rgba, background, transparent)))
+                              pixels.to_blender_pixels(rgba, background, transparent)))
     return on_tile
 
 
@@ -85,8 +76,9 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
     on_tile = None if progress is None else _tiles_for_blender(progress, exported,
                                                                 bool(scene.render.film_transparent))
     try:
-        result = tracer.shared_renderer().render(exported.scene, exported.settings, progress=on_tile,
-                                                 should_cancel=should_cancel)
+        with _shared_renderer_lock:   # F12 and material previews run in job threads, maybe together
+            result = tracer.shared_renderer().render(exported.scene, exported.settings, progress=on_tile,
+                                                     should_cancel=should_cancel)
     except (tracer.RenderError, tracer.SceneError) as error:
         raise RenderFailed(str(error)) from error
     stats = dict(result.stats)
@@ -100,9 +92,20 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
 class WhittedGLRenderEngine(bpy.types.RenderEngine):
     bl_idname = "WHITTED_GL"
     bl_label = "Whitted GL"
-    bl_use_preview = False
+    bl_use_preview = True                  # material previews
+    bl_use_eevee_viewport = True           # Material Preview mode shows EEVEE, as with Cycles
     bl_use_postprocess = True
     bl_use_shading_nodes_custom = False     # materials are edited with the standard shader nodes
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.viewport: viewport.ViewportRender | None = None   # in a 3D view's Rendered mode
+        self.frame_texture: viewport.FrameTexture | None = None
+
+    def __del__(self):
+        render = getattr(self, "viewport", None)
+        if render is not None:
+            viewport.release_later(render)
 
     def render(self, depsgraph):
         self.update_stats("", "Whitted GL | exporting")
@@ -111,15 +114,69 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         try:
             exported, stats = render_scene(depsgraph, camera.evaluated_get(depsgraph) if camera else None,
                                            progress=lambda tile: self.write_tile(tile, layer),
-                                           should_cancel=self.cancel_requested, warn=self.warn)
+                                           should_cancel=self.cancel_requested,
+                                           warn=None if self.is_preview else self.warn)
         except RenderFailed as error:
-            self.fail(str(error))
+            if not self.is_preview:   # a preview of what the tracer cannot show stays empty, quietly
+                self.fail(str(error))
             return
         except Exception as error:  # a bug: still say so in the render's status, never a blank frame
             traceback.print_exc()
             self.fail(f"internal error: {type(error).__name__}: {error}")
             return
         self.finished(exported, stats)
+
+    # ---- Rendered mode in a 3D view (main thread) ----------------------------------------------------
+
+    def view_update(self, context, depsgraph):
+        try:
+            if self.viewport is None:
+                self.viewport = viewport.ViewportRender()
+            self.viewport.sync(depsgraph)
+        except ReferenceError:   # the engine or its view went away meanwhile
+            return
+        except Exception as error:
+            self.viewport_failed(error)
+
+    def view_draw(self, context, depsgraph):
+        scene = depsgraph.scene
+        try:
+            if self.viewport is None or self.viewport.content is None:
+                self.view_update(context, depsgraph)
+            view = viewport.view_parameters(context, scene, self.get_preview_pixel_size(scene))
+            camera = scene.camera.evaluated_get(depsgraph) if view.in_camera else None
+            self.viewport.update(scene, view, camera)
+            frame = self.viewport.advance(view)
+        except ReferenceError:
+            return
+        except Exception as error:
+            self.viewport_failed(error)
+            return
+        if frame is not None:
+            self.frame_texture = viewport.FrameTexture(frame)
+            if not frame.converged:
+                self.tag_redraw()
+            spp = self.viewport.session.settings.spp
+            self.update_stats("", f"Whitted GL | sample {frame.samples}/{spp}" if spp < viewport.KEEP_REFINING
+                              else f"Whitted GL | sample {frame.samples}")
+        if self.frame_texture is not None:
+            self.frame_texture.draw(self, scene)
+
+    def viewport_failed(self, error: Exception) -> None:
+        """Say why the view shows nothing, in its status text (and once in the console)."""
+        if not isinstance(error, (tracer.RenderError, tracer.SceneError)):
+            traceback.print_exc()
+            message = f"internal error: {type(error).__name__}: {error}"
+        else:
+            message = str(error)
+        self.frame_texture = None
+        if self.viewport is not None:
+            self.viewport.close()
+            self.viewport.content = None   # read the scene again at the next redraw
+        self.update_stats("", f"Whitted GL: {message}")
+        print(f"Whitted GL: viewport: {message}")
+
+    # ---- F12 --------------------------------------------------------------------------------------
 
     def write_tile(self, tile: FinishedTile, layer: str) -> None:
         x, y, width, height = tile.rect

@@ -182,6 +182,15 @@ def focus_distance(camera_object, data, position, forward) -> float:
     return max(float(dof.focus_distance), 1e-4)
 
 
+def depth_of_field(camera_object, position: np.ndarray, forward: np.ndarray, warnings: list) -> tuple[float, float]:
+    """The thin lens of a camera with depth of field on: (aperture radius, focus distance)."""
+    data = camera_object.data
+    fstop = max(float(data.dof.aperture_fstop), 1e-5)
+    if data.dof.aperture_blades >= 3:
+        warnings.append("camera: polygonal bokeh (aperture blades) is not modelled; round aperture used")
+    return data.lens * 1e-3 / (2.0 * fstop), focus_distance(camera_object, data, position, forward)
+
+
 def convert_camera(camera_object, render, width: int, height: int, warnings: list) -> "tracer.Camera":
     matrix = _matrix(camera_object.matrix_world)
     position = matrix[:3, 3].copy()
@@ -221,11 +230,8 @@ def convert_camera(camera_object, render, width: int, height: int, warnings: lis
         if camera.projection != "perspective":
             warnings.append("camera: depth of field needs a perspective camera; ignored")
         else:
-            fstop = max(float(data.dof.aperture_fstop), 1e-5)
-            camera.aperture_radius = data.lens * 1e-3 / (2.0 * fstop)
-            camera.focus_distance = focus_distance(camera_object, data, position, forward)
-            if data.dof.aperture_blades >= 3:
-                warnings.append("camera: polygonal bokeh (aperture blades) is not modelled; round aperture used")
+            camera.aperture_radius, camera.focus_distance = depth_of_field(camera_object, position, forward,
+                                                                           warnings)
     return camera
 
 
@@ -245,9 +251,23 @@ def render_settings(scene, width: int, height: int) -> "tracer.RenderSettings":
 
 # ---- the whole scene ------------------------------------------------------------------------------
 
-class _Exporter:
-    def __init__(self, depsgraph):
-        self.depsgraph = depsgraph
+@dataclass
+class SceneContent:
+    """What the tracer models of a depsgraph, less the camera: the part a viewport keeps between edits."""
+    spheres: "tracer.Spheres"
+    materials: list
+    lights: list
+    world: "tracer.World"
+    warnings: list          # each once, the left-out objects' first
+    left_out: list          # "Name (reason)", each object once
+
+
+class SceneExporter:
+    """Depsgraph -> :class:`SceneContent`, kept between calls as the viewport's export cache:
+    :meth:`collect` reads every object instance, :meth:`move` only the objects that moved. It keeps no
+    Blender data (a depsgraph lives for one call): just names and what was read from them."""
+
+    def __init__(self):
         self.warnings: list[str] = []
         self.left_out: dict[str, str] = {}
         self.materials: list = []
@@ -257,6 +277,11 @@ class _Exporter:
         # placed (and checked for a uniform scale) together at the end.
         self.matrices, self.local_centres, self.local_radii, self.sphere_materials, self.sphere_names = [], [], [], [], []
         self.lights: list = []
+        # For move(): the sphere rows and the light of each object seen as itself (not as an instance),
+        # and the objects that are instanced or instance others (moving them moves other objects' spheres).
+        self.own_spheres: dict[str, list[int]] = {}
+        self.own_light: dict[str, int] = {}
+        self.not_movable: set[str] = set()
 
     def material(self, blender_material) -> int:
         key = blender_material.name_full if blender_material is not None else ""
@@ -320,9 +345,10 @@ class _Exporter:
         if len(balls) > 1:
             self.warnings.append(f"metaball {name!r}: balls are rendered as separate spheres (no blending)")
 
-    def run(self, scene, camera_object):
+    def collect(self, depsgraph) -> None:
+        """Read every object instance ``depsgraph`` shows (after :meth:`__init__`: once per exporter)."""
         metaball_families = set()
-        for instance in self.depsgraph.object_instances:
+        for instance in depsgraph.object_instances:
             obj = instance.object
             kind = obj.type
             if kind in IGNORED_TYPES:
@@ -331,10 +357,15 @@ class _Exporter:
                 continue
             original = obj.original if obj.original is not None else obj
             name = original.name
+            if instance.is_instance:
+                self.not_movable.update((name, instance.parent.original.name))
+            elif kind not in ("MESH", "LIGHT"):
+                self.not_movable.add(name)
             matrix = _matrix(instance.matrix_world)
             if kind == "LIGHT":
                 light = convert_light(obj.data, matrix, name, self.warnings)
                 if light is not None:
+                    self.own_light[name] = len(self.lights)
                     self.lights.append(light)
             elif kind == "META":
                 family = name.split(".")[0]  # a family of metaballs is evaluated through its base object
@@ -342,27 +373,36 @@ class _Exporter:
                     metaball_families.add(family)
                     self.add_metaball(obj, name, matrix)
             elif kind == "MESH" and original.type == "META":
-                continue
+                self.not_movable.add(name)
             elif kind == "MESH":
+                first = len(self.matrices)
                 self.add_mesh(obj, name, matrix)
+                self.own_spheres.setdefault(name, []).extend(range(first, len(self.matrices)))
             else:
                 self.leave_out(name, kind.lower().replace("_", " "))
-        render = scene.render
-        width, height = frame_size(render)
-        if camera_object is None:
-            raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
-        camera = convert_camera(camera_object, render, width, height, self.warnings)
+
+    def move(self, depsgraph, names) -> bool:
+        """Take the new transforms of the objects ``names`` (each seen as itself: a sphere or a light);
+        False, with nothing changed, when one of them is not such an object (collect again)."""
+        objects = {name: depsgraph.objects.get(name) for name in names}
+        if any(obj is None or name in self.not_movable or obj.is_instancer for name, obj in objects.items()):
+            return False
+        for name, obj in objects.items():
+            matrix = _matrix(obj.matrix_world)
+            for row in self.own_spheres.get(name, ()):
+                self.matrices[row] = matrix
+            if name in self.own_light:
+                self.lights[self.own_light[name]] = convert_light(obj.data, matrix, name, [])
+        return True
+
+    def content(self, scene) -> SceneContent:
         world = tracer.World(background=material_mapping.world_background(scene.world, self.warnings))
         spheres, materials = self.placed_spheres()
-        tracer_scene = tracer.Scene(camera=camera, spheres=spheres, materials=materials,
-                                    lights=self.lights, world=world)
-        settings = render_settings(scene, width, height)
         left_out = [f"{name} ({reason})" for name, reason in sorted(self.left_out.items())]
         warnings = list(dict.fromkeys(self.warnings))    # each warning once, in order
         if left_out:
             warnings.insert(0, left_out_message(left_out))
-        return Export(scene=tracer_scene.validate(), settings=settings, warnings=warnings,
-                      left_out=left_out)
+        return SceneContent(spheres, materials, list(self.lights), world, warnings, left_out)
 
 
 def left_out_message(left_out: list) -> str:
@@ -376,4 +416,14 @@ def export_scene(depsgraph, camera_object=None) -> Export:
     scene = depsgraph.scene
     if camera_object is None and scene.camera is not None:
         camera_object = scene.camera.evaluated_get(depsgraph)
-    return _Exporter(depsgraph).run(scene, camera_object)
+    exporter = SceneExporter()
+    exporter.collect(depsgraph)
+    content = exporter.content(scene)
+    width, height = frame_size(scene.render)
+    if camera_object is None:
+        raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
+    camera = convert_camera(camera_object, scene.render, width, height, content.warnings)
+    tracer_scene = tracer.Scene(camera=camera, spheres=content.spheres, materials=content.materials,
+                                lights=content.lights, world=content.world)
+    return Export(scene=tracer_scene.validate(), settings=render_settings(scene, width, height),
+                  warnings=list(dict.fromkeys(content.warnings)), left_out=content.left_out)

@@ -15,6 +15,9 @@ class WhittedGLSceneSettings(bpy.types.PropertyGroup):
     samples: IntProperty(
         name="Samples", description="Camera samples per pixel (anti-aliasing, depth of field)",
         default=8, min=1, max=65536)
+    viewport_samples: IntProperty(
+        name="Viewport Samples", description="Samples per pixel the 3D view's Rendered mode refines to "
+        "(0: keep refining)", default=16, min=0, max=65536)
     adaptive_samples: IntProperty(
         name="Adaptive Samples", description="Extra camera samples for pixels that differ from a "
         "neighbour after the first Samples (Whitted's adaptive supersampling; 0: off)",

@@ -52,6 +52,7 @@ class WHITTED_GL_PT_settings(bpy.types.Panel):
         props = context.scene.whitted_gl
         column = layout.column()
         column.prop(props, "samples")
+        column.prop(props, "viewport_samples")
         column.prop(props, "adaptive_samples")
         row = column.row()
         row.active = props.adaptive_samples > 0

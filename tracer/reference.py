@@ -263,17 +263,10 @@ class ReferenceRenderer:
         ux, uy = sampling.sobol_2d(np.full(len(px), sample), sampling.hash_pair(seeds, 0))
         film_x = px + 0.5 + sampling.filter_offset(table, ux)
         film_y = py + 0.5 + sampling.filter_offset(table, uy)
+        o, d = camera.pinhole_rays(film_x, film_y, settings.width, settings.height)
+        if camera.aperture_radius == 0:   # (orthographic cameras have none)
+            return o, d
         right, up, forward = camera.basis()
-        hx, hy = camera.half_extent(settings.width, settings.height)
-        shift = camera.shift * 2.0 * max(hx, hy)
-        plane_x = (2.0 * film_x / settings.width - 1.0) * hx + shift[0]
-        plane_y = (1.0 - 2.0 * film_y / settings.height) * hy + shift[1]
-        offset = plane_x[:, None] * right + plane_y[:, None] * up
-        if camera.projection == "orthographic":
-            return camera.position + offset, np.broadcast_to(forward, offset.shape).copy()
-        d = _normalize(offset + forward)
-        if camera.aperture_radius == 0:
-            return np.broadcast_to(camera.position, d.shape).copy(), d
         focus = camera.position + d * (camera.focus_distance / (d @ forward))[:, None]
         lx, ly = sampling.concentric_disk(*sampling.sobol_2d(np.full(len(px), sample),
                                                              sampling.hash_pair(seeds, 1)))

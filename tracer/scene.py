@@ -120,6 +120,21 @@ class Camera:
             return full / 2.0, full / 2.0 * height / width
         return full / 2.0 * width / height, full / 2.0
 
+    def pinhole_rays(self, film_x: np.ndarray, film_y: np.ndarray, width: int,
+                     height: int) -> tuple[np.ndarray, np.ndarray]:
+        """Origins and unit directions (N, 3) of the rays through film points (pixels from the
+        top-left) of a width x height image, without the lens (depth of field)."""
+        right, up, forward = self.basis()
+        hx, hy = self.half_extent(width, height)
+        shift = self.shift * 2.0 * max(hx, hy)
+        plane_x = (2.0 * np.asarray(film_x) / width - 1.0) * hx + shift[0]
+        plane_y = (1.0 - 2.0 * np.asarray(film_y) / height) * hy + shift[1]
+        offset = plane_x[:, None] * right + plane_y[:, None] * up
+        if self.projection == "orthographic":
+            return self.position + offset, np.broadcast_to(forward, offset.shape).copy()
+        d = offset + forward
+        return np.broadcast_to(self.position, d.shape).copy(), d / np.linalg.norm(d, axis=1, keepdims=True)
+
 
 @dataclass
 class Material:

@@ -145,6 +145,11 @@ class RenderSession:
     # ---- rendering --------------------------------------------------------------------------------
 
     @property
+    def settings(self) -> RenderSettings | None:
+        """The settings of the last update."""
+        return self._settings
+
+    @property
     def converged(self) -> bool:
         """Every pixel has ``settings.spp`` samples: :meth:`advance` has nothing left to add."""
         return self._settings is not None and self.samples >= self._settings.spp and not self._pending

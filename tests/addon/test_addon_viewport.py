@@ -1,0 +1,228 @@
+"""Rendered mode without a screen: the view's camera against Blender's own ray helpers, the viewport's
+image against F12, and what an edit exports and sends (the drawing itself is checked in the real UI by
+make test-blender)."""
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import bpy
+from bpy_extras import view3d_utils
+from mathutils import Matrix, Vector
+
+import blender_util as bu
+from addon import export, viewport
+from addon.view import ViewParameters, border_region, view_camera
+
+
+def look_at_matrix(eye, target) -> np.ndarray:
+    """A view matrix (world -> view) for an eye looking at ``target``, z up."""
+    rotation = (Vector(target) - Vector(eye)).to_track_quat("-Z", "Y").to_matrix().to_4x4()
+    return np.array((Matrix.Translation(eye) @ rotation).inverted())
+
+
+def perspective(half_width, aspect, near=0.1, far=100.0) -> np.ndarray:
+    half_height = half_width / aspect
+    return np.array([[near / half_width, 0, 0, 0], [0, near / half_height, 0, 0],
+                     [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)], [0, 0, -1, 0]])
+
+
+def orthographic(half_width, aspect, near=-50.0, far=50.0) -> np.ndarray:
+    return np.array([[1 / half_width, 0, 0, 0], [0, aspect / half_width, 0, 0],
+                     [0, 0, -2 / (far - near), -(far + near) / (far - near)], [0, 0, 0, 1]])
+
+
+def camera_view_matrix(camera, region_size, zoom, offset) -> np.ndarray:
+    """Camera view: Blender's projection of ``camera`` for the region's aspect (shift and sensor fit
+    included), zoomed and offset in the view plane as the camera view's zoom and offset do."""
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    projection = np.array(camera.calc_matrix_camera(depsgraph, x=region_size[0], y=region_size[1]))
+    plane = np.eye(4)
+    plane[0, 0] = plane[1, 1] = zoom
+    plane[:2, 3] = offset   # on clip coordinates: NDC = zoom * ndc + offset after the divide by w
+    return plane @ projection
+
+
+def assert_rays_match_blender(view: ViewParameters, view_perspective: str):
+    """The tracer camera's rays through a grid of frame pixels equal Blender's through the same region
+    points: directions within 1e-5, and origins on the same lines."""
+    camera = view_camera(view)
+    camera.validate()
+    frame_width, frame_height = view.frame_size()
+    columns, rows = np.meshgrid(np.linspace(0, frame_width - 1, 7).round(), np.linspace(0, frame_height - 1, 5).round())
+    film_x, film_y = columns.ravel() + 0.5, rows.ravel() + 0.5
+    origins, directions = camera.pinhole_rays(film_x, film_y, frame_width, frame_height)
+    region = SimpleNamespace(width=view.region_size[0], height=view.region_size[1])
+    rv3d = SimpleNamespace(view_matrix=Matrix(view.view_matrix.tolist()),
+                           perspective_matrix=Matrix((view.window_matrix @ view.view_matrix).tolist()),
+                           is_perspective=view.is_perspective, view_perspective=view_perspective)
+    size = view.pixel_size
+    for x, y, origin, direction in zip(film_x, film_y, origins, directions):
+        coord = (x * size, (frame_height - y) * size)   # Blender's region pixels, from the bottom
+        expected = np.array(view3d_utils.region_2d_to_vector_3d(region, rv3d, coord))
+        start = np.array(view3d_utils.region_2d_to_origin_3d(region, rv3d, coord))
+        assert np.abs(direction - expected).max() < 1e-5, (x, y)
+        assert np.linalg.norm(np.cross(origin - start, direction)) < 1e-5 * max(1.0, np.linalg.norm(start))
+        if not view.in_camera and not view.is_perspective:   # free ortho: from the near clip plane
+            np.testing.assert_allclose(origin, start, atol=1e-5 * max(1.0, np.linalg.norm(start)))
+
+
+@pytest.mark.parametrize("pixel_size", [1, 2, 3])
+def test_free_perspective_and_orthographic_views_cast_blenders_rays(pixel_size):
+    view_matrix = look_at_matrix((4.0, -7.0, 3.0), (0.0, 0.5, 0.8))
+    region = (961, 541)
+    for window, is_perspective in ((perspective(0.072, 961 / 541), True), (orthographic(6.5, 961 / 541), False)):
+        view = ViewParameters(view_matrix, window, is_perspective, False, region, pixel_size, None)
+        assert_rays_match_blender(view, "PERSP" if is_perspective else "ORTHO")
+
+
+@pytest.mark.parametrize("kind, fit, zoom, offset", [("PERSP", "AUTO", 1.0, (0.0, 0.0)),
+                                                     ("PERSP", "VERTICAL", 1.7, (0.3, -0.2)),
+                                                     ("ORTHO", "HORIZONTAL", 0.6, (-0.1, 0.25))])
+def test_camera_view_with_zoom_offset_and_shift_casts_blenders_rays(kind, fit, zoom, offset):
+    bu.open_blend("whitted")
+    camera = bpy.context.scene.camera
+    camera.data.type, camera.data.sensor_fit = kind, fit
+    camera.data.shift_x, camera.data.shift_y = 0.12, -0.07
+    for region, pixel_size in (((800, 700), 1), ((1203, 611), 2)):
+        window = camera_view_matrix(camera, region, zoom, offset)
+        view = ViewParameters(np.array(camera.matrix_world.inverted()), window, kind == "PERSP", True, region,
+                              pixel_size, None)
+        assert_rays_match_blender(view, "CAMERA")
+
+
+def test_the_render_border_is_a_region_of_the_frame():
+    view = ViewParameters(np.eye(4), perspective(0.1, 2.0), True, False, (800, 400), 2, (0.25, 0.5, 0.75, 1.0))
+    assert border_region(view) == (100, 0, 200, 100)   # from the top-left of the 400 x 200 frame
+    assert border_region(view._replace(border=(0.0, 0.0, 1.0, 1.0))) is None
+
+
+def camera_view(scene, pixel_size=1) -> ViewParameters:
+    """The view through the scene camera with its frame filling the region exactly (Blender's camera
+    view at 1:1 zoom, centred)."""
+    width, height = export.frame_size(scene.render)
+    region = (width * pixel_size, height * pixel_size)
+    camera = scene.camera
+    window = camera_view_matrix(camera, region, 1.0, (0.0, 0.0))
+    return ViewParameters(np.array(camera.matrix_world.inverted()), window, True, True, region, pixel_size, None)
+
+
+def converged(render: viewport.ViewportRender, view: ViewParameters) -> viewport.ViewportFrame:
+    frames = []
+    while not render.session.converged:
+        frames.append(render.advance(view, budget_ms=5.0))
+    assert frames and render.advance(view) is None   # converged: nothing more to draw
+    return frames[-1]
+
+
+def test_the_converged_camera_view_equals_the_f12_render():
+    scene = bu.open_blend("whitted")
+    bu.set_resolution(scene, 160, 120)
+    scene.whitted_gl.samples = scene.whitted_gl.viewport_samples = 4
+    f12 = bu.render(scene)
+    render = viewport.ViewportRender()
+    try:
+        render.sync(bpy.context.evaluated_depsgraph_get())
+        view = camera_view(scene)
+        render.update(scene, view, scene.camera)
+        frame = converged(render, view)
+    finally:
+        render.close()
+    assert frame.samples == 4 and frame.origin == (0, 0)
+    # Bit for bit but for the rays' float rounding: the camera came through a projection matrix.
+    difference = np.abs(frame.pixels[::-1] - f12)   # (the viewport's rows go bottom-up)
+    # Measured: mean 3e-8, largest 2e-5 (of values up to ~1).
+    assert difference.mean() < 1e-6 and difference.max() < 1e-3, (difference.mean(), difference.max())
+
+
+class Recorder:
+    """Calls ``render.sync`` from Blender's depsgraph handler, where ``depsgraph.updates`` lists the
+    edit, as Blender calls ``view_update``."""
+
+    def __init__(self, render):
+        self.render = render
+        bpy.app.handlers.depsgraph_update_post.append(self)
+
+    def __call__(self, scene, depsgraph):
+        self.render.sync(depsgraph)
+
+    def edit(self, change) -> set:
+        """Apply ``change``, let the depsgraph see it, and hand the session the result: what it sent."""
+        before = self.render.session.uploads.copy()
+        change()
+        bpy.context.view_layer.update()
+        scene = bpy.context.scene
+        self.render.update(scene, camera_view(scene), scene.camera)
+        return set(self.render.session.uploads - before)
+
+    def close(self):
+        bpy.app.handlers.depsgraph_update_post.remove(self)
+        self.render.close()
+
+
+def test_edits_send_only_what_changed_and_selection_sends_nothing():
+    scene = bu.open_blend("whitted")
+    bu.set_resolution(scene, 64, 48)
+    scene.whitted_gl.viewport_samples = 2
+    render = viewport.ViewportRender()
+    recorder = Recorder(render)
+    try:
+        render.sync(bpy.context.evaluated_depsgraph_get())
+        view = camera_view(scene)
+        render.update(scene, view, scene.camera)
+        converged(render, view)
+        spheres = {obj.name: obj for obj in scene.objects if obj.type == "MESH"}
+        red, mirror = spheres["Sphere.03 red"], spheres["Sphere.01 mirror"]
+        exports = render.exports
+
+        assert recorder.edit(lambda: red.select_set(not red.select_get())) == set()
+        assert render.session.converged and render.exports == exports   # samples kept, nothing read
+
+        assert recorder.edit(lambda: setattr(red, "location", red.location + Vector((0.3, 0, 0)))) == {"spheres"}
+        assert render.exports == exports and not render.session.converged   # moved, not exported again
+
+        key = scene.objects["Key"]
+        assert recorder.edit(lambda: setattr(key, "location", key.location + Vector((0, 0, 1)))) == {"lights"}
+
+        bsdf = next(n for n in mirror.active_material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+        assert recorder.edit(lambda: setattr(bsdf.inputs["Base Color"], "default_value", (0.2, 0.9, 0.2, 1))) \
+            == {"materials"}
+        assert render.exports == exports + 1
+
+        camera = scene.camera
+        assert recorder.edit(lambda: setattr(camera, "location", camera.location + Vector((0.2, 0, 0)))) == set()
+        assert not render.session.converged   # a new view: the samples start over, nothing is sent
+
+        image = converged(render, camera_view(scene)).pixels
+    finally:
+        recorder.close()
+    f12 = bu.render(scene_with_samples(scene, 2))
+    assert np.abs(image[::-1] - f12).mean() < 1e-4
+
+
+def scene_with_samples(scene, samples):
+    scene.whitted_gl.samples = samples
+    return scene
+
+
+def test_moving_a_sphere_in_the_sphereflake_refits_without_exporting_again():
+    scene = bu.open_blend("sphereflake")
+    bu.set_resolution(scene, 48, 36)
+    scene.whitted_gl.viewport_samples = 1
+    extra = bu.add_sphere(scene, (0.0, 0.0, 3.0), 0.2, name="Extra")
+    render = viewport.ViewportRender()
+    recorder = Recorder(render)
+    try:
+        render.sync(bpy.context.evaluated_depsgraph_get())
+        render.update(scene, camera_view(scene), scene.camera)
+        exports = render.exports
+        sent = recorder.edit(lambda: setattr(extra, "location", (0.1, 0.0, 3.0)))
+        assert sent <= {"spheres", "BVH nodes"} and "spheres" in sent
+        assert render.exports == exports
+        assert len(render.content.spheres) == 7382
+        cached = viewport.viewport_renderer()._bvh_cache
+        assert cached.bvh.cost != cached.built_cost   # the tree was refitted, not built again
+    finally:
+        recorder.close()
