@@ -152,10 +152,10 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         except Exception as error:
             self.viewport_failed(error)
             return
+        if self.viewport.refining:
+            self.tag_redraw()
         if frame is not None:
             self.frame_texture = viewport.FrameTexture(frame)
-            if not frame.converged:
-                self.tag_redraw()
             spp = self.viewport.session.settings.spp
             self.update_stats("", f"Whitted GL | sample {frame.samples}/{spp}" if spp < viewport.KEEP_REFINING
                               else f"Whitted GL | sample {frame.samples}")

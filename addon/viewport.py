@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 import pickle
 import threading
+import time
 from typing import NamedTuple
 
 import numpy as np
@@ -25,6 +26,7 @@ from .tracer_link import tracer
 VIEWPORT_TILE = 128        # pixels per tile side: one GPU call per tile keeps each time slice short
 KEEP_REFINING = 65536      # samples for Viewport Samples 0
 DRAW_BUDGET_MS = 25.0      # rendering per view_draw; the read-back and upload come on top
+FRAME_INTERVAL_MS = 100.0  # a pass's partial image is shown at most this often (each costs a copy)
 HALF_FLOAT_MAX = 65504.0   # Blender draws the frame from a half-float texture: larger values draw black
 
 # Updated IDs that change nothing the tracer models, or only what every sync reads again anyway
@@ -110,6 +112,7 @@ class ViewportRender:
         self.exports = 0            # full exports, for tests and the benchmark
         self._inputs = None         # what the session was last updated with
         self._transparent = False
+        self._shown, self._shown_at = None, 0.0   # the state of the last frame handed out, and when
         self._content_version = 0
 
     def close(self) -> None:
@@ -157,20 +160,31 @@ class ViewportRender:
                                          lights=content.lights, world=content.world), settings)
         self._inputs = inputs
 
+    @property
+    def refining(self) -> bool:
+        """More samples to add (the engine keeps asking for redraws), or a frame still to show."""
+        return self.session is not None and (not self.session.converged or self._shown != self._state())
+
+    def _state(self) -> tuple:
+        return self._inputs, self.session.samples
+
     def advance(self, view: view_math.ViewParameters, budget_ms: float = DRAW_BUDGET_MS) -> ViewportFrame | None:
-        """Refine for ``budget_ms``; the frame to draw, or None when nothing changed since the last one."""
+        """Refine for ``budget_ms``; a new frame to draw when a pass completed (or FRAME_INTERVAL_MS
+        passed since the last one, so that long passes show their progress), else None."""
         session = self.session
-        if session.converged:
+        if not session.converged:
+            session.step(budget_ms)
+        now = time.perf_counter()
+        if self._shown == self._state() and (session.converged or now - self._shown_at < FRAME_INTERVAL_MS / 1000.0):
             return None
-        result = session.advance(budget_ms)
+        self._shown, self._shown_at = self._state(), now
         settings = session.settings
         x, y, width, height = settings.window()
-        pixels = blender_pixels.to_blender_pixels(result.image, self.content.world.background, self._transparent)
-        pixels = np.nan_to_num(pixels, nan=0.0, posinf=HALF_FLOAT_MAX)   # NaN: not rendered yet
+        pixels = blender_pixels.to_blender_pixels(session.image, self.content.world.background, self._transparent)
+        np.nan_to_num(pixels, copy=False, nan=0.0, posinf=HALF_FLOAT_MAX)   # NaN: not rendered yet
         np.clip(pixels, -HALF_FLOAT_MAX, HALF_FLOAT_MAX, out=pixels)
         origin = (x * view.pixel_size, (settings.height - y - height) * view.pixel_size)
-        return ViewportFrame(np.ascontiguousarray(pixels), origin, view.pixel_size, session.samples,
-                             session.converged)
+        return ViewportFrame(pixels, origin, view.pixel_size, session.samples, session.converged)
 
 
 def viewport_settings(scene, view: view_math.ViewParameters) -> "tracer.RenderSettings":

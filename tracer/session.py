@@ -154,14 +154,20 @@ class RenderSession:
         """Every pixel has ``settings.spp`` samples: :meth:`advance` has nothing left to add."""
         return self._settings is not None and self.samples >= self._settings.spp and not self._pending
 
-    def advance(self, budget_ms: float) -> RenderResult:
+    @property
+    def image(self) -> np.ndarray:
+        """The region's image as it stands (read it, do not keep it: the next pass writes into it):
+        each pixel the average of its samples so far, NaN where none were taken yet."""
+        return self._frame.image
+
+    def step(self, budget_ms: float) -> int:
         """Render tiles of passes over the region until ``budget_ms`` is spent (at least one tile) or
         ``settings.spp`` samples are reached; a pass left unfinished goes on at the next call, so no
         call runs much past its budget. Each pass adds a batch of samples sized so that one tile's GPU
-        call takes about a quarter of the budget. Returns the image: each pixel the average of its
-        samples so far (NaN where none were taken yet)."""
+        call takes about a quarter of the budget. Returns the number of tiles rendered."""
         settings, frame = self._settings, self._frame
         start = time.perf_counter()
+        rendered = 0
         with self.renderer.current():
             self._bind()
             while not self.converged:
@@ -173,6 +179,7 @@ class RenderSession:
                 tile = self._pending.pop(0)
                 tile_start = time.perf_counter()
                 frame.render_tile(tile)
+                rendered += 1
                 self._learn_cost(tile, (time.perf_counter() - tile_start) * 1000.0, budget_ms)
                 if not self._pending:
                     frame.end_pass()
@@ -182,7 +189,12 @@ class RenderSession:
                     break
         self.renderer.check_loop_limit(frame)
         self.rays += frame.take_rays()
-        return RenderResult(image=frame.image.copy(), stats={"samples": self.samples, "rays": self.rays})
+        return rendered
+
+    def advance(self, budget_ms: float) -> RenderResult:
+        """:meth:`step`, then a copy of the image and the samples and rays so far."""
+        self.step(budget_ms)
+        return RenderResult(image=self.image.copy(), stats={"samples": self.samples, "rays": self.rays})
 
     def _learn_cost(self, tile: Region, elapsed_ms: float, budget_ms: float) -> None:
         """Size the next pass's batch from what this tile cost per sample and pixel."""

@@ -9,37 +9,40 @@
 #   ENGINE=CYCLES bash tests/addon/blender_ui.sh          # the harness itself, on Cycles' viewport
 #   UI_ARGS="--samples 64" ENGINE=CYCLES bash tests/addon/blender_ui.sh   # options of ui_check.py
 #
+# Also: BLENDER_ARGS (more blender options, before --python), TIMEOUT (300 s), SCREEN (1024x768: the window
+# and the viewport region; Cycles renders all of it), DISPLAY_NUM (99).
+#
 # Results: dist/ui_check/ENGINE/ (results.json, captures, f12.png, logs). Exit 1 when a check failed.
 # blender_chroot.sh calls it with BLENDER_UI_READY=1 (extension installed, whitted.blend built); run alone,
 # it installs the newest dist/whitted_gl-*-linux_x64.zip and builds whitted.blend itself.
 set -euo pipefail
 INSIDE=/tmp/whitted-gl            # the work folder as the chroot sees it
-ENGINE="${ENGINE:-WHITTED_GL}"
+ENGINE="${ENGINE:-WHITTED_GL}" TIMEOUT="${TIMEOUT:-300}"
+SCREEN="${SCREEN:-1024x768}" DISPLAY_NUM="${DISPLAY_NUM:-99}"
 
 # ---- inside the chroot: Xvfb, Blender, the capture loop ----------------------------------------------
 if [ "${1:-}" = "--inside" ]; then
     set +e
     out="$2"
-    deadline=$((SECONDS + ${TIMEOUT:-300}))
-    display="${DISPLAY_NUM:-99}"
-    export DISPLAY=":$display"
-    rm -f "/tmp/.X$display-lock" "/tmp/.X11-unix/X$display"   # left by a killed run (the chroot's /tmp)
-    Xvfb "$DISPLAY" -screen 0 "${SCREEN:-1280x1024}x24" -nolisten tcp >"$out/xvfb.log" 2>&1 &
+    deadline=$((SECONDS + TIMEOUT))
+    export DISPLAY=":$DISPLAY_NUM"
+    rm -f "/tmp/.X$DISPLAY_NUM-lock" "/tmp/.X11-unix/X$DISPLAY_NUM"   # left by a killed run (the chroot's /tmp)
+    Xvfb "$DISPLAY" -screen 0 "${SCREEN}x24" -nolisten tcp >"$out/xvfb.log" 2>&1 &
     xvfb=$!
     until xdotool getdisplaygeometry >/dev/null 2>&1; do
-        kill -0 "$xvfb" 2>/dev/null && [ $SECONDS -lt $((deadline - ${TIMEOUT:-300} + 20)) ] \
+        kill -0 "$xvfb" 2>/dev/null && [ $SECONDS -lt $((deadline - TIMEOUT + 20)) ] \
             || { echo "FAIL: Xvfb did not start:"; cat "$out/xvfb.log"; exit 1; }
         sleep 0.2
     done
     # Blender 4.3 defaults to OpenGL; named so a changed default cannot pick Vulkan on llvmpipe.
     # shellcheck disable=SC2086
-    blender --gpu-backend opengl --python "$INSIDE/ui_check.py" -- "$ENGINE" "$out" ${UI_ARGS:-} \
-        >"$out/blender.log" 2>&1 &
+    blender --gpu-backend opengl ${BLENDER_ARGS:-} --python "$INSIDE/ui_check.py" -- "$ENGINE" "$out" \
+        ${UI_ARGS:-} >"$out/blender.log" 2>&1 &
     blender=$!
     started=$SECONDS
     while kill -0 "$blender" 2>/dev/null; do
         if [ $SECONDS -ge $deadline ]; then
-            echo "driver: timeout after ${TIMEOUT:-300} s" | tee "$out/FAILED"
+            echo "driver: timeout after $TIMEOUT s" | tee "$out/FAILED"
             kill "$blender"; sleep 5; kill -9 "$blender" 2>/dev/null
             break
         fi
@@ -48,7 +51,8 @@ if [ "${1:-}" = "--inside" ]; then
             id=$(xdotool search --onlyvisible --name 'Blender' 2>/dev/null | head -1)
             if [ -n "$id" ]; then
                 xdotool windowmove "$id" 0 0
-                xdotool getwindowgeometry --shell "$id" >"$out/window.tmp" && mv "$out/window.tmp" "$out/window.geometry"
+                xdotool getwindowgeometry --shell "$id" >"$out/window.tmp" \
+                    && mv "$out/window.tmp" "$out/window.geometry"
                 echo "driver: window \"$(xdotool getwindowname "$id")\" after $((SECONDS - started)) s:" \
                     "$(tr '\n' ' ' <"$out/window.geometry")"
             fi
@@ -58,7 +62,8 @@ if [ "${1:-}" = "--inside" ]; then
             [ -e "$request" ] && [ ! -e "$base.ppm" ] || continue
             read -r x y w h m <"$request"
             import -window root "$out/screen.png"
-            magick "$out/screen.png" -crop "$((w + 2 * m))x$((h + 2 * m))+$((x - m))+$((y - m))" +repage "$base.tmp.ppm"
+            magick "$out/screen.png" -crop "$((w + 2 * m))x$((h + 2 * m))+$((x - m))+$((y - m))" +repage \
+                "$base.tmp.ppm"
             magick "$out/screen.png" -crop "${w}x${h}+${x}+${y}" +repage "${base}_frame.png"
             mv "$out/screen.png" "$base.png"
             mv "$base.tmp.ppm" "$base.ppm"   # last: the script waits for it
@@ -100,7 +105,9 @@ ROOT="$(cd "$(dirname "$0")/../.." && pwd)"
 CHROOT="${BLENDER_CHROOT:-$ROOT/dist/blender-trixie}"
 WORK="$CHROOT$INSIDE"
 [ -x "$CHROOT/usr/bin/blender" ] || { echo "no chroot at $CHROOT: run make test-blender first"; exit 1; }
-if ! [ -x "$CHROOT/usr/bin/Xvfb" ] || ! [ -x "$CHROOT/usr/bin/xdotool" ] || ! [ -x "$CHROOT/usr/bin/import" ]; then
+missing=""
+for tool in Xvfb xdotool import; do [ -x "$CHROOT/usr/bin/$tool" ] || missing=1; done
+if [ -n "$missing" ]; then   # a chroot made before blender_chroot.sh included them
     chroot "$CHROOT" /usr/bin/env -i PATH=/usr/bin:/bin:/usr/sbin:/sbin DEBIAN_FRONTEND=noninteractive \
         sh -c "apt-get update -qq && apt-get install -y -qq --no-install-recommends xvfb xdotool imagemagick"
 fi
@@ -118,7 +125,7 @@ run() {
         BLENDER_USER_RESOURCES="$INSIDE/user" "$@"
 }
 
-if [ -z "${BLENDER_UI_READY:-}" ]; then   # alone: the newest extension zip and the scene, as blender_chroot.sh
+if [ -z "${BLENDER_UI_READY:-}" ]; then   # alone: install the newest zip, build the scene
     ZIP="$(ls "$ROOT"/dist/whitted_gl-*-linux_x64.zip | tail -1)"
     rm -rf "$WORK/user"
     mkdir -p "$WORK/user"
@@ -127,15 +134,15 @@ if [ -z "${BLENDER_UI_READY:-}" ]; then   # alone: the newest extension zip and 
     run blender -b --command extension install-file -r user_default -e "$INSIDE/whitted_gl.zip" >/dev/null
     run blender -b --python-exit-code 1 --python "$INSIDE/build.py" -- whitted >/dev/null
 fi
-cp "$ROOT/tests/addon/ui_check.py" "$ROOT/tests/addon/ui_compare.py" "$ROOT/tests/addon/blender_ui.sh" "$WORK/"
+cp "$ROOT"/tests/addon/{ui_check.py,ui_compare.py,blender_ui.sh} "$WORK/"
 OUT="$INSIDE/ui_$ENGINE"
 rm -rf "$CHROOT$OUT"
 mkdir -p "$CHROOT$OUT"
 
 echo "blender_ui: $ENGINE in Blender's UI under Xvfb"
 rc=0
-run ENGINE="$ENGINE" TIMEOUT="${TIMEOUT:-300}" SCREEN="${SCREEN:-1280x1024}" DISPLAY_NUM="${DISPLAY_NUM:-99}" \
-    UI_ARGS="${UI_ARGS:-}" bash "$INSIDE/blender_ui.sh" --inside "$OUT" || rc=$?
+run ENGINE="$ENGINE" TIMEOUT="$TIMEOUT" SCREEN="$SCREEN" DISPLAY_NUM="$DISPLAY_NUM" UI_ARGS="${UI_ARGS:-}" \
+    BLENDER_ARGS="${BLENDER_ARGS:-}" bash "$INSIDE/blender_ui.sh" --inside "$OUT" || rc=$?
 mkdir -p "$ROOT/dist/ui_check"
 rm -rf "$ROOT/dist/ui_check/$ENGINE"
 cp -r "$CHROOT$OUT" "$ROOT/dist/ui_check/$ENGINE"

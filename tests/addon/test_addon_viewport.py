@@ -111,10 +111,12 @@ def camera_view(scene, pixel_size=1) -> ViewParameters:
 
 def converged(render: viewport.ViewportRender, view: ViewParameters) -> viewport.ViewportFrame:
     frames = []
-    while not render.session.converged:
+    while render.refining:
         frames.append(render.advance(view, budget_ms=5.0))
-    assert frames and render.advance(view) is None   # converged: nothing more to draw
-    return frames[-1]
+    shown = [frame for frame in frames if frame is not None]
+    assert shown[-1].converged and not any(frame.converged for frame in shown[:-1])
+    assert render.advance(view) is None   # converged and shown: nothing more to draw
+    return shown[-1]
 
 
 def test_the_converged_camera_view_equals_the_f12_render():

@@ -9,14 +9,15 @@ checks what a user sees:
 * viewport_vs_f12: the viewport's camera frame against an F12 render saved with the same view transform;
 * sphere_move: moving the red sphere changes pixels only where it (or its shadow or reflection) was or is;
 * toggle: 20 SOLID/RENDERED switches leave Blender working and the camera frame rendered again;
-* python_errors: no Python exception was printed (engine callbacks report theirs through sys.last_*).
+* python_errors: no Python traceback was printed on sys.stderr (where engine callbacks' exceptions go).
 
 Captures come from outside Blender (its own screenshots read a black buffer under Xvfb): the script writes
 OUTDIR/capture_N.request ("x y width height margin": the camera frame in X screen coordinates, top left
 origin) and waits for the driver's OUTDIR/capture_N.ppm, that rectangle grown by the margin (numpy reads
 it: loading an image through bpy would restart the viewport render), beside capture_N.png (the whole
-screen) and capture_N_frame.png (the camera frame), kept for the last capture of each step. Everything measured goes to
-OUTDIR/results.json; OUTDIR/FAILED (with the reason; traceback in OUTDIR/ui_check.log) marks a run that
+screen) and capture_N_frame.png (the camera frame); each step keeps its last capture. A step's capture is
+taken once the camera frame stops changing (--stable seconds). Everything measured goes to
+OUTDIR/results.json; OUTDIR/FAILED (the reason; the traceback is in OUTDIR/ui_check.log) marks a run that
 broke off.
 """
 
@@ -45,18 +46,51 @@ def parse_args():
     parser.add_argument("--resolution", default="480x360", help="render size; the camera frame at 1:1")
     parser.add_argument("--samples", type=int, default=16, help="render and viewport samples")
     parser.add_argument("--settle", type=float, default=3.0, help="seconds after a change before polling")
-    parser.add_argument("--stable", type=float, default=2.0,
+    parser.add_argument("--stable", type=float, default=3.0,
                         help="converged: the camera frame unchanged over this many seconds")
+    parser.add_argument("--poll", type=float, default=1.0, help="seconds between captures while converging")
     parser.add_argument("--converge-timeout", type=float, default=90.0)
     parser.add_argument("--capture-timeout", type=float, default=20.0)
-    parser.add_argument("--max-mean", type=float, default=4.0, help="viewport vs F12: mean |diff| limit")
-    parser.add_argument("--max-p99", type=float, default=48.0, help="viewport vs F12: 99th percentile limit")
+    parser.add_argument("--max-mean", type=float, help="viewport vs F12: mean |diff| limit (levels)")
+    parser.add_argument("--max-p99", type=float, help="viewport vs F12: 99th percentile limit (levels)")
     parser.add_argument("--move-object", default="Sphere.03 red")
     parser.add_argument("--move-x", type=float, default=-1.0)
     parser.add_argument("--change-threshold", type=int, default=24, help="levels: a pixel that changed")
     parser.add_argument("--toggles", type=int, default=20)
     parser.add_argument("--toggle-delay", type=float, default=0.3)
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    # Cycles' viewport and F12 draw different noise (16 samples: mean 4.5, p99 41 measured). Whitted GL's
+    # converged viewport takes F12's samples through a camera rebuilt from the view's matrices: measured
+    # mean 0.18, p99 4 (8-bit levels; a few edge pixels whose rays round differently reach 71).
+    noisy = args.engine == "CYCLES"
+    args.max_mean = args.max_mean if args.max_mean is not None else (6.0 if noisy else 1.0)
+    args.max_p99 = args.max_p99 if args.max_p99 is not None else (64.0 if noisy else 8.0)
+    return args
+
+
+TRACEBACK = "Traceback (most recent call last)"
+
+
+class StderrWatch:
+    """sys.stderr, keeping what is written through it: Blender prints the exceptions of engine callbacks
+    (view_update, view_draw) and handlers there; they never reach the timer, nor sys.last_exc."""
+
+    def __init__(self, stream):
+        self.stream, self.text = stream, ""
+
+    def write(self, text):
+        self.text = (self.text + text)[-20000:]
+        return self.stream.write(text)
+
+    def take(self):
+        text, self.text = self.text, ""
+        return text
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
+
+
+STDERR = sys.stderr = StderrWatch(sys.stderr)
 
 
 class UICheck:
@@ -89,12 +123,13 @@ class UICheck:
         self.log(f"check {name}: {'PASS' if passed else 'FAIL'} {json.dumps(values)}")
 
     def note_python_errors(self, where):
-        # Exceptions Blender prints (engine callbacks, handlers) leave sys.last_value behind.
-        error = getattr(sys, "last_exc", None) or getattr(sys, "last_value", None)
-        if error is not None:
-            self.errors.append(dict(where=where, error=f"{type(error).__name__}: {error}"))
-            self.log(f"python error seen at {where}: {self.errors[-1]['error']}")
-            sys.last_exc = sys.last_value = sys.last_type = sys.last_traceback = None
+        printed = STDERR.take()
+        if TRACEBACK in printed:
+            # The exception lines: what follows each traceback's unindented "File" block.
+            lines = [line for line in printed.splitlines() if line and not line.startswith(" ")
+                     and not line.startswith(TRACEBACK)]
+            self.errors.append(dict(where=where, count=printed.count(TRACEBACK), lines=lines[:6]))
+            self.log(f"python error seen at {where}: {lines[:6]}")
 
     def write_results(self):
         self.results["passed"] = bool(self.results["checks"]) and all(
@@ -115,7 +150,7 @@ class UICheck:
         self.check("python_errors", not self.errors, errors=self.errors)
 
     def open_scene(self):
-        self.note_python_errors("start")   # e.g. the extension failing to register
+        self.note_python_errors("start")
         if os.path.abspath(bpy.data.filepath) != os.path.abspath(self.args.blend):
             with self.override():
                 bpy.ops.wm.open_mainfile(filepath=self.args.blend, load_ui=False)
@@ -177,6 +212,8 @@ class UICheck:
         area, region, space = self.view3d()
         with self.override(area=area, region=region):
             bpy.ops.view3d.zoom_camera_1_to_1()
+        if "RENDERED" not in space.shading.bl_rna.properties["type"].enum_items.keys():
+            raise RuntimeError(f"{self.args.engine} offers no Rendered shading (no view_draw?)")
         space.shading.type = "RENDERED"
         yield 0.5
         self.area, self.region, self.space = self.view3d()
@@ -186,6 +223,11 @@ class UICheck:
             region=[region.x, region.y, region.width, region.height],
             driver_window=self.driver_window())
         self.log(f"layout {self.results['layout']}")
+        x0, y0, x1, y1 = self.frame_rect()
+        if x0 - self.MARGIN < region.x or y0 - self.MARGIN < region.y or \
+                x1 + self.MARGIN > region.x + region.width or y1 + self.MARGIN > region.y + region.height:
+            raise RuntimeError(f"the camera frame {self.frame_float} does not fit the region at 1:1: "
+                               "a larger window (SCREEN) or a smaller --resolution")
 
     def driver_window(self):
         """The Blender window's X geometry as the driver found it (xdotool getwindowgeometry --shell)."""
@@ -282,17 +324,21 @@ class UICheck:
             if time.monotonic() - start > self.args.converge_timeout:
                 converged = False
                 break
-            yield 0.5
+            yield self.args.poll
             new = yield from self.capture(label)
             count += 1
             self.discard(last)
-            if new["frame"].shape != last["frame"].shape or (new["frame"] != last["frame"]).any():
+            changed = int((new["frame"] != last["frame"]).any(axis=2).sum())
+            if changed:
                 stable_since = time.monotonic()
+            self.log(f"{label}: {new['name']}: {changed} pixels changed")
             last = new
         seconds = round(time.monotonic() - start, 2)
+        last["converged"] = converged
         self.results["timings"][f"converge_{label}_s"] = seconds
         self.results.setdefault("captures", []).append(
-            dict(name=last["name"], label=label, rect=last["rect"], converged=converged, polls=count, seconds=seconds))
+            dict(name=last["name"], label=label, rect=last["rect"], converged=converged, polls=count,
+                 seconds=seconds))
         self.log(f"{label}: {last['name']} after {seconds} s ({count} captures, converged: {converged}), "
                  f"frame {last['rect']}")
         return last
@@ -319,9 +365,11 @@ class UICheck:
         stats = ui_compare.diff_stats(frame, reference)
         offset = ui_compare.best_offset(viewport["screen"], reference, self.MARGIN, self.MARGIN)
         passed = (stats["mean"] <= self.args.max_mean and stats["p99"] <= self.args.max_p99
-                  and (offset["dx"], offset["dy"]) == (0, 0))
-        self.check("viewport_vs_f12", passed, **stats, best_offset=offset, **values,
-                   viewport_mean_level=ui_compare.mean_level(frame), f12_mean_level=ui_compare.mean_level(reference))
+                  and (offset["dx"], offset["dy"]) == (0, 0) and viewport["converged"])
+        self.check("viewport_vs_f12", passed, **stats, best_offset=offset, converged=viewport["converged"],
+                   limits=[self.args.max_mean, self.args.max_p99], **values,
+                   viewport_mean_level=ui_compare.mean_level(frame),
+                   f12_mean_level=ui_compare.mean_level(reference))
         yield 0.1
 
     def move_check(self, before):
@@ -343,12 +391,13 @@ class UICheck:
         in_expected = ui_compare.fraction_inside(changed, sphere_boxes + shadow_boxes + other_boxes, margin)
         # The sphere must really have moved: changed pixels over a good part of where it was and is.
         sphere_area = ui_compare.box_mask(changed.shape, sphere_boxes).sum()
-        passed = in_expected >= 0.95 and count >= 0.25 * sphere_area
+        passed = in_expected >= 0.95 and count >= 0.25 * sphere_area and after["converged"]
         r = lambda box: [round(v, 1) for v in box]  # noqa: E731
         self.check("sphere_move", passed, changed_pixels=count, changed_bbox=ui_compare.bbox(changed),
-                   fraction_in_sphere_boxes=round(in_spheres, 4), fraction_in_expected=round(in_expected, 4),
+                   fraction_in_spheres=round(in_spheres, 4), fraction_in_expected=round(in_expected, 4),
                    sphere_boxes=[r(b) for b in sphere_boxes], shadow_boxes=[r(b) for b in shadow_boxes],
-                   other_boxes=[r(b) for b in other_boxes], object=obj.name, move_x=self.args.move_x)
+                   other_boxes=[r(b) for b in other_boxes], object=obj.name, move_x=self.args.move_x,
+                   converged=after["converged"])
         return after
 
     def toggle_check(self, moved):
@@ -363,8 +412,9 @@ class UICheck:
         level = ui_compare.mean_level(final["frame"])
         stats = ui_compare.diff_stats(final["frame"], moved["frame"])
         # Rendered again (not black, not the solid view): close to the capture before the toggles.
-        passed = level > 10.0 and stats["mean"] <= self.args.max_mean
-        self.check("toggle", passed, toggles=self.args.toggles, mean_level=level, vs_before_toggles=stats)
+        passed = level > 10.0 and stats["mean"] <= self.args.max_mean and final["converged"]
+        self.check("toggle", passed, toggles=self.args.toggles, mean_level=level, vs_before_toggles=stats,
+                   converged=final["converged"])
 
 
 def main():

@@ -15,7 +15,7 @@ import sys
 
 from tests.bench import report
 
-BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "cycles_sphereflake"]
+BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "cycles_sphereflake", "viewport"]
 
 
 def record_run(name: str) -> None:

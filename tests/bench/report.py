@@ -337,6 +337,43 @@ def flake_sweep() -> str:
 
 # ---- README headlines -------------------------------------------------------------------------------------------
 
+# ---- viewport ----------------------------------------------------------------------------------------------
+
+VIEWPORT_ROWS = [   # (result key, what was measured, its target in results["targets"])
+    ("whitted_edit", "Whitted scene: move a sphere → first complete frame, pixel size 2", "edit_ms"),
+    ("whitted_converge", "Whitted scene: move the camera → 16 samples, pixel size 1", "converge_s"),
+    ("flake_edit", "sphereflake + 1 sphere: move it → first complete frame, pixel size 2", "flake_edit_ms"),
+]
+
+
+def _viewport_ms(ms: float, target: str) -> str:
+    return f"{ms / 1000:.2f} s" if target.endswith("_s") else f"{ms:.0f} ms"
+
+
+def _viewport_rows() -> list[tuple[str, dict, str, str]]:
+    """(label, result row, wall time, target) per measurement."""
+    data = load("viewport")
+    return [(label, data[key], _viewport_ms(data[key]["wall_ms"], target),
+             _viewport_ms(data["targets"][target] * (1000.0 if target.endswith("_s") else 1.0), target))
+            for key, label, target in VIEWPORT_ROWS]
+
+
+def viewport() -> str:
+    data = load("viewport")
+    rows = [[label, "×".join(map(str, row["frame"])), wall, f"{row['cpu_ms'] / 1000:.2f} s", f"{row['slices']:.0f}",
+             f"{row['longest_slice_ms']:.0f} ms", goal] for label, row, wall, goal in _viewport_rows()]
+    caption = (measured("viewport") + f" Region {data['region'][0]}×{data['region'][1]}, camera view; medians of "
+               f"{data['whitted_edit']['runs']} runs. The sphereflake moves refit the BVH, with "
+               f"{data['flake_edit']['full_exports']} full exports.")
+    return block(caption, table(["Rendered mode", "frame", "wall", "CPU", "slices", "longest slice", "target"],
+                                rows))
+
+
+def readme_viewport() -> str:
+    rows = [[label, f"{wall} (target {goal})"] for label, _, wall, goal in _viewport_rows()]
+    return block(measured("viewport"), table(["Rendered mode, 960×540 camera view", "wall"], rows))
+
+
 def readme_accuracy() -> str:
     q, bound = load("fuzz")["quantiles_over_scenes"], load("fuzz")["bound"]
     at_1e6 = load("stability_intersection")["summary"]["1e6"]
@@ -393,7 +430,7 @@ TABLES = {
     "paths": paths, "stability-intersection": intersection, "stability-offsets": offsets, "fuzz": fuzz,
     "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
     "speed-budget": sva_budget, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
-    "readme-accuracy": readme_accuracy, "readme-speed": readme_speed, "readme-scaling": readme_scaling,
+    "viewport": viewport, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed, "readme-scaling": readme_scaling,
 }
 
 
