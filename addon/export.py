@@ -377,7 +377,8 @@ class SceneExporter:
             elif kind == "MESH":
                 first = len(self.matrices)
                 self.add_mesh(obj, name, matrix)
-                self.own_spheres.setdefault(name, []).extend(range(first, len(self.matrices)))
+                if len(self.matrices) > first:
+                    self.own_spheres.setdefault(name, []).extend(range(first, len(self.matrices)))
             else:
                 self.leave_out(name, kind.lower().replace("_", " "))
 

@@ -23,9 +23,9 @@ import numpy as np
 from . import export, pixels as blender_pixels, view as view_math
 from .tracer_link import tracer
 
-VIEWPORT_TILE = 128        # pixels per tile side: one GPU call per tile keeps each time slice short
+VIEWPORT_TILE = 32         # pixels per tile side: a tile's GPU call is a fraction of a view_draw slice
 KEEP_REFINING = 65536      # samples for Viewport Samples 0
-DRAW_BUDGET_MS = 25.0      # rendering per view_draw; the read-back and upload come on top
+DRAW_BUDGET_MS = 20.0      # rendering per view_draw; the frame's conversion and upload come on top
 FRAME_INTERVAL_MS = 100.0  # a pass's partial image is shown at most this often (each costs a copy)
 HALF_FLOAT_MAX = 65504.0   # Blender draws the frame from a half-float texture: larger values draw black
 
@@ -93,6 +93,12 @@ def release_pending() -> None:
         _pending_release.pop().close()
 
 
+def same_placement(a: export.SceneContent, b: export.SceneContent) -> bool:
+    """Whether two exports of the same objects place their spheres and lights alike."""
+    return (np.array_equal(a.spheres.centers, b.spheres.centers) and np.array_equal(a.spheres.radii, b.spheres.radii)
+            and pickle.dumps(a.lights) == pickle.dumps(b.lights))
+
+
 class ViewportFrame(NamedTuple):
     pixels: np.ndarray        # (height, width, 4) float32, premultiplied, bottom row first, finite
     origin: tuple[int, int]   # the frame region's bottom-left corner in the view region's pixels
@@ -126,14 +132,19 @@ class ViewportRender:
         """Bring the exported scene up to date with ``depsgraph`` (from ``view_update``)."""
         full, moved = needed_export(depsgraph.updates) if self.exporter is not None else (True, set())
         names = frozenset(obj.name for obj in depsgraph.objects)
+        unexplained = not full and not moved and self.content is not None
+        if unexplained:
+            # A selection, or an edit whose update flags another evaluation took (F12 started just after
+            # it): look at every object seen as itself, and go on only if something moved.
+            moved = set(self.exporter.own_spheres) | set(self.exporter.own_light)
         if full or names != self.object_names or (moved and not self.exporter.move(depsgraph, moved)):
             self.exporter = export.SceneExporter()
             self.exporter.collect(depsgraph)
             self.exports += 1
-        elif not moved and self.content is not None:
-            return   # a selection: nothing the tracer models changed
-        self.object_names = names
-        self.content = self.exporter.content(depsgraph.scene)
+        content = self.exporter.content(depsgraph.scene)
+        if unexplained and names == self.object_names and same_placement(content, self.content):
+            return
+        self.object_names, self.content = names, content
         self._content_version += 1
 
     # ---- view_draw --------------------------------------------------------------------------------

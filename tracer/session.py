@@ -58,6 +58,7 @@ class RenderSession:
         self._uniforms = None    # _uniform_inputs of the last update
         self._pending: list[Region] = []   # tiles of the pass in progress still to render
         self._batch = self._next_batch = 1     # samples of the pass in progress, and of the next one
+        self._dearest_ms = 0.0                 # the pass's dearest tile so far, per sample
         self._spec = self._compiled = self._scene = self._settings = None
 
     def __enter__(self) -> "RenderSession":
@@ -111,6 +112,7 @@ class RenderSession:
             self.samples = self.rays = 0
             self._pending = []
             self._batch = self._next_batch = 1
+            self._dearest_ms = 0.0
             self._uniforms = uniforms
         self._scene, self._settings = scene, settings
         self.uploads.update(sent)
@@ -164,7 +166,7 @@ class RenderSession:
         """Render tiles of passes over the region until ``budget_ms`` is spent (at least one tile) or
         ``settings.spp`` samples are reached; a pass left unfinished goes on at the next call, so no
         call runs much past its budget. Each pass adds a batch of samples sized so that one tile's GPU
-        call takes about a quarter of the budget. Returns the number of tiles rendered."""
+        call takes at most half the budget. Returns the number of tiles rendered."""
         settings, frame = self._settings, self._frame
         start = time.perf_counter()
         rendered = 0
@@ -197,11 +199,17 @@ class RenderSession:
         return RenderResult(image=self.image.copy(), stats={"samples": self.samples, "rays": self.rays})
 
     def _learn_cost(self, tile: Region, elapsed_ms: float, budget_ms: float) -> None:
-        """Size the next pass's batch from what this tile cost per sample and pixel."""
+        """Size the next pass's batch from the dearest tile of this one so that its GPU calls take at
+        most half the budget (a slice may run one call past it). A call pays a fixed cost per pixel besides its samples (on llvmpipe about one sample's:
+        a 1-sample pass costs twice a sample in a batch of 16), so batch b costs about (b + 1) samples."""
         pixels = tile[2] * tile[3]
-        per_sample_ms = elapsed_ms / self._batch * max(self._frame.tile_pixels / pixels, 1.0)
-        fits = int(budget_ms / 4.0 / max(per_sample_ms, 1e-6))
+        per_sample_ms = elapsed_ms / (self._batch + 1) * max(self._frame.tile_pixels / pixels, 1.0)
+        self._dearest_ms = max(self._dearest_ms, per_sample_ms)
+        if self._pending:
+            return
+        fits = int(budget_ms / 2.0 / max(self._dearest_ms, 1e-6)) - 1
         self._next_batch = max(1, min(fits, 2 * self._batch, MAX_BATCH))
+        self._dearest_ms = 0.0
 
     def render(self, progress: ProgressCallback | None = None,
                should_cancel: Callable[[], bool] | None = None) -> RenderResult:

@@ -220,6 +220,7 @@ def test_moving_a_sphere_in_the_sphereflake_refits_without_exporting_again():
         render.sync(bpy.context.evaluated_depsgraph_get())
         render.update(scene, camera_view(scene), scene.camera)
         exports = render.exports
+        assert recorder.edit(lambda: extra.select_set(not extra.select_get())) == set()
         sent = recorder.edit(lambda: setattr(extra, "location", (0.1, 0.0, 3.0)))
         assert sent <= {"spheres", "BVH nodes"} and "spheres" in sent
         assert render.exports == exports

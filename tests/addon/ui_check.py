@@ -146,6 +146,7 @@ class UICheck:
         yield from self.f12_check(first)
         moved = yield from self.move_check(first)
         yield from self.toggle_check(moved)
+        yield from self.robustness_check(first)
         self.note_python_errors("end")
         self.check("python_errors", not self.errors, errors=self.errors)
 
@@ -415,6 +416,101 @@ class UICheck:
         passed = level > 10.0 and stats["mean"] <= self.args.max_mean and final["converged"]
         self.check("toggle", passed, toggles=self.args.toggles, mean_level=level, vs_before_toggles=stats,
                    converged=final["converged"])
+
+    def robustness_check(self, first):
+        """While the view refines: F12 as a job (its own thread and GL context), undo, a change of engine
+        and back, the view closed (its area made an Image Editor) and reopened. After each, the view
+        converges to the image it showed before (the sphere back where it started) or at least renders;
+        and no render session is left holding GPU objects but the open view's."""
+        obj = self.scene.objects[self.args.move_object]
+        results, start = {}, time.monotonic()
+        bpy.context.preferences.view.render_display_type = "NONE"   # F12 keeps the window as it is
+        obj.location.x -= self.args.move_x                          # back: the view starts refining
+        with self.override(area=self.area, region=self.region):
+            bpy.ops.render.render("INVOKE_DEFAULT")
+        job_seen, job_start = bpy.app.is_job_running("RENDER"), time.monotonic()
+        while bpy.app.is_job_running("RENDER"):
+            yield 0.2
+        job_s = round(time.monotonic() - job_start, 2)
+        results["f12_job"] = yield from self.same_as(first, "after_f12_job")
+        results["f12_job"].update(job_seen=job_seen, job_s=job_s)
+        results["f12_job"]["passed"] &= job_seen
+        with self.override(area=self.area, region=self.region):
+            bpy.ops.ed.undo_push(message="before the move")
+            obj.location.x += self.args.move_x
+            bpy.ops.ed.undo_push(message="moved")
+            bpy.ops.ed.undo()
+        self.scene = self.window.scene      # undo replaced the scene's data
+        results["undo"] = yield from self.same_as(first, "after_undo")
+        engine = self.scene.render.engine
+        self.scene.render.engine = "BLENDER_WORKBENCH"
+        yield 1.0
+        self.scene.render.engine = engine
+        results["engine_switch"] = yield from self.same_as(first, "after_engine_switch")
+        self.area.type = "IMAGE_EDITOR"     # closes the 3D view's render while it may still refine
+        yield 1.0
+        self.area.type = "VIEW_3D"
+        self.area, self.region, self.space = self.view3d()
+        results["view_reopened"] = yield from self.same_as(first, "after_reopen")
+        results["material_preview"] = yield from self.material_preview()
+        results["live_sessions"] = live_render_sessions()
+        self.results["timings"]["robustness_s"] = round(time.monotonic() - start, 2)
+        passed = all(r["passed"] for k, r in results.items() if k != "live_sessions") \
+            and (results["live_sessions"] or 0) <= 1
+        self.check("robustness", passed, **results)
+
+    def material_preview(self):
+        """The material tab of the red sphere shows its preview icon (in the slot list), rendered by the
+        engine (bl_use_preview): the 3D view's area becomes a Properties editor for a while; the icon is
+        red inside."""
+        obj = self.scene.objects[self.args.move_object]
+        bpy.context.view_layer.objects.active = obj
+        material = obj.active_material
+        self.area.type = "PROPERTIES"
+        yield 0.5   # its tabs exist once it has been drawn
+        self.area.spaces.active.context = "MATERIAL"
+        preview = material.preview_ensure()
+        pixels, start = [], time.monotonic()
+        while time.monotonic() - start < 30.0:
+            yield 0.5
+            width, height = preview.icon_size
+            pixels = list(preview.icon_pixels_float) if width else []
+            if any(pixels):
+                break
+        yield 1.0
+        self.capture_screen("material_tab")
+        yield 0.5
+        self.area.type = "VIEW_3D"
+        self.area, self.region, self.space = self.view3d()
+        width, height = preview.icon_size
+        pixels = list(preview.icon_pixels_float) if width else pixels
+        if not any(pixels):
+            return dict(passed=False, icon_size=[width, height])
+        reds = [pixels[i:i + 4] for i in range(0, len(pixels), 4)]
+        red_share = sum(1 for r, g, b, a in reds if r > 2 * max(g, b) and r > 0.05) / len(reds)
+        return dict(passed=red_share > 0.1, icon_size=[width, height], red_share=round(red_share, 3))
+
+    def capture_screen(self, label):
+        """The whole window to OUTDIR/capture_LABEL.png (the driver answers any capture request)."""
+        with open(self.path(f"capture_{label}.request"), "w") as f:
+            f.write(f"0 0 {self.window.width} {self.window.height} 0\n")
+
+    def same_as(self, expected, label):
+        final = yield from self.converged_capture(label)
+        stats = ui_compare.diff_stats(final["frame"], expected["frame"])
+        self.note_python_errors(label)
+        return dict(stats, passed=bool(final["converged"] and stats["mean"] <= self.args.max_mean))
+
+
+def live_render_sessions():
+    """Whitted GL's render sessions still holding GPU textures (None for another engine)."""
+    import gc
+    classes = [module.RenderSession for name, module in sys.modules.items()
+               if name.endswith("tracer.session") and hasattr(module, "RenderSession")]
+    if not classes:
+        return None
+    gc.collect()
+    return sum(1 for obj in gc.get_objects() if isinstance(obj, tuple(classes)) and obj._textures)
 
 
 def main():
