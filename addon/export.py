@@ -365,7 +365,8 @@ class SceneExporter:
             if kind == "LIGHT":
                 light = convert_light(obj.data, matrix, name, self.warnings)
                 if light is not None:
-                    self.own_light[name] = len(self.lights)
+                    if not instance.is_instance:
+                        self.own_light[name] = len(self.lights)
                     self.lights.append(light)
             elif kind == "META":
                 family = name.split(".")[0]  # a family of metaballs is evaluated through its base object
@@ -377,7 +378,7 @@ class SceneExporter:
             elif kind == "MESH":
                 first = len(self.matrices)
                 self.add_mesh(obj, name, matrix)
-                if len(self.matrices) > first:
+                if len(self.matrices) > first and not instance.is_instance:
                     self.own_spheres.setdefault(name, []).extend(range(first, len(self.matrices)))
             else:
                 self.leave_out(name, kind.lower().replace("_", " "))
