@@ -147,6 +147,11 @@ class RenderSession:
     # ---- rendering --------------------------------------------------------------------------------
 
     @property
+    def scene(self) -> Scene | None:
+        """The scene of the last update."""
+        return self._scene
+
+    @property
     def settings(self) -> RenderSettings | None:
         """The settings of the last update."""
         return self._settings

@@ -364,7 +364,9 @@ def viewport() -> str:
              f"{row['longest_slice_ms']:.0f} ms", goal] for label, row, wall, goal in _viewport_rows()]
     caption = (measured("viewport") + f" Region {data['region'][0]}×{data['region'][1]}, camera view; medians of "
                f"{data['whitted_edit']['runs']} runs. The sphereflake moves refit the BVH, with "
-               f"{data['flake_edit']['full_exports']} full exports.")
+               f"{data['flake_edit']['full_exports']} full exports. The 16 samples rendered as F12 renders them "
+               f"take {data['whitted_converge']['one_shot_wall_ms'] / 1000:.2f} s wall, "
+               f"{data['whitted_converge']['one_shot_cpu_ms'] / 1000:.2f} s CPU.")
     return block(caption, table(["Rendered mode", "frame", "wall", "CPU", "slices", "longest slice", "target"],
                                 rows))
 
@@ -417,20 +419,11 @@ def readme_speed() -> str:
                  table(["speed", "tracer", "faster than Cycles at equal error"], rows))
 
 
-def readme_scaling() -> str:
-    data = load("scaling")
-    rows = [[cells[i] for i in (0, 1, 2, 4, 5)] for cells in map(_flake_row, data["sphereflake"])]
-    caption = (measured("scaling") + f" {data['image']}; level 6 takes "
-               f"{times(data['summary']['level6_over_level4_cpu_per_frame'])} level 4's time.")
-    return block(caption, table(["sphereflake", "spheres", "BVH CPU s", "brute force CPU s",
-                                 "BVH speed-up per ray"], rows))
-
-
 TABLES = {
     "paths": paths, "stability-intersection": intersection, "stability-offsets": offsets, "fuzz": fuzz,
     "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
     "speed-budget": sva_budget, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
-    "viewport": viewport, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed, "readme-scaling": readme_scaling,
+    "viewport": viewport, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,
 }
 
 

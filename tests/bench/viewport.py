@@ -12,6 +12,8 @@ real-UI check of make test-blender covers it.
   spheres: the move must refit the BVH, not export the scene again: ``exports`` counts full exports).
 * 16 samples: after a camera move, the time until the view converges at Viewport Samples 16, pixel size 1.
 * slice: the longest single ``advance`` (one view_draw's tracing, read-back and conversion).
+* one shot: the converged frame's samples rendered as F12 renders them (all samples in one pass per
+  128-px tile), interleaved with the 16-sample runs: the floor for the viewport's time to converge.
 
 Each figure is the median of RUNS runs (wall and this process's CPU time). Writes results/viewport.json
 and prints a table; asserts nothing.
@@ -106,13 +108,26 @@ def converge_after_camera_moves(scene) -> dict:
     camera = scene.camera
     try:
         viewport.draw_until(view, lambda session: session.converged)
-        runs = []
+        runs, one_shot = [], []
         for run in range(RUNS):
             viewport.edit(lambda: setattr(camera, "location", camera.location + type(camera.location)((0.01, 0, 0))))
             runs.append(viewport.draw_until(camera_view(scene, 1), lambda session: session.converged))
-        return {**summary(runs), "samples": viewport.render.session.samples, "frame": list(REGION)}
+            one_shot.append(one_shot_render(viewport.render.session))
+        return {**summary(runs), "samples": viewport.render.session.samples, "frame": list(REGION),
+                "one_shot_wall_ms": statistics.median(r["wall_ms"] for r in one_shot),
+                "one_shot_cpu_ms": statistics.median(r["cpu_ms"] for r in one_shot)}
     finally:
         viewport.close()
+
+
+def one_shot_render(session) -> dict:
+    """The same frame rendered as F12 renders it (one pass of all samples per 128-px tile), interleaved
+    with the viewport's runs: the floor for the viewport's time to converge."""
+    from tracer import with_settings
+    settings = with_settings(session.settings, tile_size=128)
+    wall, cpu = time.perf_counter(), time.process_time()
+    session.renderer.render(session.scene, settings)
+    return {"wall_ms": (time.perf_counter() - wall) * 1000.0, "cpu_ms": (time.process_time() - cpu) * 1000.0}
 
 
 def summary(runs: list[dict]) -> dict:
@@ -148,7 +163,9 @@ def main() -> None:
     for name, row, target in rows:
         print(f"{name:62} {row['wall_ms']:9.1f} {row['cpu_ms']:9.1f} {row['slices']:6.0f} "
               f"{row['longest_slice_ms']:8.1f}  {TARGETS[target]:g}{' s' if target.endswith('_s') else ' ms'}")
-    print(f"sphereflake move: {results['flake_edit']['full_exports']} full exports")
+    print(f"sphereflake move: {results['flake_edit']['full_exports']} full exports; the same 16 samples in one "
+          f"pass per tile (as F12): {results['whitted_converge']['one_shot_wall_ms']:.0f} ms wall, "
+          f"{results['whitted_converge']['one_shot_cpu_ms']:.0f} ms CPU")
 
 
 if __name__ == "__main__":
