@@ -132,7 +132,8 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         try:
             if self.viewport is None:
                 self.viewport = viewport.ViewportRender()
-            self.viewport.sync(depsgraph)
+            if self.viewport.sync(depsgraph):
+                self.tag_redraw()   # Blender does not always redraw after view_update (after an F12 job)
         except ReferenceError:   # the engine or its view went away meanwhile
             return
         except Exception as error:

@@ -128,8 +128,9 @@ class ViewportRender:
 
     # ---- view_update ------------------------------------------------------------------------------
 
-    def sync(self, depsgraph) -> None:
-        """Bring the exported scene up to date with ``depsgraph`` (from ``view_update``)."""
+    def sync(self, depsgraph) -> bool:
+        """Bring the exported scene up to date with ``depsgraph`` (from ``view_update``); whether
+        anything the tracer models changed."""
         full, moved = needed_export(depsgraph.updates) if self.exporter is not None else (True, set())
         names = frozenset(obj.name for obj in depsgraph.objects)
         unexplained = not full and not moved and self.content is not None
@@ -143,9 +144,10 @@ class ViewportRender:
             self.exports += 1
         content = self.exporter.content(depsgraph.scene)
         if unexplained and names == self.object_names and same_placement(content, self.content):
-            return
+            return False
         self.object_names, self.content = names, content
         self._content_version += 1
+        return True
 
     # ---- view_draw --------------------------------------------------------------------------------
 
