@@ -1,49 +1,46 @@
-"""Panels: the engine's own Render Properties panel, and Blender's standard panels that apply
-(output, dimensions, camera, light, material, world, colour management) opened to the engine through
-their ``COMPAT_ENGINES``, as Cycles and BlendLuxCore do."""
+"""Panels: only what the engine honours. Blender's generic panels (those it opens to every render engine
+through 'BLENDER_RENDER') that apply are opened to this engine, as Cycles' add-on does, less an exclude
+list; the engine draws its own small panels for what only Cycles' or EEVEE's panels show (light, camera
+depth of field, material and world surface, preview, film). Cycles' classes are never touched: all its
+panels share one COMPAT_ENGINES set, so adding the engine to one of them would show all of them.
+"""
 
 import bpy
 
 ENGINE = "WHITTED_GL"
 
-# Generic panels (those Blender opens to every render engine, 'BLENDER_RENDER') that do not apply.
+# Generic panels that do not apply: light probes (not modelled), stereoscopy (one view is rendered), the
+# generic light panel (the engine's own shows what it models), and Freestyle's (EXCLUDED_WORDS: no lines
+# are drawn over this engine's renders).
+EXCLUDED_WORDS = ("freestyle",)
 EXCLUDED = {
-    "DATA_PT_light",               # Cycles' light panel below shows what is modelled (and more)
-    "DATA_PT_lightprobe", "DATA_PT_lightprobe_display", "DATA_PT_lightprobe_visibility",
-    "DATA_PT_context_lightprobe", "DATA_PT_lightprobe_parallax", "EEVEE_MATERIAL_PT_viewport_settings",
-}
-# Cycles panels that show exactly the node-based data this engine reads.
-CYCLES_PANELS = {
-    "CYCLES_LIGHT_PT_light", "CYCLES_LIGHT_PT_beam_shape", "CYCLES_PT_context_material",
-    "CYCLES_MATERIAL_PT_surface", "CYCLES_WORLD_PT_surface", "CYCLES_CAMERA_PT_dof",
-    "CYCLES_CAMERA_PT_dof_aperture", "CYCLES_RENDER_PT_film", "CYCLES_RENDER_PT_film_pixel_filter",
-    "CYCLES_RENDER_PT_film_transparency", "NODE_CYCLES_LIGHT_PT_light", "NODE_CYCLES_LIGHT_PT_beam_shape",
+    "DATA_PT_light", "NODE_DATA_PT_light", "DATA_PT_lightprobe", "DATA_PT_lightprobe_display",
+    "DATA_PT_lightprobe_visibility", "DATA_PT_context_lightprobe", "DATA_PT_lightprobe_parallax",
+    "RENDER_PT_stereoscopy", "DATA_PT_camera_stereoscopy", "RENDER_PT_output_views",
+    "DATA_PT_distance",            # a light's custom clipping distance (EEVEE's)
 }
 
 
-def compatible_panels():
-    panels = []
-    for panel in bpy.types.Panel.__subclasses__():
-        engines = getattr(panel, "COMPAT_ENGINES", None)
-        if not isinstance(engines, set):
-            continue
-        name = panel.__name__
-        if ("BLENDER_RENDER" in engines and name not in EXCLUDED) or name in CYCLES_PANELS:
-            panels.append(panel)
-    return panels
+def generic_panels() -> list:
+    """Blender's panels for every render engine, less EXCLUDED."""
+    return [panel for panel in bpy.types.Panel.__subclasses__()
+            if "BLENDER_RENDER" in getattr(panel, "COMPAT_ENGINES", ()) and panel.__name__ not in EXCLUDED
+            and not any(word in panel.__name__.lower() for word in EXCLUDED_WORDS)]
 
 
-class WHITTED_GL_PT_settings(bpy.types.Panel):
-    bl_idname = "WHITTED_GL_PT_settings"
-    bl_label = "Whitted GL"
+class EnginePanel:
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
-    bl_context = "render"
     COMPAT_ENGINES = {ENGINE}
 
     @classmethod
     def poll(cls, context):
         return context.engine in cls.COMPAT_ENGINES
+
+
+class WHITTED_GL_PT_settings(EnginePanel, bpy.types.Panel):
+    bl_label = "Whitted GL"
+    bl_context = "render"
 
     def draw(self, context):
         layout = self.layout
@@ -52,33 +49,180 @@ class WHITTED_GL_PT_settings(bpy.types.Panel):
         props = context.scene.whitted_gl
         column = layout.column()
         column.prop(props, "samples")
-        column.prop(props, "viewport_samples")
-        column.prop(props, "adaptive_samples")
+        column.prop(props, "viewport_samples", text="Viewport")
+        column.prop(props, "adaptive_samples", text="Adaptive")
         row = column.row()
         row.active = props.adaptive_samples > 0
-        row.prop(props, "adaptive_threshold")
+        row.prop(props, "adaptive_threshold", text="Threshold")
+        column.separator()
         column.prop(props, "max_depth")
         column.prop(props, "min_contribution")
         column.prop(props, "shadow_samples")
         column.prop(props, "specular_model")
-        column.prop(props, "pixel_filter")
-        column.prop(context.scene.render, "filter_size", text="Filter Width")
         column.prop(props, "tile_size")
 
 
-_added: list = []
+class WHITTED_GL_PT_film(EnginePanel, bpy.types.Panel):
+    bl_label = "Film"
+    bl_context = "render"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        column = layout.column()
+        column.prop(context.scene.whitted_gl, "pixel_filter", text="Filter")
+        column.prop(context.scene.render, "filter_size", text="Width")
+        column.prop(context.scene.render, "film_transparent", text="Transparent")
+
+
+class WHITTED_GL_LIGHT_PT_light(EnginePanel, bpy.types.Panel):
+    bl_label = "Light"
+    bl_context = "data"
+
+    @classmethod
+    def poll(cls, context):
+        return context.light is not None and super().poll(context)
+
+    def draw(self, context):
+        light = context.light
+        layout = self.layout
+        layout.row().prop(light, "type", expand=True)
+        layout.use_property_split = True
+        column = layout.column()
+        column.prop(light, "color")
+        column.prop(light, "energy")
+        if light.type in {"POINT", "SPOT"}:
+            column.prop(light, "shadow_soft_size", text="Radius")
+        elif light.type == "SUN":
+            column.prop(light, "angle")
+        elif light.type == "AREA":
+            column.prop(light, "shape")
+            sub = column.column(align=True)
+            if light.shape in {"SQUARE", "DISK"}:
+                sub.prop(light, "size")
+            else:
+                sub.prop(light, "size", text="Size X")
+                sub.prop(light, "size_y", text="Y")
+        if light.type == "SPOT":
+            column.separator()
+            column.prop(light, "spot_size", text="Spot Size")
+            column.prop(light, "spot_blend", text="Blend")
+
+
+class WHITTED_GL_CAMERA_PT_dof(EnginePanel, bpy.types.Panel):
+    bl_label = "Depth of Field"
+    bl_context = "data"
+
+    @classmethod
+    def poll(cls, context):
+        return context.camera is not None and super().poll(context)
+
+    def draw_header(self, context):
+        self.layout.prop(context.camera.dof, "use_dof", text="")
+
+    def draw(self, context):
+        dof = context.camera.dof
+        layout = self.layout
+        layout.use_property_split = True
+        layout.active = dof.use_dof
+        column = layout.column()
+        column.prop(dof, "focus_object", text="Focus on Object")
+        sub = column.column()
+        sub.active = dof.focus_object is None
+        sub.prop(dof, "focus_distance", text="Distance")
+        column.prop(dof, "aperture_fstop", text="F-Stop")
+
+
+def draw_surface(layout, owner, output_type: str) -> None:
+    """The node tree's output Surface input as Blender's node view (the Properties editor's usual look)."""
+    tree = owner.node_tree
+    output = tree.get_output_node("ALL") if tree is not None else None
+    if output is None or output.bl_idname != output_type:
+        layout.label(text="No output node")
+        return
+    layout.template_node_view(tree, output, output.inputs["Surface"])
+
+
+class WHITTED_GL_MATERIAL_PT_context(EnginePanel, bpy.types.Panel):
+    bl_label = ""
+    bl_context = "material"
+    bl_options = {"HIDE_HEADER"}
+
+    @classmethod
+    def poll(cls, context):
+        return (context.material or context.object) and super().poll(context)
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.object
+        if obj is not None:
+            row = layout.row()
+            row.template_list("MATERIAL_UL_matslots", "", obj, "material_slots", obj, "active_material_index",
+                              rows=3)
+            column = row.column(align=True)
+            column.operator("object.material_slot_add", icon="ADD", text="")
+            column.operator("object.material_slot_remove", icon="REMOVE", text="")
+            layout.template_ID(obj, "active_material", new="material.new")
+        elif context.material is not None:
+            layout.template_ID(context.space_data, "pin_id")
+
+
+class WHITTED_GL_MATERIAL_PT_preview(EnginePanel, bpy.types.Panel):
+    bl_label = "Preview"
+    bl_context = "material"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.material is not None and super().poll(context)
+
+    def draw(self, context):
+        self.layout.template_preview(context.material)
+
+
+class WHITTED_GL_MATERIAL_PT_surface(EnginePanel, bpy.types.Panel):
+    bl_label = "Surface"
+    bl_context = "material"
+
+    @classmethod
+    def poll(cls, context):
+        return context.material is not None and super().poll(context)
+
+    def draw(self, context):
+        draw_surface(self.layout, context.material, "ShaderNodeOutputMaterial")
+
+
+class WHITTED_GL_WORLD_PT_surface(EnginePanel, bpy.types.Panel):
+    bl_label = "Surface"
+    bl_context = "world"
+
+    @classmethod
+    def poll(cls, context):
+        return context.world is not None and super().poll(context)
+
+    def draw(self, context):
+        draw_surface(self.layout, context.world, "ShaderNodeOutputWorld")
+
+
+ENGINE_PANELS = (WHITTED_GL_PT_settings, WHITTED_GL_PT_film, WHITTED_GL_LIGHT_PT_light, WHITTED_GL_CAMERA_PT_dof,
+                 WHITTED_GL_MATERIAL_PT_context, WHITTED_GL_MATERIAL_PT_preview, WHITTED_GL_MATERIAL_PT_surface,
+                 WHITTED_GL_WORLD_PT_surface)
+_opened: list = []
 
 
 def register():
-    bpy.utils.register_class(WHITTED_GL_PT_settings)
-    for panel in compatible_panels():
+    for panel in ENGINE_PANELS:
+        bpy.utils.register_class(panel)
+    for panel in generic_panels():
         if ENGINE not in panel.COMPAT_ENGINES:
             panel.COMPAT_ENGINES.add(ENGINE)
-            _added.append(panel)
+            _opened.append(panel)
 
 
 def unregister():
-    for panel in _added:
+    for panel in _opened:
         panel.COMPAT_ENGINES.discard(ENGINE)
-    _added.clear()
-    bpy.utils.unregister_class(WHITTED_GL_PT_settings)
+    _opened.clear()
+    for panel in reversed(ENGINE_PANELS):
+        bpy.utils.unregister_class(panel)
