@@ -18,7 +18,7 @@ import numpy as np
 
 import bpy
 
-from . import export, pixels, viewport
+from . import export, pixels, report, viewport
 from .tracer_link import tracer
 
 
@@ -71,8 +71,10 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
         for warning in exported.warnings:
             warn(warning)
     if len(exported.scene.spheres) == 0:
-        raise RenderFailed("nothing to render: no spheres in the scene"
-                           + (f" ({len(exported.left_out)} object(s) left out)" if exported.left_out else ""))
+        left_out = (f" ({report.counted(len(exported.left_out), 'object')} left out: {exported.left_out_summary})"
+                    if exported.left_out else "")
+        raise RenderFailed("nothing to render: no spheres in the scene; add a UV sphere, an Ico sphere or a "
+                           "metaball" + left_out)
     on_tile = None if progress is None else _tiles_for_blender(progress, exported,
                                                                 bool(scene.render.film_transparent))
     try:
@@ -87,6 +89,32 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
     stats["cancelled"] = result.cancelled
     stats["warnings"] = len(exported.warnings)
     return exported, stats
+
+
+class ReportedWarnings:
+    """The warnings reported in the render under way. Blender makes a new engine for each frame of an
+    animation, so the record lives in the module: an animation reports each warning on the first frame
+    that has it; a still render, or an animation started again from its first frame, reports afresh."""
+
+    def __init__(self):
+        self.last_animation_frame: tuple[str, int] | None = None    # (scene, frame)
+        self.messages: set[str] = set()
+
+    def start(self, scene, is_animation: bool) -> None:
+        frame = scene.frame_current
+        continuing = (is_animation and self.last_animation_frame is not None and frame != scene.frame_start
+                      and self.last_animation_frame[0] == scene.name_full and self.last_animation_frame[1] < frame)
+        if not continuing:
+            self.messages = set()
+        self.last_animation_frame = (scene.name_full, frame) if is_animation else None
+
+    def is_new(self, message: str) -> bool:
+        new = message not in self.messages
+        self.messages.add(message)
+        return new
+
+
+_reported_warnings = ReportedWarnings()
 
 
 class WhittedGLRenderEngine(bpy.types.RenderEngine):
@@ -111,6 +139,8 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         self.update_stats("", "Whitted GL | exporting")
         camera = self.camera_override
         layer = depsgraph.view_layer.name
+        if not self.is_preview:
+            _reported_warnings.start(depsgraph.scene, self.is_animation)
         try:
             exported, stats = render_scene(depsgraph, camera.evaluated_get(depsgraph) if camera else None,
                                            progress=lambda tile: self.write_tile(tile, layer),
@@ -197,6 +227,8 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         return self.test_break()
 
     def warn(self, message: str) -> None:
+        if not _reported_warnings.is_new(message):   # reported on an earlier frame of this animation
+            return
         print(f"Whitted GL: warning: {message}")
         self.report({"WARNING"}, f"Whitted GL: {message}")
 
@@ -208,12 +240,26 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         self.update_stats("", f"Error: {message}")
 
     def finished(self, exported: export.Export, stats: dict) -> None:
-        """The render completed or was cancelled: say so in the status line."""
-        if stats["cancelled"]:
-            self.update_stats("", "Whitted GL | cancelled")
-            return
-        self.update_stats("", f"Whitted GL | {stats['render_ms'] / 1000:.2f} s, "
-                              f"{len(exported.scene.spheres)} spheres, {len(exported.scene.lights)} lights")
+        """The render completed or was cancelled: say what happened in the status line."""
+        self.update_stats("", status_line(exported, stats))
+
+
+def status_line(exported: export.Export, stats: dict) -> str:
+    """What a finished render did, for its status line: 'Whitted GL | 0.46 s | 6 spheres, 2 lights |
+    1 object left out (see Info)', or 'Whitted GL | cancelled after 0.21 s'."""
+    seconds = f"{(stats['export_ms'] + stats['compile_ms'] + stats['render_ms']) / 1000:.2f} s"
+    if stats["cancelled"]:
+        return f"Whitted GL | cancelled after {seconds}"
+    scene = exported.scene
+    parts = ["Whitted GL", seconds,
+             f"{report.counted(len(scene.spheres), 'sphere')}, {report.counted(len(scene.lights), 'light')}"]
+    notes = [f"{report.counted(len(exported.left_out), 'object')} left out"] if exported.left_out else []
+    other_warnings = len(exported.warnings) - bool(exported.left_out)    # the left-out line is one of them
+    if other_warnings:
+        notes.append(report.counted(other_warnings, "warning"))
+    if notes:
+        parts.append(", ".join(notes) + " (see Info)")
+    return " | ".join(parts)
 
 
 @contextmanager

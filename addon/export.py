@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import materials as material_mapping
+from . import materials as material_mapping, unmodelled
+from .report import left_out_message, left_out_summary, one_line_per_kind
 from .tracer_link import tracer
 
 SPHERE_TOLERANCE = 1e-3      # relative spread of vertex distances from the centre that still is a sphere
@@ -28,8 +29,9 @@ IGNORED_TYPES = {"CAMERA", "EMPTY", "LIGHT_PROBE", "SPEAKER", "ARMATURE", "LATTI
 class Export:
     scene: "tracer.Scene"
     settings: "tracer.RenderSettings"
-    warnings: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)      # one line per kind (one_line_per_kind)
     left_out: list = field(default_factory=list)      # "Name (reason)", each object once
+    left_out_summary: str = ""                        # the same grouped by reason, a few names each
 
 
 # ---- spheres --------------------------------------------------------------------------------------
@@ -57,15 +59,15 @@ def mesh_sphere(mesh):
 
 
 def uniform_scales(matrices: np.ndarray) -> np.ndarray:
-    """The uniform scale of each (N, 4, 4) matrix's linear part; NaN where it is not rotation x uniform
-    scale. One numpy pass for all of a scene's instances, since numpy's overhead per call is large next
-    to the work for one instance."""
+    """The uniform scale of each (N, 4, 4) matrix's linear part (0 for a zero matrix); NaN where it is not
+    rotation x uniform scale. One numpy pass for all of a scene's instances, since numpy's overhead per call
+    is large next to the work for one instance."""
     linear = matrices[:, :3, :3]
     gram = np.einsum("nji,njk->nik", linear, linear)
     scale2 = np.trace(gram, axis1=1, axis2=2) / 3.0
     deviation = np.abs(gram - scale2[:, None, None] * np.eye(3)).max(axis=(1, 2))
-    uniform = (scale2 > 0) & (deviation <= 2 * SCALE_TOLERANCE * scale2)
-    return np.where(uniform, np.sqrt(np.maximum(scale2, 0.0)), np.nan)
+    uniform = deviation <= 2 * SCALE_TOLERANCE * scale2
+    return np.where(uniform, np.sqrt(scale2), np.nan)
 
 
 def _matrix(m) -> np.ndarray:
@@ -106,10 +108,36 @@ def light_power(light) -> float:
     return float(light.energy) * 2.0 ** float(getattr(light, "exposure", 0.0))
 
 
+def light_left_out(light, matrix: np.ndarray, name: str) -> str | None:
+    """Why the Blender light ``light`` under ``matrix`` is left out, as a warning in Blender's terms, or
+    None. Cycles renders no light from a spot or area light with a zero scale or size, nor from a sun
+    with a zero Z scale; a negative power (a negative light in Cycles) the tracer's model does not take."""
+    if light.energy < 0:
+        quantity, unit = ("strength", "W/m²") if light.type == "SUN" else ("power", "W")
+        return (f"light {name!r}: negative {quantity} {light.energy:g} {unit} (a negative light) is not "
+                f"modelled; left out")
+    axes = np.linalg.norm(matrix[:3, :3], axis=0)
+    shaping_axes = {"SPOT": (0, 1, 2), "AREA": (0, 1, 2), "SUN": (2,)}.get(light.type, ())
+    if any(axes[i] == 0 for i in shaping_axes):
+        return (f"light {name!r}: scale ({', '.join(f'{a:g}' for a in axes)}) is 0 along an axis, so it "
+                f"emits no light (as in Cycles); left out")
+    if light.type == "AREA":
+        size_y = light.size if light.shape in ("SQUARE", "DISK") else light.size_y
+        if light.size == 0 or size_y == 0:
+            return (f"light {name!r}: an area light of size {light.size:g} m × {size_y:g} m emits no light "
+                    f"(as in Cycles); left out")
+    return None
+
+
 def convert_light(light, matrix: np.ndarray, name: str, warnings: list):
     """One Blender light under a world matrix -> one tracer light (or None, with a warning)."""
+    reason = light_left_out(light, matrix, name)
+    if reason is not None:
+        warnings.append(reason)
+        return None
     position = matrix[:3, 3].copy()
-    direction = -matrix[:3, 2]                       # lights shine along their local -Z
+    z_axis = matrix[:3, 2]      # lights shine along their local -Z (0 for a point light flattened along Z)
+    direction = -z_axis / (np.linalg.norm(z_axis) or 1.0)
     colour = light_colour(light)
     power = light_power(light)
     for attribute, label in (("diffuse_factor", "diffuse"), ("specular_factor", "specular")):
@@ -122,34 +150,39 @@ def convert_light(light, matrix: np.ndarray, name: str, warnings: list):
         return tracer.PointLight(position=position, color=colour, strength=power / (4 * math.pi),
                                  radius=float(light.shadow_soft_size))
     if light.type == "SPOT":
+        # Spot Size reaches 180 degrees, which float32 radians put a hair above it.
         return tracer.SpotLight(position=position, direction=direction, color=colour,
                                 strength=power / (4 * math.pi), radius=float(light.shadow_soft_size),
-                                spot_angle_deg=math.degrees(float(light.spot_size)),
+                                spot_angle_deg=min(math.degrees(float(light.spot_size)), 180.0),
                                 blend=float(light.spot_blend))
     if light.type == "SUN":
         return tracer.SunLight(direction=direction, color=colour, strength=power,
                                angle_deg=min(math.degrees(float(light.angle)), 179.0))
     if light.type == "AREA":
-        axis_u, axis_v = matrix[:3, 0], matrix[:3, 1]
-        scale_u, scale_v = float(np.linalg.norm(axis_u)), float(np.linalg.norm(axis_v))
-        size_u = float(light.size) * scale_u
-        square = light.shape in ("SQUARE", "DISK")
-        size_v = (float(light.size) if square else float(light.size_y)) * scale_v
-        shape = "disk" if light.shape in ("DISK", "ELLIPSE") else "rectangle"
-        area = size_u * size_v * (math.pi / 4 if shape == "disk" else 1.0)
-        spread = float(getattr(light, "spread", math.pi))
-        if spread < math.pi - 1e-4:
-            warnings.append(f"light {name!r}: area light spread {math.degrees(spread):g} deg is not "
-                            f"modelled (180 used)")
-        if not getattr(light, "normalize", True):
-            power *= area          # un-normalised: the power is per unit area
-        # A one-sided Lambertian emitter of power P over area A has radiance P / (pi A) [W/(m^2 sr)]
-        # (measured against Cycles: tests/addon/test_addon_cycles.py).
-        radiance = power / (math.pi * area) if area > 0 else 0.0
-        return tracer.AreaLight(position=position, direction=direction, axis_u=axis_u / max(scale_u, 1e-12),
-                                size=[size_u, size_v], shape=shape, color=colour, strength=radiance)
+        return area_light(light, matrix, name, colour, power, warnings)
     warnings.append(f"light {name!r}: type {light.type} is not supported")
     return None
+
+
+def area_light(light, matrix: np.ndarray, name: str, colour: np.ndarray, power: float,
+               warnings: list) -> "tracer.AreaLight":
+    axis_u, axis_v = matrix[:3, 0], matrix[:3, 1]
+    scale_u, scale_v = float(np.linalg.norm(axis_u)), float(np.linalg.norm(axis_v))
+    size_u = float(light.size) * scale_u
+    square = light.shape in ("SQUARE", "DISK")
+    size_v = (float(light.size) if square else float(light.size_y)) * scale_v
+    shape = "disk" if light.shape in ("DISK", "ELLIPSE") else "rectangle"
+    area = size_u * size_v * (math.pi / 4 if shape == "disk" else 1.0)
+    spread = float(getattr(light, "spread", math.pi))
+    if spread < math.pi - 1e-4:
+        warnings.append(f"light {name!r}: area light spread {math.degrees(spread):g} deg is not "
+                        f"modelled (180 used)")
+    if not getattr(light, "normalize", True):
+        power *= area          # un-normalised: the power is per unit area
+    # A one-sided Lambertian emitter of power P over area A has radiance P / (pi A) [W/(m^2 sr)]
+    # (measured against Cycles: tests/addon/test_addon_cycles.py).
+    return tracer.AreaLight(position=matrix[:3, 3].copy(), direction=-matrix[:3, 2], axis_u=axis_u / scale_u,
+                            size=[size_u, size_v], shape=shape, color=colour, strength=power / (math.pi * area))
 
 
 # ---- camera ---------------------------------------------------------------------------------------
@@ -191,13 +224,25 @@ def depth_of_field(camera_object, position: np.ndarray, forward: np.ndarray, war
     return data.lens * 1e-3 / (2.0 * fstop), focus_distance(camera_object, data, position, forward)
 
 
-def convert_camera(camera_object, render, width: int, height: int, warnings: list) -> "tracer.Camera":
+def camera_axes(camera_object) -> np.ndarray:
+    """The camera's world matrix with unit axes; a SceneError naming the camera where its scale is 0 along
+    an axis or its axes lie in one plane (Cycles renders a black frame through such a camera)."""
     matrix = _matrix(camera_object.matrix_world)
+    lengths = np.linalg.norm(matrix[:3, :3], axis=0)
+    if np.all(lengths > 0):
+        matrix[:3, :3] /= lengths
+        if abs(np.linalg.det(matrix[:3, :3])) > 1e-6:
+            return matrix
+    raise tracer.SceneError(f"camera {camera_object.name!r} cannot see: its world scale "
+                            f"({', '.join(f'{v:g}' for v in lengths)}) is 0 along an axis, or its axes lie in "
+                            f"one plane; give it a non-zero Scale (Object Properties > Transform)")
+
+
+def convert_camera(camera_object, render, width: int, height: int, warnings: list) -> "tracer.Camera":
+    matrix = camera_axes(camera_object)
     position = matrix[:3, 3].copy()
     forward = -matrix[:3, 2]
     up = matrix[:3, 1]
-    forward /= np.linalg.norm(forward)
-    up /= np.linalg.norm(up)
     data = camera_object.data
     x_aspect = render.pixel_aspect_x * width
     y_aspect = render.pixel_aspect_y * height
@@ -258,8 +303,9 @@ class SceneContent:
     materials: list
     lights: list
     world: "tracer.World"
-    warnings: list          # each once, the left-out objects' first
+    warnings: list          # one line per kind, the left-out objects' first
     left_out: list          # "Name (reason)", each object once
+    left_out_summary: str = ""   # the left-out objects grouped by reason, a few names each
 
 
 class SceneExporter:
@@ -315,12 +361,16 @@ class SceneExporter:
         self.sphere_names.append(name)
 
     def placed_spheres(self) -> tuple["tracer.Spheres", list]:
-        """World-space spheres and the materials they use; spheres under a non-uniform scale are left out."""
+        """World-space spheres and the materials they use; spheres under a non-uniform scale or at scale 0
+        (which Cycles renders as nothing) are left out."""
         matrices = np.array(self.matrices, dtype=np.float64).reshape(-1, 4, 4)
         scales = uniform_scales(matrices)
-        keep = ~np.isnan(scales)
-        for name in np.array(self.sphere_names, dtype=object)[~keep]:
+        keep = scales > 0
+        names = np.array(self.sphere_names, dtype=object)
+        for name in names[np.isnan(scales)]:
             self.leave_out(name, "sphere under a non-uniform scale")
+        for name in names[scales == 0]:
+            self.leave_out(name, "sphere at scale 0")
         centres = np.array(self.local_centres, dtype=np.float64).reshape(-1, 3)
         world = np.einsum("nij,nj->ni", matrices[:, :3, :3], centres) + matrices[:, :3, 3]
         used, materials = np.unique(np.array(self.sphere_materials, dtype=np.int64)[keep], return_inverse=True)
@@ -364,7 +414,9 @@ class SceneExporter:
             matrix = _matrix(instance.matrix_world)
             if kind == "LIGHT":
                 light = convert_light(obj.data, matrix, name, self.warnings)
-                if light is not None:
+                if light is None:
+                    self.not_movable.add(name)   # moved, it may light again: collect it again
+                else:
                     if not instance.is_instance:
                         self.own_light[name] = len(self.lights)
                     self.lights.append(light)
@@ -385,31 +437,32 @@ class SceneExporter:
 
     def move(self, depsgraph, names) -> bool:
         """Take the new transforms of the objects ``names`` (each seen as itself: a sphere or a light);
-        False, with nothing changed, when one of them is not such an object (collect again)."""
+        False, with nothing changed, when one of them is not such an object, or is a light that its new
+        transform leaves out (collect again)."""
         objects = {name: depsgraph.objects.get(name) for name in names}
         if any(obj is None or name in self.not_movable or obj.is_instancer for name, obj in objects.items()):
             return False
-        for name, obj in objects.items():
-            matrix = _matrix(obj.matrix_world)
+        matrices = {name: _matrix(obj.matrix_world) for name, obj in objects.items()}
+        lights = {name: convert_light(objects[name].data, matrices[name], name, [])
+                  for name in matrices if name in self.own_light}
+        if None in lights.values():
+            return False
+        for name, matrix in matrices.items():
             for row in self.own_spheres.get(name, ()):
                 self.matrices[row] = matrix
-            if name in self.own_light:
-                self.lights[self.own_light[name]] = convert_light(obj.data, matrix, name, [])
+        for name, light in lights.items():
+            self.lights[self.own_light[name]] = light
         return True
 
     def content(self, scene) -> SceneContent:
         world = tracer.World(background=material_mapping.world_background(scene.world, self.warnings))
         spheres, materials = self.placed_spheres()
         left_out = [f"{name} ({reason})" for name, reason in sorted(self.left_out.items())]
-        warnings = list(dict.fromkeys(self.warnings))    # each warning once, in order
+        warnings = one_line_per_kind(self.warnings)
         if left_out:
-            warnings.insert(0, left_out_message(left_out))
-        return SceneContent(spheres, materials, list(self.lights), world, warnings, left_out)
-
-
-def left_out_message(left_out: list) -> str:
-    return (f"left out {len(left_out)} object(s) it cannot model (only spheres are rendered): "
-            + ", ".join(left_out))
+            warnings.insert(0, left_out_message(self.left_out))
+        return SceneContent(spheres, materials, list(self.lights), world, warnings, left_out,
+                            left_out_summary(self.left_out))
 
 
 def export_scene(depsgraph, camera_object=None) -> Export:
@@ -426,6 +479,10 @@ def export_scene(depsgraph, camera_object=None) -> Export:
         raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
     camera = convert_camera(camera_object, scene.render, width, height, content.warnings)
     tracer_scene = tracer.Scene(camera=camera, spheres=content.spheres, materials=content.materials,
-                                lights=content.lights, world=content.world)
-    return Export(scene=tracer_scene.validate(), settings=render_settings(scene, width, height),
-                  warnings=list(dict.fromkeys(content.warnings)), left_out=content.left_out)
+                                lights=content.lights, world=content.world).validate()
+    unmodelled_warnings = (unmodelled.object_flags(depsgraph.objects)
+                           + unmodelled.render_features(scene.render, depsgraph.view_layer)
+                           + unmodelled.clipped_spheres(camera_object.data, camera, width, height, content.spheres))
+    return Export(scene=tracer_scene, settings=render_settings(scene, width, height),
+                  warnings=one_line_per_kind(content.warnings) + unmodelled_warnings, left_out=content.left_out,
+                  left_out_summary=content.left_out_summary)

@@ -19,6 +19,8 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+if __name__ == "__main__":   # run as a script: the checkout's root holds the tracer, which SCENES needs below
+    sys.path.insert(0, str(HERE.parent))
 
 # ---- the scenes as data -----------------------------------------------------------------------------
 # sphere: (centre, radius, material); light: dict as below; camera: position, look_at, lens (mm)
@@ -418,6 +420,5 @@ def main(argv) -> None:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(HERE.parent))
     main(sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else
          [] if "bpy" in sys.modules and sys.argv[0].endswith("blender") else sys.argv[1:])

@@ -2,6 +2,10 @@
 cameras against Blender's own view frame."""
 
 import math
+import os
+import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -10,7 +14,7 @@ import bpy
 from mathutils import Vector
 
 import blender_util as bu
-from addon import export
+from addon import export, report
 from blend_scenes.build import SCENES
 
 
@@ -153,8 +157,63 @@ def test_left_out_objects_are_named_once_in_one_warning(capfd):
         assert left_out_warnings[0].count(item["name"]) == 1
     printed = capfd.readouterr()
     console = printed.out + printed.err
-    assert "left out 3 object(s)" in console
-    assert "Ellipsoid (sphere under a non-uniform scale)" in console
+    assert ("left out 3 objects it cannot model (only spheres are rendered): 1 mesh, 8 vertices, not a sphere "
+            "(Cube); 1 sphere under a non-uniform scale (Ellipsoid); 1 mesh, not a sphere (Torus)") in console
+
+
+def test_thousands_of_left_out_objects_give_one_short_line_grouped_by_reason():
+    scene = bu.empty_scene()
+    bu.add_camera(scene, (0, -10, 0), (0, 0, 0))
+    cube = bpy.data.meshes.new("Cube")
+    cube.from_pydata([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], [], [])
+    for _ in range(3000):
+        scene.collection.objects.link(bpy.data.objects.new("Cube", cube))
+    bu.add_sphere(scene, (0, 0, 0), 1.0, name="Egg").scale = (1, 1, 2)
+    bu.add_sphere(scene, (0, 0, 0), 1.0, name="Ball")
+    result = exported()
+    assert result.warnings == ["left out 3,001 objects it cannot model (only spheres are rendered): 3,000 mesh, "
+                               "8 vertices, not a sphere (Cube, Cube.001, Cube.002, ...); 1 sphere under a "
+                               "non-uniform scale (Egg)"]
+    assert len(result.left_out) == 3001 and "Cube.2999 (mesh, 8 vertices, not a sphere)" in result.left_out
+
+
+def test_warnings_that_differ_only_in_the_name_are_one_line_with_a_count():
+    scene = bu.empty_scene()
+    bu.add_camera(scene, (0, -10, 0), (0, 0, 0))
+    bu.add_sphere(scene, (0, 0, 0), 1.0)
+    for i in range(5):
+        light = bpy.data.lights.new(f"Lamp {i}", "POINT")
+        light.diffuse_factor = 0.5
+        obj = bpy.data.objects.new(f"Lamp {i}", light)
+        scene.collection.objects.link(obj)
+    obj.data.specular_factor = 0.25
+    assert exported().warnings == [
+        "5 lights: diffuse factor 0.5 is not modelled (1 used) (Lamp 0, Lamp 1, Lamp 2, ...)",
+        "light 'Lamp 4': specular factor 0.25 is not modelled (1 used)"]
+
+
+def test_one_line_per_kind_keeps_the_names_as_blender_spells_them():
+    lines = report.one_line_per_kind([
+        "material \"Bob's\": metallic 0.5 is neither 0 nor 1", "material 'Plain': metallic 0.5 is neither 0 nor 1",
+        "camera: panoramic cameras are not modelled", "camera: panoramic cameras are not modelled",
+        "material 'Other': nothing connected"])
+    assert lines == ["2 materials: metallic 0.5 is neither 0 nor 1 (Bob's, Plain)",
+                     "camera: panoramic cameras are not modelled", "material 'Other': nothing connected"]
+
+
+def test_build_py_builds_the_sphereflake_when_run_from_a_checkout(tmp_path):
+    """As `blender -b --python blend_scenes/build.py -- sphereflake` runs it: a script whose folder's parent
+    (the checkout) is on no path, so build.py must put it there before it describes the sphereflake."""
+    checkout = tmp_path / "checkout"
+    (checkout / "blend_scenes").mkdir(parents=True)
+    shutil.copy(bu.BLEND_SCENES / "build.py", checkout / "blend_scenes" / "build.py")
+    for package in ("tracer", "addon"):
+        (checkout / package).symlink_to(bu.ROOT / package)
+    env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
+    done = subprocess.run([sys.executable, str(checkout / "blend_scenes" / "build.py"), "sphereflake"], cwd=tmp_path,
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert (checkout / "blend_scenes" / "sphereflake.blend").stat().st_size > 0
 
 
 def test_instances_of_many_spheres_export_once_each():

@@ -5,6 +5,7 @@ engine.render_scene on its own: its tiles, its errors, its cancel."""
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -170,11 +171,54 @@ def test_esc_stops_the_render_between_tiles_within_a_second_at_1080p():
         start = time.perf_counter()
         bpy.ops.render.render()
         end = time.perf_counter()
-    ((_, stats),) = renders
+    ((exported, stats),) = renders
     assert stats["cancelled"] is True
+    assert re.fullmatch(r"Whitted GL \| cancelled after \d+\.\d\d s", engine.status_line(exported, stats))
     assert len(asked) == 4
     assert end - asked[-1] < 1.0, f"took {end - asked[-1]:.2f} s to stop after the cancel"
     assert end - start < 60
+
+
+def test_the_status_line_says_what_the_render_did():
+    scene = bu.open_blend("mixed")
+    scene.render.resolution_percentage = 10
+    _, exported, stats = bu.render_recorded(scene)
+    assert re.fullmatch(r"Whitted GL \| \d+\.\d\d s \| 3 spheres, 1 light \| 3 objects left out \(see Info\)",
+                        engine.status_line(exported, stats))
+    bpy.data.objects["Point"].data.diffuse_factor = 0.5
+    for name in ("Cube", "Torus", "Ellipsoid"):
+        bpy.data.objects.remove(bpy.data.objects[name])
+    _, exported, stats = bu.render_recorded(scene)
+    assert re.fullmatch(r"Whitted GL \| \d+\.\d\d s \| 3 spheres, 1 light \| 1 warning \(see Info\)",
+                        engine.status_line(exported, stats))
+    bpy.data.objects["Point"].data.diffuse_factor = 1.0
+    _, exported, stats = bu.render_recorded(scene)
+    assert re.fullmatch(r"Whitted GL \| \d+\.\d\d s \| 3 spheres, 1 light", engine.status_line(exported, stats))
+
+
+def test_an_animation_reports_each_warning_on_the_first_frame_that_has_it(tmp_path, capfd):
+    scene = bu.open_blend("mixed")
+    scene.render.resolution_percentage = 10
+    scene.frame_start, scene.frame_end = 1, 3
+    scene.render.filepath = str(tmp_path / "frame_")
+    light = bpy.data.objects["Point"].data       # a warning from frame 2 on
+    light.keyframe_insert("diffuse_factor", frame=1)
+    light.diffuse_factor = 0.5
+    light.keyframe_insert("diffuse_factor", frame=2)
+    capfd.readouterr()
+    with engine.recorded_renders() as renders:
+        bpy.ops.render.render(animation=True)
+    printed = capfd.readouterr().out.splitlines()
+    assert [stats["frame"] for _, stats in renders] == [1, 2, 3]
+    warnings = [line for line in printed if line.startswith("Whitted GL: warning:")]
+    assert len(warnings) == 2, warnings
+    assert warnings[0].startswith("Whitted GL: warning: left out 3 objects")
+    assert warnings[1] == "Whitted GL: warning: light 'Point': diffuse factor 0.5 is not modelled (1 used)"
+    assert all(exported.warnings for exported, _ in renders)      # each frame's export still holds its own
+    scene.frame_set(3)
+    bpy.ops.render.render()                                       # a new render reports them again
+    again = [line for line in capfd.readouterr().out.splitlines() if line.startswith("Whitted GL: warning:")]
+    assert again == warnings
 
 
 def test_render_scene_cancels_between_tiles_within_a_second_at_1080p():
@@ -220,9 +264,12 @@ def test_render_scene_raises_what_the_engine_reports():
     cube.data.from_pydata([(x, y, z) for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], [], [])
     scene.collection.objects.link(cube)
     heard = []
-    with pytest.raises(engine.RenderFailed, match=r"nothing to render: no spheres in the scene \(1 object"):
+    with pytest.raises(engine.RenderFailed) as failure:
         engine.render_scene(bpy.context.evaluated_depsgraph_get(), warn=heard.append)
-    assert len(heard) == 1 and heard[0].startswith("left out 1 object(s)") and "Cube" in heard[0]
+    assert str(failure.value) == ("nothing to render: no spheres in the scene; add a UV sphere, an Ico sphere or a "
+                                  "metaball (1 object left out: 1 mesh, 8 vertices, not a sphere (Cube))")
+    assert heard == ["left out 1 object it cannot model (only spheres are rendered): 1 mesh, 8 vertices, not a "
+                     "sphere (Cube)"]
     bu.add_sphere(scene, (0, 0, 0), 1.0)
     scene.camera = None
     with pytest.raises(engine.RenderFailed, match="cannot export the scene: the scene has no camera"):
@@ -259,8 +306,8 @@ def test_animation_reexports_and_reuses_programs():
 def test_panels_and_settings():
     import bl_ui  # noqa: F401
     for name in ("RENDER_PT_format", "RENDER_PT_output", "RENDER_PT_color_management", "DATA_PT_lens",
-                 "DATA_PT_camera", "CYCLES_LIGHT_PT_light", "CYCLES_MATERIAL_PT_surface",
-                 "CYCLES_WORLD_PT_surface", "CYCLES_CAMERA_PT_dof"):
+                 "DATA_PT_camera", "WHITTED_GL_LIGHT_PT_light", "WHITTED_GL_MATERIAL_PT_surface",
+                 "WHITTED_GL_WORLD_PT_surface", "WHITTED_GL_CAMERA_PT_dof"):
         panel = getattr(bpy.types, name)
         assert "WHITTED_GL" in panel.COMPAT_ENGINES, name
     assert "WHITTED_GL" in bpy.types.WHITTED_GL_PT_settings.COMPAT_ENGINES
@@ -340,7 +387,7 @@ def test_command_line_render(tmp_path):
     assert done.returncode == 0, done.stderr + done.stdout
     stats = json.loads([line for line in done.stdout.splitlines() if line.startswith("{")][-1])
     assert stats["spheres"] == 3 and stats["frame"] == 1 and stats["width"] == 320
-    assert "left out 3 object(s)" in done.stdout
+    assert "left out 3 objects it cannot model" in done.stdout
     image = np.asarray(Image.open(out))
     assert image.shape[:2] == (180, 320) and image[..., :3].mean() > 5
 
