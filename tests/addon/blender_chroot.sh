@@ -28,7 +28,7 @@ rm -rf "$WORK"
 mkdir -p "$WORK/user"
 cp "$ZIP" "$WORK/whitted_gl.zip"
 cp "$ROOT/blend_scenes/build.py" "$WORK/"
-cp "$ROOT/tests/addon/chroot_check.py" "$WORK/"
+cp "$ROOT/tests/addon/chroot_check.py" "$ROOT/tests/addon/panel_listing.py" "$WORK/"
 
 mounted=()
 cleanup() { for m in "${mounted[@]}"; do umount "$m" || true; done; }

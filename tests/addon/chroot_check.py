@@ -14,6 +14,8 @@ import bpy
 from mathutils import Vector
 
 MODULE = "bl_ext.user_default.whitted_gl"
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)   # panel_listing.py sits beside this script
 
 
 def fail(message):
@@ -26,6 +28,20 @@ def pixels_of(path):
     values = list(image.pixels)
     bpy.data.images.remove(image)
     return values
+
+
+def check_panels():
+    """The tabs' panels for WHITTED_GL on the Whitted scene against panel_listing's expected lists; the tabs
+    that differ, each with what it shows."""
+    import panel_listing
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(HERE, "whitted.blend"))
+    differ = {}
+    for tab, expected in panel_listing.expected_panels().items():
+        shown = panel_listing.shown_in(tab, bpy.context.scene)
+        print(f"PANELS {tab}: {shown}")
+        if shown != sorted(expected):
+            differ[tab] = shown
+    return differ
 
 
 def mean_rgb(values):
@@ -106,6 +122,7 @@ def main():
         print(f"batch render {args[0]}: mean {value:.4f}")
         if value < 0.05:
             fail("the batch render is (nearly) black")
+    panels_differ = check_panels()
     failures = []
     for kind in ("POINT", "SPOT", "SUN", "AREA"):
         scene = lit_scene(kind)
@@ -126,6 +143,8 @@ def main():
             failures.append(kind)
     if failures:
         fail(f"brightness differs from Cycles by more than 2% for {failures}")
+    if panels_differ:
+        fail(f"the Properties editor shows other panels than expected: {panels_differ}")
     print("OK")
 
 
