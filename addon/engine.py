@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import time
 import traceback
+import weakref
 from contextlib import contextmanager
 from typing import Callable, NamedTuple
 
@@ -23,6 +24,7 @@ from .tracer_link import tracer
 
 
 _shared_renderer_lock = threading.Lock()
+REDRAW_RETRY_S = 0.25   # how often a view whose scene changed asks again to be redrawn
 
 
 class RenderFailed(Exception):
@@ -163,7 +165,7 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
             if self.viewport is None:
                 self.viewport = viewport.ViewportRender()
             if self.viewport.sync(depsgraph):
-                self.tag_redraw()   # Blender does not always redraw after view_update (after an F12 job)
+                self.redraw_until_drawn()
         except ReferenceError:   # the engine or its view went away meanwhile
             return
         except Exception as error:
@@ -178,6 +180,7 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
             camera = scene.camera.evaluated_get(depsgraph) if view.in_camera else None
             self.viewport.update(scene, view, camera)
             frame = self.viewport.advance(view)
+            self.viewport.drawn_version = self.viewport.content_version
         except ReferenceError:
             return
         except Exception as error:
@@ -192,6 +195,25 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
                               else f"Whitted GL | sample {frame.samples}")
         if self.frame_texture is not None:
             self.frame_texture.draw(self, scene)
+
+    def redraw_until_drawn(self) -> None:
+        """Ask for redraws until view_draw has shown the scene as it now is: Blender drops the request
+        while an F12 job runs and does not redraw the view after it, which kept the image from before.
+        The timer holds only a weak reference to this view's render (never the engine, whose __del__
+        releases it) and tags the 3D views."""
+        self.tag_redraw()
+        render, version = weakref.ref(self.viewport), self.viewport.content_version
+
+        def retry():
+            live = render()
+            if live is None or live.drawn_version >= version:
+                return None
+            for window in bpy.context.window_manager.windows:
+                for area in window.screen.areas:
+                    if area.type == "VIEW_3D":
+                        area.tag_redraw()
+            return REDRAW_RETRY_S
+        bpy.app.timers.register(retry, first_interval=REDRAW_RETRY_S)
 
     def viewport_failed(self, error: Exception) -> None:
         """Say why the view shows nothing, in its status text (and once in the console)."""

@@ -116,10 +116,11 @@ class ViewportRender:
         self.object_names: frozenset = frozenset()
         self.session = None
         self.exports = 0            # full exports, for tests and the benchmark
+        self.content_version = 0    # counts the changes sync() saw; view_draw notes the one it drew
+        self.drawn_version = 0
         self._inputs = None         # what the session was last updated with
         self._transparent = False
         self._shown, self._shown_at = None, 0.0   # the state of the last frame handed out, and when
-        self._content_version = 0
 
     def close(self) -> None:
         if self.session is not None and not self.session.renderer.closed:
@@ -146,7 +147,7 @@ class ViewportRender:
         if unexplained and names == self.object_names and same_placement(content, self.content):
             return False
         self.object_names, self.content = names, content
-        self._content_version += 1
+        self.content_version += 1
         return True
 
     # ---- view_draw --------------------------------------------------------------------------------
@@ -162,7 +163,7 @@ class ViewportRender:
                 camera_object, camera.position, forward, [])
         settings = viewport_settings(scene, view)
         self._transparent = bool(scene.render.film_transparent)
-        inputs = (self._content_version, self._transparent, pickle.dumps((vars(camera), vars(settings))))
+        inputs = (self.content_version, self._transparent, pickle.dumps((vars(camera), vars(settings))))
         if inputs == self._inputs:
             return
         content = self.content
