@@ -128,15 +128,16 @@ SCENES = {
 # ---- the sphereflake: 7,381 instances of one sphere mesh --------------------------------------------
 
 FLAKE_LEVEL = 4
-# The tracer's sphereflake material (tracer/sphereflake.py: colour (1, 0.75, 0.33), Kd = Ks = 0.5, roughness
-# 0.3) as a Principled BSDF, as far as the add-on's mapping (docs/blender.md) allows; see FLAKE_MATERIAL_NOTE.
-FLAKE_MATERIAL = dict(kind="principled", base=(1.0, 0.75, 0.33), roughness=0.3, specular=0.5)
+# The SPD sphereflake's material (tracer/sphereflake.py, as balls.c writes it: colour (1, 0.9, 0.7), Kd = Ks =
+# 0.5, Phong shine 3.08, mirror Kr = Ks) as a Principled BSDF, as far as the add-on's mapping (docs/blender.md)
+# allows; see FLAKE_MATERIAL_NOTE.
+FLAKE_MATERIAL = dict(kind="principled", base=(1.0, 0.9, 0.7), roughness=0.3, specular=0.5)
 FLAKE_MATERIAL_NOTE = (
-    "Principled BSDF, base colour (1, 0.75, 0.33) and roughness 0.3 as the tracer's sphereflake material. "
-    "The mapping gives a dielectric kd = 1 (the SPD's Kd = 0.5 would need metallic 0.5, which the mapping "
-    "turns into a full-strength metal: further off), a Fresnel-weighted GGX highlight instead of the SPD's "
-    "white Ks = 0.5, and no mirror ray (roughness 0.3 > 0.2): in Cycles the same material reflects its "
-    "neighbours blurred at F0 = 0.04, which the tracer leaves out.")
+    "Principled BSDF, base colour (1, 0.9, 0.7) and roughness 0.3, for the SPD's sphere material. The mapping "
+    "gives a dielectric kd = 1 (the SPD's Kd = 0.5 would need metallic 0.5, which the mapping turns into a "
+    "full-strength metal: further off), a Fresnel-weighted GGX highlight instead of the SPD's white Ks = 0.5 "
+    "Phong lobe, and no mirror ray (roughness 0.3 > 0.2) where the SPD reflects half the light: in Cycles the "
+    "same material reflects its neighbours blurred at F0 = 0.04, which the tracer leaves out.")
 
 
 def sphereflake_spec(level: int = FLAKE_LEVEL) -> dict:

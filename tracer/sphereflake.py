@@ -1,8 +1,10 @@
-"""Sphereflake scene after Eric Haines' Standard Procedural Databases "balls": a root sphere of radius
-0.5, nine children per sphere at 1/3 of its radius touching it (six around its equator, three above,
-in the frame of the direction from its parent), sum of 9^n spheres for n = 0..level. Three point lights,
-eye (2.1, 1.3, 1.7) looking at the origin with a 45 degree field of view, Kd = Ks = 0.5.
-The SPD floor polygon is left out: the tracer models spheres only."""
+"""The sphereflake of Eric Haines' Standard Procedural Databases ("balls"): the spheres balls.c writes, sphere for
+sphere (tests/scenes/spd/balls*.nff hold its output), listed level by level (the root, its 9 children, their 81,
+...): sum of 9^n spheres for n = 0..level. The root has radius 0.5 at the origin; each sphere has nine children at
+a third of its radius, touching it, in nine fixed directions about +z (three trios 120 degrees apart, each one
+54.7 degrees up and two on the equator) turned by balls.c's rotation from +z to the direction in which the sphere
+lies from its own parent. Material, eye, lights and background are those balls.c writes, read as tracer.nff
+reads them; the SPD floor polygon is left out: the tracer models spheres only."""
 
 from __future__ import annotations
 
@@ -10,21 +12,45 @@ import math
 
 import numpy as np
 
-from .sampling import orthonormal_basis
-from .scene import Camera, Material, PointLight, RenderSettings, Scene, Spheres, World
+from .nff import fill_material, nff_camera, nff_lights
+from .scene import RenderSettings, Scene, Spheres, World
 
 FLOOR_NOTE = "the SPD floor polygon is left out (the tracer models spheres only)"
+SPHERE_FILL = [1.0, 0.9, 0.7, 0.5, 0.5, 3.0827, 0.0, 1.0]  # balls.c's `f` line for the spheres
 LIGHTS = ((4.0, 3.0, 2.0), (1.0, -4.0, 4.0), (-3.0, 1.0, 5.0))
-ABOVE_ELEVATION_DEG = 55.0  # the three upper children; the equator ring holds the other six
+EYE, AT, UP, ANGLE_DEG, RESOLUTION = (2.1, 1.3, 1.7), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 45.0, 512
+BACKGROUND = (0.078, 0.361, 0.753)
+NEAR_POLE = 0.9999  # balls.c turns directions this close to +z or -z by a fixed rotation
+
+
+def _rotated(vectors: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rodrigues' rotation of ``vectors`` by ``angle`` (radians) about the unit ``axis``; all broadcast."""
+    cos, sin = np.cos(angle)[..., None], np.sin(angle)[..., None]
+    along = np.sum(axis * vectors, axis=-1, keepdims=True)
+    return vectors * cos + np.cross(axis, vectors) * sin + axis * along * (1.0 - cos)
 
 
 def _child_directions() -> np.ndarray:
-    """Nine unit directions in a frame whose z axis points away from the parent."""
-    ring = [(math.cos(a), math.sin(a), 0.0) for a in np.arange(6) * (2 * math.pi / 6)]
-    e = math.radians(ABOVE_ELEVATION_DEG)
-    above = [(math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e))
-             for a in np.arange(3) * (2 * math.pi / 3) + math.pi / 6]
-    return np.array(ring + above)
+    """balls.c's nine unit directions about +z: a trio (one up, two on the equator) made by tilting three
+    45-degree diagonals by asin(2/sqrt 6) about (1, -1, 0), and that trio turned 120 and 240 degrees about +z."""
+    d = 1.0 / math.sqrt(2.0)
+    trio = np.array([[d, d, 0.0], [d, 0.0, -d], [0.0, d, -d]])
+    trio = _rotated(trio, np.array([d, -d, 0.0]), np.array(math.asin(2.0 / math.sqrt(6.0))))
+    z_axis = np.array([0.0, 0.0, 1.0])
+    return np.concatenate([_rotated(trio, z_axis, np.array(k * 2.0 * math.pi / 3.0)) for k in range(3)])
+
+
+def _turned(local: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """``local`` (9, 3) turned for each of ``directions`` (n, 3) as balls.c turns +z onto it: not at all near +z,
+    half a turn about y near -z, else about z x direction. Returns (n, 9, 3)."""
+    z = directions[:, 2]
+    axis = np.column_stack([-directions[:, 1], directions[:, 0], np.zeros(len(z))])  # z x direction
+    angle = np.arccos(np.clip(z, -1.0, 1.0))
+    up, down = z >= NEAR_POLE, z <= -NEAR_POLE
+    axis[up | down] = (0.0, 1.0, 0.0)
+    angle[up], angle[down] = 0.0, math.pi
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    return _rotated(local[None], axis[:, None], angle[:, None])
 
 
 def sphereflake(level: int) -> tuple[Scene, RenderSettings]:
@@ -32,24 +58,16 @@ def sphereflake(level: int) -> tuple[Scene, RenderSettings]:
         raise ValueError(f"sphereflake level must be 0..7, got {level}")
     local = _child_directions()
     centers, radii = [np.zeros((1, 3))], [np.array([0.5])]
-    axes = np.array([[0.0, 0.0, 1.0]])
+    directions = np.array([[0.0, 0.0, 1.0]])
     for _ in range(level):
-        parent_c, parent_r = centers[-1], radii[-1]
-        x, y = orthonormal_basis(axes)
-        world = (local[None, :, 0, None] * x[:, None] + local[None, :, 1, None] * y[:, None]
-                 + local[None, :, 2, None] * axes[:, None])                      # (parents, 9, 3)
-        child_r = parent_r / 3.0
-        child_c = parent_c[:, None] + world * (parent_r + child_r)[:, None, None]
-        centers.append(child_c.reshape(-1, 3))
-        radii.append(np.repeat(child_r, 9))
-        axes = world.reshape(-1, 3)
+        turned = _turned(local, directions)                          # (parents, 9, 3)
+        reach = radii[-1] * (1.0 + 1.0 / 3.0)                        # touching: parent radius + child radius
+        centers.append((centers[-1][:, None] + turned * reach[:, None, None]).reshape(-1, 3))
+        radii.append(np.repeat(radii[-1] / 3.0, 9))
+        directions = turned.reshape(-1, 3)
     centers, radii = np.concatenate(centers), np.concatenate(radii)
-    material = Material(name="flake", color=np.array([1.0, 0.75, 0.33]), kd=0.5, ks=0.5, kr=0.5,
-                        shininess=40.0, roughness=0.3, fresnel="none")
-    eye = np.array([2.1, 1.3, 1.7])
-    camera = Camera(position=eye, forward=-eye, up=np.array([0.0, 0.0, 1.0]), fov_deg=45.0, fov_axis="vertical")
-    lights = [PointLight(position=np.array(p), strength=float(np.dot(p, p)) * math.pi / len(LIGHTS))
-              for p in LIGHTS]
-    scene = Scene(camera, Spheres(centers, radii, np.zeros(len(radii), dtype=np.int64)), [material], lights,
-                  World(background=np.array([0.078, 0.361, 0.753])))
-    return scene.validate(), RenderSettings(width=512, height=512, max_depth=5, specular="phong")
+    camera = nff_camera(EYE, AT, UP, ANGLE_DEG, RESOLUTION)
+    lights = nff_lights(LIGHTS, [(1.0, 1.0, 1.0)] * len(LIGHTS), EYE, AT)
+    scene = Scene(camera, Spheres(centers, radii, np.zeros(len(radii), dtype=np.int64)),
+                  [fill_material(SPHERE_FILL, "flake")], lights, World(background=np.array(BACKGROUND)))
+    return scene.validate(), RenderSettings(width=RESOLUTION, height=RESOLUTION, max_depth=5, specular="phong")
