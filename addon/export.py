@@ -18,9 +18,11 @@ from . import materials as material_mapping, unmodelled
 from .report import left_out_message, left_out_summary, one_line_per_kind
 from .tracer_link import tracer
 
-SPHERE_TOLERANCE = 1e-3      # relative spread of vertex distances from the centre that still is a sphere
+SPHERE_TOLERANCE = 1e-3      # relative spread of vertex distances of vertices on one sphere (its radius is theirs)
+SMOOTHED_SPHERE_TOLERANCE = 0.015   # ... of a smoothed sphere (see mesh_spheres)
 SCALE_TOLERANCE = 1e-4       # relative: how uniform (and orthogonal) an instance's scale must be
 MIN_SPHERE_VERTICES = 12
+POINT_RADIUS = 0.01          # Cycles' radius for a point cloud without a radius attribute
 
 IGNORED_TYPES = {"CAMERA", "EMPTY", "LIGHT_PROBE", "SPEAKER", "ARMATURE", "LATTICE"}
 
@@ -36,26 +38,143 @@ class Export:
 
 # ---- spheres --------------------------------------------------------------------------------------
 
-def mesh_sphere(mesh):
-    """(local centre (3,), radius) if every vertex of ``mesh`` is at one distance from the centre of
-    its bounds (and the vertices span a sphere, not a circle or a cube), else a reason string."""
+def _read(collection, attribute: str, dtype, width: int = 1) -> np.ndarray:
+    """One property of every item of a Blender collection, as one foreach_get."""
+    values = np.empty(len(collection) * width, dtype=dtype)
+    collection.foreach_get(attribute, values)
+    return values.reshape(-1, width) if width > 1 else values
+
+
+def _mesh_values(mesh, layer: str, collection: str, prop: str, dtype, width: int = 1) -> np.ndarray:
+    """A value of every vertex, edge or corner of ``mesh``: from its attribute ``layer`` (since Blender
+    4.0 a mesh keeps its topology in ".corner_vert", ".corner_edge" and ".edge_verts", which foreach_get
+    copies some 30 times faster), else from the property ``prop`` of ``mesh.<collection>``, item by item."""
+    attribute = mesh.attributes.get(layer)
+    if attribute is None:
+        return _read(getattr(mesh, collection), prop, dtype, width)
+    return _read(attribute.data, "vector" if width == 3 else "value", dtype, width)
+
+
+@dataclass
+class MeshSpheres:
+    """The spheres a mesh is made of, one per connected piece, in the mesh's space."""
+    centres: np.ndarray          # (k, 3)
+    radii: np.ndarray            # (k,)
+    slots: np.ndarray            # (k,) the material slot of each piece's faces (the lowest where they differ)
+    mixed: bool                  # whether a piece's faces use several material slots
+
+
+def mesh_spheres(mesh) -> MeshSpheres | str:
+    """The spheres ``mesh`` is made of, or why it is not ("" for an empty mesh, which shows nothing).
+
+    Accepted: a closed mesh (every edge used by exactly two faces: a sphere with faces deleted, a half
+    sphere, is not) whose connected pieces (one for a plain sphere; several from an Array modifier or
+    Realize Instances) are each a sphere: at least 12 vertices, spanning at least 1.5 r on every axis
+    (not a ring, not a cube's corners), their distances from the centre of the piece's bounds spreading
+    by at most 1.5% of the largest. Vertices within 0.1% lie on one sphere, whose radius is taken. Beyond,
+    the piece is a smoothed sphere: Subdivision Surface (Catmull-Clark, levels 1-3) pulls a UV sphere's
+    poles in more than its equator, spreading Blender's default 32 x 16 UV sphere by 1.04% (64 x 32:
+    0.29%; ico spheres of 1-4 subdivisions: at most 1.23%), while a smoothed cube spreads 3.06% (and a
+    24 x 12 UV sphere 1.72%, a 16 x 8 one 3.38%: left out). Its radius is that of the sphere of equal
+    surface area, which by Cauchy's formula has the same silhouette area averaged over all views
+    (against Cycles: tests/addon/test_addon_spheres.py). The price: an ellipsoid with axes within 1.5%
+    of each other is taken for a sphere."""
     n = len(mesh.vertices)
     if n < MIN_SPHERE_VERTICES:
         return f"mesh, {n} vertices, not a sphere" if n else ""
-    co = np.empty(n * 3, dtype=np.float64)
-    mesh.vertices.foreach_get("co", co)
-    co = co.reshape(n, 3)
-    low, high = co.min(axis=0), co.max(axis=0)
-    centre = (low + high) / 2.0
-    distances = np.linalg.norm(co - centre, axis=1)
-    radius = float(distances.max())
-    if radius <= 0:
-        return "degenerate mesh"
-    if float(distances.max() - distances.min()) > SPHERE_TOLERANCE * radius:
-        return "mesh, not a sphere"
-    if np.any(high - low < 1.5 * radius):   # a ring of vertices, a cube's corners: not spanning a sphere
-        return "mesh, not a sphere"
-    return centre, radius
+    if len(mesh.polygons) == 0:
+        return "mesh, no faces, not a sphere"
+    corner_edges = _mesh_values(mesh, ".corner_edge", "loops", "edge_index", np.int32)
+    if np.any(np.bincount(corner_edges, minlength=len(mesh.edges)) != 2):
+        return "mesh, open (faces deleted), not a closed sphere"
+    piece = connected_pieces(n, _mesh_values(mesh, ".edge_verts", "edges", "vertices", np.int32, 2))
+    corner_vertices = _mesh_values(mesh, ".corner_vert", "loops", "vertex_index", np.int32)
+    face_piece = piece[corner_vertices[_read(mesh.polygons, "loop_start", np.int32)]]
+    count = int(piece.max()) + 1
+    areas = np.bincount(face_piece, weights=_read(mesh.polygons, "area", np.float32), minlength=count)
+    co = _read(mesh.attributes["position"].data, "vector", np.float32, 3).astype(np.float64)
+    centres, radii, is_sphere = piece_spheres(co, piece, areas)
+    if not is_sphere.all():
+        not_round = int(count - is_sphere.sum())
+        return "mesh, not a sphere" if count == 1 else f"mesh of {count} pieces, {not_round} not a sphere"
+    slot_layer = mesh.attributes.get("material_index")   # none where every face has slot 0
+    slots = np.zeros(len(face_piece), np.int32) if slot_layer is None else _read(slot_layer.data, "value", np.int32)
+    lowest, highest = np.full(count, np.iinfo(np.int32).max), np.zeros(count, dtype=np.int32)
+    np.minimum.at(lowest, face_piece, slots)
+    np.maximum.at(highest, face_piece, slots)
+    return MeshSpheres(centres, radii, lowest, bool(np.any(lowest != highest)))
+
+
+def connected_pieces(vertex_count: int, edges: np.ndarray) -> np.ndarray:
+    """Each vertex's connected piece, numbered 0..k-1, over the (m, 2) edge array: each round hooks every
+    root onto the lowest root an edge joins it to, then lets every vertex jump to its root's root until
+    it points at a root; a handful of rounds for a mesh, each a few numpy passes over its edges."""
+    root = np.arange(vertex_count)
+    while True:
+        a, b = root[edges[:, 0]], root[edges[:, 1]]
+        apart = a != b
+        if not apart.any():
+            return np.unique(root, return_inverse=True)[1]
+        np.minimum.at(root, np.maximum(a, b)[apart], np.minimum(a, b)[apart])
+        while True:
+            above = root[root]
+            if np.array_equal(above, root):
+                break
+            root = above
+
+
+def piece_spheres(co: np.ndarray, piece: np.ndarray, areas: np.ndarray):
+    """Per piece of the vertices ``co``: the centre of its bounds, its radius and whether it is round
+    (the tests of :func:`mesh_spheres`), from its vertices and ``areas``, its surface area."""
+    order = np.argsort(piece, kind="stable")
+    co, piece = co[order], piece[order]
+    starts = np.flatnonzero(np.r_[True, piece[1:] != piece[:-1]])
+    low, high = np.minimum.reduceat(co, starts), np.maximum.reduceat(co, starts)
+    centres = (low + high) / 2.0
+    distances = np.linalg.norm(co - centres[piece], axis=1)
+    far, near = np.maximum.reduceat(distances, starts), np.minimum.reduceat(distances, starts)
+    spread = far - near
+    is_sphere = ((np.diff(np.r_[starts, len(co)]) >= MIN_SPHERE_VERTICES) & (far > 0)
+                 & (spread <= SMOOTHED_SPHERE_TOLERANCE * far) & np.all(high - low >= 1.5 * far[:, None], axis=1))
+    radii = np.where(spread <= SPHERE_TOLERANCE * far, far, np.sqrt(areas / (4.0 * math.pi)))
+    return centres, radii, is_sphere
+
+
+def point_cloud_points(cloud) -> tuple[np.ndarray, np.ndarray]:
+    """A point cloud's (n, 3) positions and (n,) radii (POINT_RADIUS without a radius attribute, as in
+    Cycles), each read in one foreach_get (n > 0: an empty point cloud has no position attribute)."""
+    positions = _read(cloud.attributes["position"].data, "vector", np.float32, 3)
+    radius = cloud.attributes.get("radius")
+    if radius is None or radius.domain != "POINT" or radius.data_type != "FLOAT":
+        return positions.astype(np.float64), np.full(len(positions), POINT_RADIUS)
+    return positions.astype(np.float64), _read(radius.data, "value", np.float32).astype(np.float64)
+
+
+def metaball_family(name: str) -> tuple[str, int]:
+    """A metaball object's family and number, as Blender splits its name ("Ball.003" -> ("Ball", 3)).
+    Blender draws a family as one surface through its lowest-numbered object, the basis, with the
+    basis's threshold and material; each object adds its own elements under its own transform."""
+    base, dot, number = name.rpartition(".")
+    return (base, int(number)) if dot and number.isdigit() else (name, 0)
+
+
+@dataclass
+class MetaballObject:
+    """What one metaball object adds to its family, read while its depsgraph instance is valid."""
+    name: str
+    matrix: np.ndarray
+    balls: list              # (centre (3,), radius, stiffness) of each element
+    only_balls: bool         # whether every element is a positive ball
+    threshold: float
+    material: object         # its first Blender material
+
+    @classmethod
+    def read(cls, obj, name: str, matrix: np.ndarray) -> "MetaballObject":
+        elements = obj.data.elements
+        balls = [(np.array(e.co, dtype=np.float64), float(e.radius), float(e.stiffness)) for e in elements
+                 if e.type == "BALL" and not e.use_negative]
+        return cls(name, matrix, balls, len(balls) == len(elements), float(obj.data.threshold),
+                   _object_material(obj))
 
 
 def uniform_scales(matrices: np.ndarray) -> np.ndarray:
@@ -85,13 +204,18 @@ def _object_material(obj):
     return None
 
 
-def _uses_several_materials(obj, mesh) -> bool:
-    distinct = {slot.material.name_full for slot in obj.material_slots if slot.material is not None}
-    if len(distinct) <= 1 or len(mesh.polygons) == 0:
-        return False
-    indices = np.empty(len(mesh.polygons), dtype=np.int32)
-    mesh.polygons.foreach_get("material_index", indices)
-    return len(np.unique(indices)) > 1
+def _object_materials(obj) -> list:
+    """The object's materials by slot (its data's where it has no slots)."""
+    materials = [slot.material for slot in obj.material_slots]
+    return materials or list(getattr(getattr(obj, "data", None), "materials", None) or [])
+
+
+def _slot_material(obj, slot: int):
+    """The material of faces of material index ``slot``, clamped to the object's slots as
+    Cycles clamps it; the object's first material where that slot is empty."""
+    materials = _object_materials(obj)
+    chosen = materials[min(max(slot, 0), len(materials) - 1)] if materials else None
+    return chosen if chosen is not None else _object_material(obj)
 
 
 # ---- lights ---------------------------------------------------------------------------------------
@@ -322,6 +446,10 @@ class SceneExporter:
         # Spheres as placed: each one's instance matrix, local centre and radius, material and object name;
         # placed (and checked for a uniform scale) together at the end.
         self.matrices, self.local_centres, self.local_radii, self.sphere_materials, self.sphere_names = [], [], [], [], []
+        # Point clouds' spheres, placed when read (a point cloud is never moved in place: not_movable), as
+        # (world centres (n, 3), radii (n,), material indices (n,)) per cloud: too many to place one by one.
+        self.placed_points: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self.metaball_objects: list[MetaballObject] = []   # added per family once all are read
         self.lights: list = []
         # For move(): the sphere rows and the light of each object seen as itself (not as an instance),
         # and the objects that are instanced or instance others (moving them moves other objects' spheres).
@@ -339,19 +467,26 @@ class SceneExporter:
     def leave_out(self, name: str, reason: str) -> None:
         self.left_out.setdefault(name, reason)
 
+    def slot_materials(self, obj, slots: np.ndarray) -> np.ndarray:
+        """The material indices of the object's material ``slots`` (an array), each converted once."""
+        distinct, inverse = np.unique(slots, return_inverse=True)
+        return np.array([self.material(_slot_material(obj, int(slot))) for slot in distinct],
+                        dtype=np.int64)[inverse.reshape(-1)]
+
     def add_mesh(self, obj, name: str, matrix: np.ndarray) -> None:
         mesh = obj.data
         key = mesh.as_pointer()
         if key not in self.mesh_cache:
-            self.mesh_cache[key] = mesh_sphere(mesh)
-        sphere = self.mesh_cache[key]
-        if isinstance(sphere, str):
-            if sphere:  # an empty mesh (e.g. an instancer's own geometry) has nothing to leave out
-                self.leave_out(name, sphere)
+            self.mesh_cache[key] = mesh_spheres(mesh)
+        spheres = self.mesh_cache[key]
+        if isinstance(spheres, str):
+            if spheres:  # an empty mesh (e.g. an instancer's own geometry) has nothing to leave out
+                self.leave_out(name, spheres)
             return
-        if _uses_several_materials(obj, mesh):
+        if spheres.mixed and len({m.name_full for m in _object_materials(obj) if m is not None}) > 1:
             self.warnings.append(f"object {name!r}: several materials on one sphere; the first is used")
-        self.add_sphere(matrix, *sphere, self.material(_object_material(obj)), name)
+        for centre, radius, material in zip(spheres.centres, spheres.radii, self.slot_materials(obj, spheres.slots)):
+            self.add_sphere(matrix, centre, float(radius), int(material), name)
 
     def add_sphere(self, matrix: np.ndarray, centre, radius: float, material: int, name: str) -> None:
         self.matrices.append(matrix)
@@ -359,6 +494,22 @@ class SceneExporter:
         self.local_radii.append(radius)
         self.sphere_materials.append(material)
         self.sphere_names.append(name)
+
+    def add_point_cloud(self, obj, name: str, matrix: np.ndarray) -> None:
+        """Every point of a point cloud as a sphere of its radius and the object's first material, as
+        Cycles renders it (which ignores a material_index attribute there); points of radius 0 show
+        nothing and are dropped."""
+        if len(obj.data.points) == 0:
+            return
+        positions, radii = point_cloud_points(obj.data)
+        scale = uniform_scales(matrix[None])[0]
+        if not scale > 0:   # 0, or NaN: not a uniform scale
+            self.leave_out(name, "point cloud at scale 0" if scale == 0 else "point cloud under a non-uniform scale")
+            return
+        shown = radii > 0
+        material = self.material(_object_material(obj))
+        self.placed_points.append((positions[shown] @ matrix[:3, :3].T + matrix[:3, 3], radii[shown] * scale,
+                                   np.full(int(shown.sum()), material, dtype=np.int64)))
 
     def placed_spheres(self) -> tuple["tracer.Spheres", list]:
         """World-space spheres and the materials they use; spheres under a non-uniform scale or at scale 0
@@ -373,67 +524,76 @@ class SceneExporter:
             self.leave_out(name, "sphere at scale 0")
         centres = np.array(self.local_centres, dtype=np.float64).reshape(-1, 3)
         world = np.einsum("nij,nj->ni", matrices[:, :3, :3], centres) + matrices[:, :3, 3]
-        used, materials = np.unique(np.array(self.sphere_materials, dtype=np.int64)[keep], return_inverse=True)
-        return (tracer.Spheres(world[keep], (np.array(self.local_radii, dtype=np.float64) * scales)[keep], materials),
-                [self.materials[i] for i in used])
+        radii = np.array(self.local_radii, dtype=np.float64) * scales
+        materials = np.array(self.sphere_materials, dtype=np.int64)
+        placed = [(world[keep], radii[keep], materials[keep])] + self.placed_points
+        used, materials = np.unique(np.concatenate([m for _, _, m in placed]), return_inverse=True)
+        return (tracer.Spheres(np.concatenate([c for c, _, _ in placed]), np.concatenate([r for _, r, _ in placed]),
+                               materials.reshape(-1)), [self.materials[i] for i in used])
 
-    def add_metaball(self, obj, name: str, matrix: np.ndarray) -> None:
-        data = obj.data
-        balls = [e for e in data.elements if e.type == "BALL" and not e.use_negative]
-        if np.isnan(uniform_scales(matrix[None]))[0] or len(balls) != len(data.elements):
-            self.leave_out(name, "metaball with non-ball elements or a non-uniform scale")
+    def add_metaballs(self) -> None:
+        """The metaball objects read, family by family (:func:`metaball_family`)."""
+        families: dict[str, list[MetaballObject]] = {}
+        for member in self.metaball_objects:
+            families.setdefault(metaball_family(member.name)[0], []).append(member)
+        for members in families.values():
+            basis = min(members, key=lambda member: metaball_family(member.name)[1])
+            material = self.material(basis.material)
+            for member in members:
+                self.add_metaball(member, basis.threshold, material)
+            if sum(len(member.balls) for member in members) > 1:
+                self.warnings.append(f"metaball {basis.name!r}: balls are rendered as separate spheres "
+                                     f"(no blending)")
+
+    def add_metaball(self, member: MetaballObject, threshold: float, material: int) -> None:
+        if np.isnan(uniform_scales(member.matrix[None]))[0] or not member.only_balls:
+            self.leave_out(member.name, "metaball with non-ball elements or a non-uniform scale")
             return
-        threshold = float(data.threshold)
-        material = self.material(_object_material(obj))
-        for element in balls:
-            stiffness = float(element.stiffness)
-            if stiffness <= threshold:
-                continue
-            # An isolated ball's field s (1 - d^2/R^2)^3 equals the threshold at this distance.
-            radius = float(element.radius) * math.sqrt(1.0 - (threshold / stiffness) ** (1.0 / 3.0))
-            self.add_sphere(matrix, np.array(element.co, dtype=np.float64), radius, material, name)
-        if len(balls) > 1:
-            self.warnings.append(f"metaball {name!r}: balls are rendered as separate spheres (no blending)")
+        for centre, radius, stiffness in member.balls:
+            if stiffness > threshold:
+                # An isolated ball's field s (1 - d^2/R^2)^3 equals the threshold at this distance.
+                surface = radius * math.sqrt(1.0 - (threshold / stiffness) ** (1.0 / 3.0))
+                self.add_sphere(member.matrix, centre, surface, material, member.name)
 
     def collect(self, depsgraph) -> None:
         """Read every object instance ``depsgraph`` shows (after :meth:`__init__`: once per exporter)."""
-        metaball_families = set()
         for instance in depsgraph.object_instances:
-            obj = instance.object
-            kind = obj.type
-            if kind in IGNORED_TYPES:
-                continue
-            if hasattr(instance, "show_self") and not instance.show_self:
-                continue
-            original = obj.original if obj.original is not None else obj
-            name = original.name
-            if instance.is_instance:
-                self.not_movable.update((name, instance.parent.original.name))
-            elif kind not in ("MESH", "LIGHT"):
-                self.not_movable.add(name)
-            matrix = _matrix(instance.matrix_world)
-            if kind == "LIGHT":
-                light = convert_light(obj.data, matrix, name, self.warnings)
-                if light is None:
-                    self.not_movable.add(name)   # moved, it may light again: collect it again
-                else:
-                    if not instance.is_instance:
-                        self.own_light[name] = len(self.lights)
-                    self.lights.append(light)
-            elif kind == "META":
-                family = name.split(".")[0]  # a family of metaballs is evaluated through its base object
-                if family not in metaball_families:
-                    metaball_families.add(family)
-                    self.add_metaball(obj, name, matrix)
-            elif kind == "MESH" and original.type == "META":
-                self.not_movable.add(name)
-            elif kind == "MESH":
-                first = len(self.matrices)
-                self.add_mesh(obj, name, matrix)
-                if len(self.matrices) > first and not instance.is_instance:
-                    self.own_spheres.setdefault(name, []).extend(range(first, len(self.matrices)))
+            self.add_instance(instance)
+        self.add_metaballs()
+
+    def add_instance(self, instance) -> None:
+        obj = instance.object
+        kind = obj.type
+        if kind in IGNORED_TYPES or (hasattr(instance, "show_self") and not instance.show_self):
+            return
+        original = obj.original if obj.original is not None else obj
+        name = original.name
+        if instance.is_instance:
+            self.not_movable.update((name, instance.parent.original.name))
+        elif kind not in ("MESH", "LIGHT"):
+            self.not_movable.add(name)
+        matrix = _matrix(instance.matrix_world)
+        if kind == "LIGHT":
+            light = convert_light(obj.data, matrix, name, self.warnings)
+            if light is None:
+                self.not_movable.add(name)   # moved, it may light again: collect it again
             else:
-                self.leave_out(name, kind.lower().replace("_", " "))
+                if not instance.is_instance:
+                    self.own_light[name] = len(self.lights)
+                self.lights.append(light)
+        elif kind == "META":
+            self.metaball_objects.append(MetaballObject.read(obj, name, matrix))
+        elif kind == "MESH" and original.type == "META":
+            self.not_movable.add(name)   # a metaball family's surface: its objects' balls are the spheres
+        elif kind == "MESH":
+            first = len(self.matrices)
+            self.add_mesh(obj, name, matrix)
+            if len(self.matrices) > first and not instance.is_instance:
+                self.own_spheres.setdefault(name, []).extend(range(first, len(self.matrices)))
+        elif kind == "POINTCLOUD":
+            self.add_point_cloud(obj, name, matrix)
+        else:
+            self.leave_out(name, kind.lower().replace("_", " "))
 
     def move(self, depsgraph, names) -> bool:
         """Take the new transforms of the objects ``names`` (each seen as itself: a sphere or a light);

@@ -148,3 +148,51 @@ def read_render_result(scene) -> np.ndarray:
         settings.file_format = previous
         os.unlink(name)
     return pixels
+
+
+def add_bmesh_object(scene, name, build, location=(0.0, 0.0, 0.0), material=None):
+    """A mesh object whose mesh ``build(bm)`` makes with bmesh."""
+    import bmesh
+    mesh = bpy.data.meshes.new(name)
+    bm = bmesh.new()
+    build(bm)
+    bm.to_mesh(mesh)
+    bm.free()
+    if material is not None:
+        mesh.materials.append(material)
+    obj = bpy.data.objects.new(name, mesh)
+    obj.location = location
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def add_point_cloud(scene, name, positions, radii=None, material=None):
+    """A PointCloud object (a vertex mesh converted, as Object > Convert > Point Cloud does) with the
+    (n, 3) ``positions`` and, if given, a ``radius`` attribute."""
+    mesh = bpy.data.meshes.new(name)
+    mesh.vertices.add(len(positions))
+    mesh.vertices.foreach_set("co", np.asarray(positions, dtype=np.float32).ravel())
+    obj = bpy.data.objects.new(name, mesh)
+    scene.collection.objects.link(obj)
+    for other in bpy.context.view_layer.objects:
+        other.select_set(False)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    bpy.ops.object.convert(target="POINTCLOUD")
+    cloud = bpy.context.view_layer.objects.active
+    cloud.name = name
+    if radii is not None:
+        cloud.data.attributes.new("radius", "FLOAT", "POINT").data.foreach_set(
+            "value", np.asarray(radii, dtype=np.float32))
+    if material is not None:
+        cloud.data.materials.append(material)
+    return cloud
+
+
+def add_node_tree(obj, name):
+    """A geometry-nodes modifier on ``obj`` with a new tree: (tree, group input node, group output node)."""
+    tree = bpy.data.node_groups.new(name, "GeometryNodeTree")
+    tree.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    tree.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    obj.modifiers.new(name, "NODES").node_group = tree
+    return tree, tree.nodes.new("NodeGroupInput"), tree.nodes.new("NodeGroupOutput")

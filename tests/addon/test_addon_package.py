@@ -14,9 +14,16 @@ import blender_util as bu
 DIST = bu.ROOT / "dist"
 
 
+def newest_source_time() -> float:
+    """When the newest file the zip packages was changed."""
+    return max(path.stat().st_mtime for folder in ("addon", "tracer", "shaders")
+               for path in (bu.ROOT / folder).rglob("*") if path.suffix in (".py", ".glsl", ".vert", ".toml"))
+
+
 def linux_zip() -> Path:
+    """The Linux zip, built again when a packaged source is newer (a stale zip tests old code)."""
     zips = sorted(DIST.glob("whitted_gl-*-linux_x64.zip"))
-    if not zips:
+    if not zips or zips[-1].stat().st_mtime < newest_source_time():
         # Build it (fetches the wheels with pip on first use; cached in dist/wheels afterwards).
         env = dict(os.environ, PYTHONPATH=str(bu.ROOT))
         done = subprocess.run([sys.executable, "-m", "addon.package"], cwd=bu.ROOT, env=env,
