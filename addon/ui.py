@@ -32,10 +32,11 @@ class EnginePanel:
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
     COMPAT_ENGINES = {ENGINE}
+    needs = ""   # the context attribute (light, camera, material, world) the panel shows, if any
 
     @classmethod
     def poll(cls, context):
-        return context.engine in cls.COMPAT_ENGINES
+        return context.engine in cls.COMPAT_ENGINES and (not cls.needs or getattr(context, cls.needs) is not None)
 
 
 class WHITTED_GL_PT_settings(EnginePanel, bpy.types.Panel):
@@ -79,10 +80,7 @@ class WHITTED_GL_PT_film(EnginePanel, bpy.types.Panel):
 class WHITTED_GL_LIGHT_PT_light(EnginePanel, bpy.types.Panel):
     bl_label = "Light"
     bl_context = "data"
-
-    @classmethod
-    def poll(cls, context):
-        return context.light is not None and super().poll(context)
+    needs = "light"
 
     def draw(self, context):
         light = context.light
@@ -113,10 +111,7 @@ class WHITTED_GL_LIGHT_PT_light(EnginePanel, bpy.types.Panel):
 class WHITTED_GL_CAMERA_PT_dof(EnginePanel, bpy.types.Panel):
     bl_label = "Depth of Field"
     bl_context = "data"
-
-    @classmethod
-    def poll(cls, context):
-        return context.camera is not None and super().poll(context)
+    needs = "camera"
 
     def draw_header(self, context):
         self.layout.prop(context.camera.dof, "use_dof", text="")
@@ -132,16 +127,6 @@ class WHITTED_GL_CAMERA_PT_dof(EnginePanel, bpy.types.Panel):
         sub.active = dof.focus_object is None
         sub.prop(dof, "focus_distance", text="Distance")
         column.prop(dof, "aperture_fstop", text="F-Stop")
-
-
-def draw_surface(layout, owner, output_type: str) -> None:
-    """The node tree's output Surface input as Blender's node view (the Properties editor's usual look)."""
-    tree = owner.node_tree
-    output = tree.get_output_node("ALL") if tree is not None else None
-    if output is None or output.bl_idname != output_type:
-        layout.label(text="No output node")
-        return
-    layout.template_node_view(tree, output, output.inputs["Surface"])
 
 
 class WHITTED_GL_MATERIAL_PT_context(EnginePanel, bpy.types.Panel):
@@ -172,37 +157,34 @@ class WHITTED_GL_MATERIAL_PT_preview(EnginePanel, bpy.types.Panel):
     bl_label = "Preview"
     bl_context = "material"
     bl_options = {"DEFAULT_CLOSED"}
-
-    @classmethod
-    def poll(cls, context):
-        return context.material is not None and super().poll(context)
+    needs = "material"
 
     def draw(self, context):
         self.layout.template_preview(context.material)
 
 
-class WHITTED_GL_MATERIAL_PT_surface(EnginePanel, bpy.types.Panel):
+class SurfacePanel(EnginePanel):
+    """The Surface input of the node tree of the tab's material or world, as Blender's node view."""
     bl_label = "Surface"
-    bl_context = "material"
-
-    @classmethod
-    def poll(cls, context):
-        return context.material is not None and super().poll(context)
+    output_type = ""   # the output node it shows
 
     def draw(self, context):
-        draw_surface(self.layout, context.material, "ShaderNodeOutputMaterial")
+        tree = getattr(context, self.needs).node_tree
+        output = tree.get_output_node("ALL") if tree is not None else None
+        if output is None or output.bl_idname != self.output_type:
+            self.layout.label(text="No output node")
+            return
+        self.layout.template_node_view(tree, output, output.inputs["Surface"])
 
 
-class WHITTED_GL_WORLD_PT_surface(EnginePanel, bpy.types.Panel):
-    bl_label = "Surface"
-    bl_context = "world"
+class WHITTED_GL_MATERIAL_PT_surface(SurfacePanel, bpy.types.Panel):
+    bl_context = needs = "material"
+    output_type = "ShaderNodeOutputMaterial"
 
-    @classmethod
-    def poll(cls, context):
-        return context.world is not None and super().poll(context)
 
-    def draw(self, context):
-        draw_surface(self.layout, context.world, "ShaderNodeOutputWorld")
+class WHITTED_GL_WORLD_PT_surface(SurfacePanel, bpy.types.Panel):
+    bl_context = needs = "world"
+    output_type = "ShaderNodeOutputWorld"
 
 
 ENGINE_PANELS = (WHITTED_GL_PT_settings, WHITTED_GL_PT_film, WHITTED_GL_LIGHT_PT_light, WHITTED_GL_CAMERA_PT_dof,

@@ -30,19 +30,7 @@ cp "$ZIP" "$WORK/whitted_gl.zip"
 cp "$ROOT/blend_scenes/build.py" "$WORK/"
 cp "$ROOT/tests/addon/chroot_check.py" "$ROOT/tests/addon/panel_listing.py" "$WORK/"
 
-mounted=()
-cleanup() { for m in "${mounted[@]}"; do umount "$m" || true; done; }
-trap cleanup EXIT
-for fs in proc dev; do
-    if ! mountpoint -q "$CHROOT/$fs"; then
-        mount --bind "/$fs" "$CHROOT/$fs" && mounted=("$CHROOT/$fs" "${mounted[@]}")
-    fi
-done
-
-run() {
-    chroot "$CHROOT" /usr/bin/env -i HOME="$INSIDE" PATH=/usr/bin:/bin LANG=C.UTF-8 \
-        BLENDER_USER_RESOURCES="$INSIDE/user" "$@"
-}
+source "$ROOT/tests/addon/chroot_env.sh"
 run blender --version | head -1
 run blender -b --command extension install-file -r user_default -e "$INSIDE/whitted_gl.zip"
 # Blender 4.3 cannot read the 5.0 .blend files: build the Whitted scene with this Blender.

@@ -112,18 +112,7 @@ if [ -n "$missing" ]; then   # a chroot made before blender_chroot.sh included t
         sh -c "apt-get update -qq && apt-get install -y -qq --no-install-recommends xvfb xdotool imagemagick"
 fi
 
-mounted=()
-cleanup() { for m in "${mounted[@]}"; do umount "$m" || true; done; }
-trap cleanup EXIT
-for fs in proc dev; do
-    if ! mountpoint -q "$CHROOT/$fs"; then
-        mount --bind "/$fs" "$CHROOT/$fs" && mounted=("$CHROOT/$fs" "${mounted[@]}")
-    fi
-done
-run() {
-    chroot "$CHROOT" /usr/bin/env -i HOME="$INSIDE" PATH=/usr/bin:/bin LANG=C.UTF-8 \
-        BLENDER_USER_RESOURCES="$INSIDE/user" "$@"
-}
+source "$ROOT/tests/addon/chroot_env.sh"
 
 if [ -z "${BLENDER_UI_READY:-}" ]; then   # alone: install the newest zip, build the scene
     ZIP="$(ls "$ROOT"/dist/whitted_gl-*-linux_x64.zip | tail -1)"

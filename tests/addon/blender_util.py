@@ -54,17 +54,8 @@ def add_camera(scene, position, target, lens=35.0):
 
 def add_sphere(scene, centre, radius, material=None, name="Sphere", segments=32, rings=16):
     import bmesh
-    mesh = bpy.data.meshes.new(name)
-    bm = bmesh.new()
-    bmesh.ops.create_uvsphere(bm, u_segments=segments, v_segments=rings, radius=radius)
-    bm.to_mesh(mesh)
-    bm.free()
-    if material is not None:
-        mesh.materials.append(material)
-    obj = bpy.data.objects.new(name, mesh)
-    obj.location = centre
-    scene.collection.objects.link(obj)
-    return obj
+    return add_bmesh_object(scene, name, lambda bm: bmesh.ops.create_uvsphere(
+        bm, u_segments=segments, v_segments=rings, radius=radius), centre, material)
 
 
 def diffuse_material(name="diffuse", colour=(0.8, 0.8, 0.8)):

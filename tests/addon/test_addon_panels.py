@@ -57,7 +57,8 @@ def test_the_engine_panels_draw_without_errors():
     drawn = []
     for panel_class in ui.ENGINE_PANELS:
         assert panel_class.poll(context), panel_class.__name__
-        panel = SimpleNamespace(layout=Layout())
+        attributes = {name: getattr(panel_class, name) for name in ("needs", "output_type") if hasattr(panel_class, name)}
+        panel = SimpleNamespace(layout=Layout(), **attributes)   # a panel instance's attributes, without Blender
         if hasattr(panel_class, "draw_header"):
             panel_class.draw_header(panel, context)
         panel_class.draw(panel, context)

@@ -125,14 +125,7 @@ def test_light_at_the_look_at_point_still_lights():
     (4, "look 0 0 1", "x.nff:4: expected 'at' in the viewpoint block"),
     (16, "p 2", "x.nff:16: a polygon needs an integer vertex count >= 3"),
     (9, "q 1 2 3", "x.nff:9: unknown NFF record 'q'"),
-])
-def test_malformed_lines_name_their_line(line, replacement, message):
-    with pytest.raises(SceneError) as error:
-        parse_nff(replaced(line, replacement), "x.nff")
-    assert message in str(error.value)
-
-
-@pytest.mark.parametrize("line, replacement, message", [
+    # well-formed lines whose values the scene rejects
     (13, "s 0 0 1 -1", "x.nff:13: radius must be > 0"),
     (13, "s 0 0 1 0", "x.nff:13: radius must be > 0"),
     (13, "s nan 0 1 1", "x.nff:13: NaN or Inf"),
@@ -154,7 +147,7 @@ def test_malformed_lines_name_their_line(line, replacement, message):
     (14, "f 0.9 0.9 0.9 0 0.1 200 0.9 0", "x.nff:14: materials[1] ('f1').ior: must be > 0"),
     (12, "f 1 0.5 0.2 0.7 0.3 0 0 1", "x.nff:12: materials[0] ('f0').shininess: must be > 0"),
 ])
-def test_values_the_scene_rejects_name_their_line(line, replacement, message):
+def test_malformed_lines_and_rejected_values_name_their_line(line, replacement, message):
     with pytest.raises(SceneError) as error:
         parse_nff(replaced(line, replacement), "x.nff")
     assert message in str(error.value)
