@@ -3,8 +3,8 @@ geometry; renders go through a RenderSession (tracer/session.py).
 
 The same tracing code runs as a compute shader (GL 4.3+) or as a fragment shader (GL 3.3+, e.g. macOS),
 writing per-pixel sums into an RGBA32F texture and ray counts into an R32UI texture the size of the
-rendered region. Each tile is one GPU call followed by its read-back, so no call runs long, a caller
-sees progress and can cancel between tiles.
+rendered region. A tile's samples go in GPU calls of bounded cost, each followed by its read-back, so no
+call runs long; a caller sees progress after each tile and can cancel between calls.
 """
 
 from __future__ import annotations

@@ -25,7 +25,8 @@ from .scene import RenderSettings, Scene
 
 Region = tuple[int, int, int, int]
 ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
-MAX_BATCH = 256   # samples per pass at most (a pass's batch grows while its tiles stay cheap)
+MAX_BATCH = 256   # samples per GPU call at most (a batch grows while its calls stay cheap)
+CALL_BUDGET_MS = 100.0   # a one-shot render's GPU calls: past ~2 s Windows resets the GPU, and Esc waits
 LOOP_LIMIT_FLAG = np.uint32(program.LOOP_LIMIT_FLAG)
 
 
@@ -59,6 +60,8 @@ class RenderSession:
         self._pending: list[Region] = []   # tiles of the pass in progress still to render
         self._batch = self._next_batch = 1     # samples of the pass in progress, and of the next one
         self._dearest_ms = 0.0                 # the pass's dearest tile so far, per sample
+        self._call_batch = 1                   # samples per GPU call of a one-shot render
+        self.calls: list[tuple[Region, int]] = []   # a one-shot render's GPU calls: (tile, samples)
         self._spec = self._compiled = self._scene = self._settings = None
 
     def __enter__(self) -> "RenderSession":
@@ -205,21 +208,18 @@ class RenderSession:
 
     def _learn_cost(self, tile: Region, elapsed_ms: float, budget_ms: float) -> None:
         """Size the next pass's batch from the dearest tile of this one so that its GPU calls take at
-        most half the budget (a slice may run one call past it). A call pays a fixed cost per pixel besides its samples (on llvmpipe about one sample's:
-        a 1-sample pass costs twice a sample in a batch of 16), so batch b costs about (b + 1) samples."""
-        pixels = tile[2] * tile[3]
-        per_sample_ms = elapsed_ms / (self._batch + 1) * max(self._frame.tile_pixels / pixels, 1.0)
-        self._dearest_ms = max(self._dearest_ms, per_sample_ms)
+        most half the budget (a slice may run one call past it)."""
+        self._dearest_ms = max(self._dearest_ms, per_sample_ms(elapsed_ms, self._batch, tile, self._frame.tile_pixels))
         if self._pending:
             return
-        fits = int(budget_ms / 2.0 / max(self._dearest_ms, 1e-6)) - 1
-        self._next_batch = max(1, min(fits, 2 * self._batch, MAX_BATCH))
+        self._next_batch = batch_within(budget_ms / 2.0, self._dearest_ms, self._batch)
         self._dearest_ms = 0.0
 
     def render(self, progress: ProgressCallback | None = None,
                should_cancel: Callable[[], bool] | None = None) -> RenderResult:
         """The one-shot render of ``settings.spp`` samples (and adaptive supersampling), tile by tile."""
         settings, frame, renderer = self._settings, self._frame, self.renderer
+        self.calls = []
         with renderer.current():
             self._bind()
             frame.done = 0
@@ -233,11 +233,11 @@ class RenderSession:
             tiles = frame.tiles
             adaptive = settings.adaptive_spp > 0
             total = 2 * len(tiles) if adaptive else len(tiles)
-            completed = frame.run_pass(tiles, 0, settings.spp, settings.spp, False, total, progress, should_cancel)
+            completed = self._render_tiles(tiles, 0, settings.spp, total, progress, should_cancel)
             if adaptive and completed:
                 refine = frame.mark_for_refinement(settings.adaptive_threshold)
-                completed = frame.run_pass(refine, settings.spp, settings.adaptive_spp, settings.adaptive_spp,
-                                           False, len(tiles) + len(refine), progress, should_cancel)
+                completed = self._render_tiles(refine, settings.spp, settings.adaptive_spp, len(tiles) + len(refine),
+                                               progress, should_cancel)
         frame.blank_unrendered()
         renderer.check_loop_limit(frame)
         self.samples = 0   # the frame now holds a one-shot image, not sums a session could continue
@@ -246,6 +246,33 @@ class RenderSession:
         cpu_ms = (time.process_time() - cpu_start) * 1000.0
         return RenderResult(image=frame.image, cancelled=not completed,
                             stats=self._stats(frame, compile_ms, render_ms, cpu_ms))
+
+    def _render_tiles(self, tiles: list[Region], base: int, count: int, total: int, progress: ProgressCallback | None,
+                      should_cancel: Callable[[], bool] | None) -> bool:
+        """Each tile's ``count`` samples from sample ``base``, in GPU calls of about CALL_BUDGET_MS at most
+        (a batch of samples per call, sized from the calls before, continuing the tile's sums), so that no
+        call runs long at any spp or tile size and ``should_cancel`` is asked before every call. A
+        truncated pixel (llvmpipe's loop limit) stops the render at its first call. False if cancelled."""
+        frame = self._frame
+        for tile in tiles:
+            done = 0
+            while done < count:
+                if should_cancel is not None and should_cancel():
+                    return False
+                batch = min(self._call_batch, count - done)
+                frame.begin_pass(base + done, batch, done + batch, continue_sums=done > 0, base=base)
+                start = time.perf_counter()
+                window = frame.render_tile(tile)
+                frame.end_pass()
+                self.calls.append((tile, batch))
+                self.renderer.check_loop_limit(frame)
+                done += batch
+                cost = per_sample_ms((time.perf_counter() - start) * 1000.0, batch, tile, frame.tile_pixels)
+                self._call_batch = batch_within(CALL_BUDGET_MS, cost, batch)
+            frame.done += 1
+            if progress is not None:
+                progress(frame.done, total, tile, window.copy())
+        return True
 
     def _stats(self, frame: "_TiledFrame", compile_ms: float, render_ms: float, cpu_ms: float) -> dict:
         settings, scene = self._settings, self._scene
@@ -260,6 +287,20 @@ class RenderSession:
             "rays_per_s": round(rays / max(render_ms / 1000.0, 1e-9), 1), "tiles": len(frame.tiles),
             "adaptive_spp": settings.adaptive_spp, **self.scene_stats,
         }
+
+
+def per_sample_ms(elapsed_ms: float, batch: int, tile: Region, full_tile_pixels: int) -> float:
+    """A call's cost per sample, scaled to a full tile. A call pays a fixed cost per pixel besides its
+    samples (on llvmpipe about one sample's: a 1-sample pass costs twice a sample in a batch of 16), so a
+    batch of b costs about b + 1 samples."""
+    return elapsed_ms / (batch + 1) * max(full_tile_pixels / (tile[2] * tile[3]), 1.0)
+
+
+def batch_within(budget_ms: float, sample_ms: float, batch: int) -> int:
+    """The samples a call may take to stay within ``budget_ms``: at least 1, at most twice the last batch
+    (costs vary from tile to tile) and MAX_BATCH."""
+    fits = int(budget_ms / max(sample_ms, 1e-6)) - 1
+    return max(1, min(fits, 2 * batch, MAX_BATCH))
 
 
 def _uniform_inputs(scene: Scene, settings: RenderSettings) -> bytes:
@@ -314,7 +355,7 @@ class _TiledFrame:
         self.tiles = [(x, y, min(size, width - x), min(size, height - y))
                       for y in range(0, height, size) for x in range(0, width, size)]
         self.image = np.full((height, width, 4), np.nan, dtype=np.float32)  # poison: every pixel gets written
-        self.marked = None     # adaptive sampling's refine mask, once the first pass is done
+        self.marked = self.first_pass = None   # adaptive sampling: its refine mask, the first pass
         self.rays = self.truncated = self.done = 0
         self._owned = ExitStack()
         try:
@@ -323,7 +364,7 @@ class _TiledFrame:
             self._owned.close()
             raise
         self.latest = self.writing = 0   # the target holding the latest sums, the one being written
-        self.current_pass = None         # (first sample, samples, divisor, continue sums) while one runs
+        self.current_pass = None         # (first sample, samples, divisor, continue sums, base) while one runs
 
     def _create(self, width: int, height: int, adaptive: bool) -> None:
         ctx = self.ctx
@@ -387,15 +428,17 @@ class _TiledFrame:
         rays, self.rays = self.rays, 0
         return rays
 
-    def begin_pass(self, first_sample: int, samples: int, divisor: int, continue_sums: bool) -> None:
+    def begin_pass(self, first_sample: int, samples: int, divisor: int, continue_sums: bool, base: int = 0) -> None:
         """Start a pass of ``samples`` samples from ``first_sample``: its tiles' image pixels get the
-        sums over ``divisor``; ``continue_sums`` adds them to the sums of the earlier passes."""
+        sums over ``divisor``; ``continue_sums`` adds them to the sums of the earlier passes. ``base`` is
+        where the sums began: 0, or settings.spp for adaptive refinement, whose average is blended with
+        the first pass's image where the mask marks a pixel."""
         self.writing = 1 - self.latest if continue_sums else self.latest
-        self.current_pass = (first_sample, samples, divisor, continue_sums)
+        self.current_pass = (first_sample, samples, divisor, continue_sums, base)
         self._configure_pass()
 
     def _configure_pass(self) -> None:
-        first_sample, samples, _, continue_sums = self.current_pass
+        first_sample, samples, _, continue_sums, _ = self.current_pass
         self._target(self.writing)
         self.compiled["u_first_sample"].value = first_sample
         self.compiled["u_spp"].value = samples
@@ -404,41 +447,28 @@ class _TiledFrame:
 
     def render_tile(self, tile: Region) -> np.ndarray:
         """Render one tile of the pass in progress into the image; returns the tile's image pixels."""
-        first_sample, samples, divisor, continue_sums = self.current_pass
+        _, _, divisor, _, base = self.current_pass
         self.dispatch(tile)
         rgba = self._read(tile) / np.float32(divisor)
         x, y, w, h = tile
         window = self.image[y:y + h, x:x + w]
-        if first_sample == 0 or continue_sums:
+        if base == 0:
             window[...] = rgba
         else:  # a sample-weighted average with the first pass, where the mask asked for more
             refined = self.marked[y:y + h, x:x + w, None]
-            blended = (window * self.spp + rgba * samples) / (self.spp + samples)
-            window[...] = np.where(refined, blended, window)
-        self.done += 1
+            first = self.first_pass[y:y + h, x:x + w]
+            blended = (first * self.spp + rgba * divisor) / (self.spp + divisor)
+            window[...] = np.where(refined, blended, first)
         return window
 
     def end_pass(self) -> None:
         self.latest = self.writing
         self.current_pass = None
 
-    def run_pass(self, tiles: list[Region], first_sample: int, samples: int, divisor: int, continue_sums: bool,
-                 total: int = 0, progress: ProgressCallback | None = None,
-                 should_cancel: Callable[[], bool] | None = None) -> bool:
-        """A whole pass over ``tiles`` (see :meth:`begin_pass`); False if cancelled."""
-        self.begin_pass(first_sample, samples, divisor, continue_sums)
-        for tile in tiles:
-            if should_cancel is not None and should_cancel():
-                return False
-            window = self.render_tile(tile)
-            if progress is not None:
-                progress(self.done, total, tile, window.copy())
-        self.end_pass()
-        return True
-
     def mark_for_refinement(self, threshold: float) -> list[Region]:
         """Mark the pixels that differ from a neighbour, for the second pass; the tiles holding any."""
         self.marked = differs_from_neighbours(self.image, threshold)
+        self.first_pass = self.image.copy()
         self.mask.write(np.ascontiguousarray(self.marked, dtype=np.uint8).tobytes())
         self.compiled["u_refine_only"].value = True
         return [(x, y, w, h) for x, y, w, h in self.tiles if self.marked[y:y + h, x:x + w].any()]

@@ -29,10 +29,27 @@ def test_brute_force_finishes_every_sample(path):
 
 
 @pytest.mark.parametrize("path", ["compute", "fragment"])
-def test_work_beyond_the_driver_budget_is_reported(path):
+def test_samples_in_bounded_calls_stay_under_the_budget(path):
+    """400 samples in one call overran llvmpipe's budget; in calls of bounded cost they all finish."""
     with Renderer(path) as renderer:
+        image = renderer.render(last_sphere_fills_the_view(2000),
+                                RenderSettings(width=16, height=8, spp=400, max_depth=1, accel="none")).image
+    assert image[..., 3].min() == 1.0
+
+
+@pytest.mark.parametrize("path", ["compute", "fragment"])
+def test_work_beyond_the_driver_budget_is_reported_at_its_first_call(path, monkeypatch):
+    import tracer.session
+    monkeypatch.setattr(tracer.session, "CALL_BUDGET_MS", 1e9)   # let the batches grow past the budget
+    monkeypatch.setattr(tracer.session, "MAX_BATCH", 4096)
+    scene, settings = last_sphere_fills_the_view(2000), RenderSettings(width=16, height=8, spp=4000, max_depth=1,
+                                                                      accel="none", tile_size=8)
+    with Renderer(path) as renderer, renderer.session() as session:
         if "llvmpipe" not in renderer.device:
             pytest.skip("only llvmpipe limits loop iterations")
+        session.update(scene, settings)
         with pytest.raises(RenderError, match="loop iterations.*llvmpipe stops after 65,535"):
-            renderer.render(last_sphere_fills_the_view(2000),
-                            RenderSettings(width=16, height=8, spp=400, max_depth=1, accel="none"))
+            session.render()
+        # It stopped at the call that overran, in the first of the two tiles.
+        assert [tile for tile, _ in session.calls] == [(0, 0, 8, 8)] * len(session.calls)
+        assert sum(samples for _, samples in session.calls) < settings.spp

@@ -103,3 +103,24 @@ def test_a_changed_specialisation_recompiles_and_rebuilds_the_frame(compute_rend
         back = session.update(scene, settings)
         assert "BVH nodes" not in session._textures and "program" in back
         np.testing.assert_array_equal(session.advance(1e6).image, compute_renderer.render(scene, settings).image)
+
+
+@pytest.mark.parametrize("overrides", [{}, {"adaptive_spp": 5, "adaptive_threshold": 0.02}])
+def test_one_shot_renders_in_calls_of_bounded_samples_and_cancels_between_them(compute_renderer, scenes_dir,
+                                                                               monkeypatch, overrides):
+    import tracer.session
+    scene, settings = load(scenes_dir, "whitted", spp=6, **overrides)
+    expected = compute_renderer.render(scene, settings)
+    monkeypatch.setattr(tracer.session, "CALL_BUDGET_MS", 0.0)   # every call a single sample
+    asked = []
+    with compute_renderer.session() as session:
+        session.update(scene, settings)
+        result = session.render(should_cancel=lambda: asked.append(1) and False)
+        tiles = len(session._frame.tiles)
+        assert all(samples == 1 for _, samples in session.calls)
+        assert len(session.calls) >= tiles * settings.spp and len(asked) == len(session.calls)
+        np.testing.assert_array_equal(result.image, expected.image)   # the same sums, in any split
+        assert result.stats["rays"] == expected.stats["rays"]
+        stop_after = tiles * settings.spp // 2 + 1                       # in the middle of a tile
+        cancelled = session.render(should_cancel=lambda: len(session.calls) >= stop_after)
+    assert cancelled.cancelled and len(session.calls) == stop_after
