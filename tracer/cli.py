@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from .images import FORMATS, write_image
+from .images import FORMATS, check_output, write_image
 from .renderer import RenderError, Renderer
 from .nff import load_nff
 from .scene import SceneError, load_scene, save_scene, with_settings
@@ -52,6 +52,7 @@ def _sphereflake(args: argparse.Namespace) -> None:
 
 
 def _render(args: argparse.Namespace) -> None:
+    check_output(args.output)   # before the render, not after it
     if args.scene.lower().endswith(".nff"):
         scene, settings, notes = load_nff(args.scene)
         for note in notes:

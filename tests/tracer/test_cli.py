@@ -62,3 +62,19 @@ def test_errors_print_one_line_and_exit_non_zero(tmp_path, scenes_dir):
         assert done.returncode == 1
         assert done.stderr.startswith("error: ") and done.stderr.count("\n") == 1, done.stderr
     assert "spheres[0]: radius must be > 0" in run("render", bad, "-o", tmp_path / "x.png").stderr
+
+
+def test_an_output_that_cannot_be_written_fails_before_the_render(tmp_path, scenes_dir):
+    """Checked first: a long render is not lost to a bad output path (and no traceback)."""
+    import os
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    outputs = [tmp_path / "x.gif", tmp_path / "a_file" / "x.png"]
+    (tmp_path / "a_file").write_text("not a folder")
+    if os.geteuid() != 0:   # root may write anywhere
+        outputs += [locked / "x.exr"]
+    for output in outputs:
+        done = run("render", scenes_dir / "whitted.json", "-o", output, "--spp", "1000000", "--stats")
+        assert done.returncode == 1 and done.stderr.startswith("error: ") and done.stderr.count("\n") == 1, done.stderr
+        assert done.stdout == ""   # no stats line: nothing was rendered
