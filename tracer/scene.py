@@ -24,16 +24,23 @@ class SceneError(ValueError):
 # finite with |1/d| clamped to 1e20 (shaders/bvh.glsl, visit_record); float32 resolves nothing
 # useful out there anyway (its spacing at 1e15 is 6e7).
 MAX_COORDINATE = 1e15
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+MAX_INT = 2 ** 31 - 1   # the GPU's int uniforms (samples per pixel, sizes)   # what the GPU can hold: beyond it a value becomes Inf
 FresnelKind = Literal["dielectric", "conductor", "none"]
 FRESNEL_KINDS: tuple[str, ...] = FresnelKind.__args__
 
 
 def _vec(value, n: int, where: str) -> np.ndarray:
-    array = np.asarray(value, dtype=np.float64)
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SceneError(f"{where}: expected {n} numbers, got {value!r}") from None
     if array.shape != (n,):
         raise SceneError(f"{where}: expected {n} numbers, got {value!r}")
     if not np.all(np.isfinite(array)):
         raise SceneError(f"{where}: NaN or Inf in {array.tolist()}")
+    if np.any(np.abs(array) > FLOAT32_MAX):
+        raise SceneError(f"{where}: {array.tolist()} is beyond the GPU's float32 range (±{FLOAT32_MAX:.3g})")
     return array
 
 
@@ -45,6 +52,8 @@ def _num(value, where: str, low: float | None = None, high: float | None = None,
         raise SceneError(f"{where}: expected a number, got {value!r}") from None
     if not math.isfinite(number):
         raise SceneError(f"{where}: NaN or Inf ({number})")
+    if abs(number) > FLOAT32_MAX:
+        raise SceneError(f"{where}: {number:g} is beyond the GPU's float32 range (±{FLOAT32_MAX:.3g})")
     if low is not None and (number < low or (low_open and number == low)):
         raise SceneError(f"{where}: must be {'>' if low_open else '>='} {low}, got {number}")
     if high is not None and number > high:
@@ -336,8 +345,8 @@ class RenderSettings:
         for name, low in (("width", 1), ("height", 1), ("spp", 1), ("max_depth", 1), ("shadow_samples", 1),
                           ("tile_size", 8)):
             value = getattr(self, name)
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < low:
-                raise SceneError(f"render.{name}: must be an integer >= {low}, got {value!r}")
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or not low <= value <= MAX_INT:
+                raise SceneError(f"render.{name}: must be an integer from {low} to {MAX_INT:,}, got {value!r}")
         if self.max_depth > 32:
             raise SceneError(f"render.max_depth: at most 32, got {self.max_depth}")
         self.min_contribution = _num(self.min_contribution, "render.min_contribution", 0.0, 1.0)
@@ -347,13 +356,16 @@ class RenderSettings:
             raise SceneError(f"render.pixel_filter: 'box' or 'blackman-harris', got {self.pixel_filter!r}")
         self.filter_width = _num(self.filter_width, "render.filter_width", 0.0, 16.0, low_open=True)
         if not isinstance(self.adaptive_spp, (int, np.integer)) or isinstance(self.adaptive_spp, bool) \
-                or self.adaptive_spp < 0:
-            raise SceneError(f"render.adaptive_spp: must be an integer >= 0, got {self.adaptive_spp!r}")
+                or not 0 <= self.adaptive_spp <= MAX_INT:
+            raise SceneError(f"render.adaptive_spp: must be an integer from 0 to {MAX_INT:,}, got {self.adaptive_spp!r}")
         self.adaptive_threshold = _num(self.adaptive_threshold, "render.adaptive_threshold", 0.0)
         if self.accel not in ("auto", "bvh", "none"):
             raise SceneError(f"render.accel: 'auto', 'bvh' or 'none', got {self.accel!r}")
         if self.region is not None:
-            x, y, w, h = (int(v) for v in self.region)
+            try:
+                x, y, w, h = (int(v) for v in self.region)
+            except (TypeError, ValueError):
+                raise SceneError(f"render.region: expected 4 integers (x, y, width, height), got {self.region!r}") from None
             if w < 1 or h < 1 or x < 0 or y < 0 or x + w > self.width or y + h > self.height:
                 raise SceneError(f"render.region: {self.region} is not inside {self.width}x{self.height}")
             self.region = (x, y, w, h)
@@ -414,6 +426,13 @@ def _build(cls, data: dict, where: str):
         raise SceneError(f"{where}: {error}") from None
 
 
+def _list(data: dict, section: str) -> list:
+    value = data.get(section, [])
+    if not isinstance(value, list):
+        raise SceneError(f"{section}: expected a list, got {type(value).__name__}")
+    return value
+
+
 def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
     """Build and validate a scene (and its optional ``render`` section) from JSON-like data."""
     if not isinstance(data, dict):
@@ -424,6 +443,8 @@ def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
     camera_data = data.get("camera")
     camera = None
     if camera_data is not None:
+        if not isinstance(camera_data, dict):
+            raise SceneError(f"camera: expected an object, got {type(camera_data).__name__}")
         camera_data = dict(camera_data)
         if "look_at" in camera_data:
             if "forward" in camera_data:
@@ -431,10 +452,13 @@ def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
             target = _vec(camera_data.pop("look_at"), 3, "camera.look_at")
             camera_data["forward"] = target - _vec(camera_data.get("position"), 3, "camera.position")
         camera = _build(Camera, camera_data, "camera")
-    materials = [_build(Material, m, f"materials[{i}]") for i, m in enumerate(data.get("materials", []))]
+    materials = [_build(Material, m, f"materials[{i}]") for i, m in enumerate(_list(data, "materials"))]
+    for i, material in enumerate(materials):
+        if not isinstance(material.name, str):
+            raise SceneError(f"materials[{i}].name: expected a string, got {material.name!r}")
     names = {m.name: i for i, m in enumerate(materials)}
     centers, radii, indices = [], [], []
-    for i, sphere in enumerate(data.get("spheres", [])):
+    for i, sphere in enumerate(_list(data, "spheres")):
         if not isinstance(sphere, dict) or set(sphere) - {"center", "radius", "material"}:
             raise SceneError(f"spheres[{i}]: expected {{center, radius, material}}, got {sphere!r}")
         material = sphere.get("material", 0)
@@ -450,15 +474,13 @@ def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
     spheres = Spheres(np.array(centers).reshape(-1, 3), np.array(radii, dtype=np.float64),
                       np.array(indices, dtype=np.int64))
     lights = []
-    for i, light in enumerate(data.get("lights", [])):
+    for i, light in enumerate(_list(data, "lights")):
         kind = light.get("type") if isinstance(light, dict) else None
-        if kind not in LIGHT_TYPES:
+        if not isinstance(kind, str) or kind not in LIGHT_TYPES:
             raise SceneError(f"lights[{i}]: unknown type {kind!r} (one of {sorted(LIGHT_TYPES)})")
         lights.append(_build(LIGHT_TYPES[kind], light, f"lights[{i}] ({kind})"))
     world = _build(World, data.get("world", {}), "world")
     settings = _build(RenderSettings, data.get("render", {}), "render")
-    if settings.region is not None:
-        settings.region = tuple(settings.region)
     scene = Scene(camera, spheres, materials, lights, world).validate()
     settings.validate()
     return scene, settings
