@@ -32,6 +32,11 @@ def main(argv=None) -> int:
     if not Path(args.blend).is_file():
         print(f"error: {args.blend}: no such file", file=sys.stderr)
         return 1
+    try:   # before the render, so that a long render is not lost to a bad output path
+        output.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        print(f"error: {output}: cannot write there ({error.strerror})", file=sys.stderr)
+        return 1
 
     import bpy
 
@@ -39,7 +44,11 @@ def main(argv=None) -> int:
 
     if not hasattr(bpy.types.Scene, "whitted_gl"):
         register()   # before loading, so that the file's engine and settings are known
-    bpy.ops.wm.open_mainfile(filepath=str(Path(args.blend).resolve()))
+    try:
+        bpy.ops.wm.open_mainfile(filepath=str(Path(args.blend).resolve()))
+    except RuntimeError as error:   # not a .blend file, or one this Blender cannot read
+        print(f"error: {args.blend}: cannot open it ({str(error).strip().splitlines()[-1]})", file=sys.stderr)
+        return 1
     scene = bpy.context.scene
     scene.render.engine = "WHITTED_GL"
     if args.frame is not None:
@@ -54,9 +63,12 @@ def main(argv=None) -> int:
         print("error: the render did not complete (see the messages above)", file=sys.stderr)
         return 1
     _, stats = renders[-1]
-    output.parent.mkdir(parents=True, exist_ok=True)
     scene.render.image_settings.file_format = file_format
-    bpy.data.images["Render Result"].save_render(str(output.resolve()), scene=scene)
+    try:
+        bpy.data.images["Render Result"].save_render(str(output.resolve()), scene=scene)
+    except RuntimeError as error:
+        print(f"error: {output}: cannot write the image ({str(error).strip().splitlines()[-1]})", file=sys.stderr)
+        return 1
     if args.stats:
         print(json.dumps(stats))
     return 0

@@ -403,6 +403,13 @@ def test_command_line_errors(tmp_path):
     done = run_cli(str(empty), "-o", str(tmp_path / "x.png"))
     assert done.returncode == 1 and "nothing to render" in done.stderr
     assert not (tmp_path / "x.png").exists()
+    not_blend = tmp_path / "notes.blend"
+    not_blend.write_text("not a blend file")
+    (tmp_path / "a_file").write_text("")
+    for args, message in (((not_blend, tmp_path / "x.png"), "cannot open it"),
+                          ((bu.BLEND_SCENES / "whitted.blend", tmp_path / "a_file" / "x.png"), "cannot write there")):
+        done = run_cli(str(args[0]), "-o", str(args[1]))
+        assert done.returncode == 1 and message in done.stderr and "Traceback" not in done.stderr, done.stderr
 
 
 def test_an_internal_error_is_reported(monkeypatch):
