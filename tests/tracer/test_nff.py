@@ -193,3 +193,38 @@ def test_spd_files_render_their_spheres(compute_renderer, scenes_dir, name):
     result = compute_renderer.render(scene, with_settings(settings, width=48, height=48))
     assert result.image[..., 3].max() == 1.0  # some pixel is covered by a sphere
     assert np.all(np.isfinite(result.image))
+
+
+NFF_TOKENS = ["s", "p", "pp", "c", "f", "l", "b", "v", "from", "at", "up", "angle", "hither", "resolution", "#",
+              "0", "-1", "1e39", "nan", "inf", "x", "3", "0.5", "1e-30", ""]
+
+
+def test_mutated_nff_files_raise_scene_errors_only(scenes_dir):
+    """Random token and line mutations of SPD files (fixed seed): a SceneError naming file and line, or a
+    scene; never another exception."""
+    import random
+    sources = [(scenes_dir / "spd" / name).read_text().splitlines()[:80] for name in ("balls1.nff", "jacks.nff")]
+    rng = random.Random(2026)
+    rejected = 0
+    for _ in range(600):
+        lines = list(rng.choice(sources))
+        for _ in range(rng.randint(1, 3)):
+            row = rng.randrange(len(lines))
+            words = lines[row].split()
+            action = rng.random()
+            if action < 0.4 and words:
+                words[rng.randrange(len(words))] = rng.choice(NFF_TOKENS)
+            elif action < 0.6:
+                words.insert(rng.randrange(len(words) + 1), rng.choice(NFF_TOKENS))
+            elif action < 0.8 and words:
+                del words[rng.randrange(len(words))]
+            else:
+                lines.insert(row, " ".join(rng.choice(NFF_TOKENS) for _ in range(rng.randint(1, 8))))
+                continue
+            lines[row] = " ".join(words)
+        try:
+            parse_nff("\n".join(lines), "m.nff")
+        except SceneError as error:
+            assert str(error).startswith("m.nff"), error
+            rejected += 1
+    assert rejected > 200   # the mutations mostly break something: the test exercises the errors
