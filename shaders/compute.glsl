@@ -13,9 +13,9 @@ void main() {
     uvec2 in_group = uvec2((id.x & 3u) | ((id.y & 1u) << 2), (id.x >> 2) | ((id.y >> 1) << 1));
     ivec2 local = ivec2(gl_WorkGroupID.xy * gl_WorkGroupSize.xy + in_group);
     if (any(greaterThanEqual(local, u_tile_size))) return;
-    ivec2 texel_position = u_tile_origin + local;
+    ivec2 region_pixel = u_tile_origin + local;
     uint rays;
-    vec4 color = render_pixel(u_region_origin + texel_position, rays);
-    imageStore(u_color_out, texel_position, color);
-    imageStore(u_rays_out, texel_position, uvec4(rays));
+    vec4 color = render_pixel(u_region_origin + region_pixel, rays);
+    imageStore(u_color_out, region_pixel - u_target_origin, color);
+    imageStore(u_rays_out, region_pixel - u_target_origin, uvec4(rays));
 }

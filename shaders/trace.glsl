@@ -4,6 +4,7 @@
 
 uniform ivec2 u_image_size;       // full frame, pixels
 uniform ivec2 u_region_origin;    // top-left of the rendered region in the frame
+uniform ivec2 u_target_origin;    // the region pixel at texel (0, 0) of the targets: 0, or the tile's origin
 uniform int u_spp;                // samples in this pass, numbered from u_first_sample
 uniform int u_first_sample;
 uniform bool u_continue;          // add this pass's samples to the sums of the earlier ones
@@ -142,7 +143,7 @@ vec4 render_pixel(ivec2 pixel, out uint rays) {
     uint seed = pixel_seed_of(pixel);
     uint film_scramble = hash_pair(seed, 0u);
     uint lens_scramble = hash_pair(seed, 1u);
-    vec4 previous = u_continue ? texelFetch(u_previous, pixel - u_region_origin, 0) : vec4(0.0);
+    vec4 previous = u_continue ? texelFetch(u_previous, pixel - u_region_origin - u_target_origin, 0) : vec4(0.0);
     vec3 sum = previous.rgb;
     float coverage = previous.a;
     for (int pass_sample = 0; pass_sample < u_spp; ++pass_sample) {

@@ -26,6 +26,7 @@ from .scene import RenderSettings, Scene
 Region = tuple[int, int, int, int]
 ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
 MAX_BATCH = 256   # samples per GPU call at most (a batch grows while its calls stay cheap)
+FRAME_TARGET_BYTES = 1 << 30   # the two region-sized sum targets at most; larger regions get tile-sized ones
 CALL_BUDGET_MS = 100.0   # a one-shot render's GPU calls: past ~2 s Windows resets the GPU, and Esc waits
 LOOP_LIMIT_FLAG = np.uint32(program.LOOP_LIMIT_FLAG)
 
@@ -176,6 +177,9 @@ class RenderSession:
         call runs much past its budget. Each pass adds a batch of samples sized so that one tile's GPU
         call takes at most half the budget. Returns the number of tiles rendered."""
         settings, frame = self._settings, self._frame
+        if frame.per_tile:
+            raise RenderError(f"progressive refinement needs the {settings.window()[2]}x{settings.window()[3]} "
+                              "region in one texture; render it in one go (render())")
         start = time.perf_counter()
         rendered = 0
         with self.renderer.current():
@@ -355,11 +359,19 @@ class _TiledFrame:
         self.tiles = [(x, y, min(size, width - x), min(size, height - y))
                       for y in range(0, height, size) for x in range(0, width, size)]
         self.image = np.full((height, width, 4), np.nan, dtype=np.float32)  # poison: every pixel gets written
+        # Targets of the region's size, unless it is too large for one texture: then of a tile's, which a
+        # one-shot render needs (a tile's samples continue only its own sums), not progressive refinement.
+        limit = ctx.info["GL_MAX_TEXTURE_SIZE"]
+        self.per_tile = max(width, height) > limit or 2 * width * height * 16 > FRAME_TARGET_BYTES
+        if self.per_tile and settings.adaptive_spp > 0:
+            raise RenderError(f"adaptive samples need the {width}x{height} region in one texture (at most "
+                              f"{limit} px a side and {FRAME_TARGET_BYTES >> 20} MiB): render without them, "
+                              "or in parts (a border region)")
         self.marked = self.first_pass = None   # adaptive sampling: its refine mask, the first pass
         self.rays = self.truncated = self.done = 0
         self._owned = ExitStack()
         try:
-            self._create(width, height, settings.adaptive_spp > 0)
+            self._create(*((size, size) if self.per_tile else (width, height)), settings.adaptive_spp > 0)
         except BaseException:
             self._owned.close()
             raise
@@ -401,24 +413,31 @@ class _TiledFrame:
         else:
             self.framebuffers[index].use()
 
+    def _in_targets(self, tile: Region) -> Region:
+        """Where ``tile`` lies in the targets."""
+        x, y, w, h = tile
+        return (0, 0, w, h) if self.per_tile else tile
+
     def dispatch(self, tile: Region) -> None:
         x, y, w, h = tile
+        if "u_target_origin" in self.compiled:
+            self.compiled["u_target_origin"].value = (x, y) if self.per_tile else (0, 0)
         if self.path == "compute":
             self.compiled["u_tile_origin"].value = (x, y)
             self.compiled["u_tile_size"].value = (w, h)
             self.compiled.run((w + 7) // 8, (h + 7) // 8, 1)
             self.ctx.memory_barrier(moderngl.FRAMEBUFFER_BARRIER_BIT | moderngl.TEXTURE_FETCH_BARRIER_BIT)
         else:
-            self.framebuffers[self.writing].viewport = tile
+            self.framebuffers[self.writing].viewport = self._in_targets(tile)
             self.vao.render(moderngl.TRIANGLES, vertices=3)
 
     def _read(self, tile: Region) -> np.ndarray:
         """The tile's sums; its ray counts go into the totals."""
         x, y, w, h = tile
-        framebuffer = self.framebuffers[self.writing]
-        rgba = np.frombuffer(framebuffer.read(viewport=tile, components=4, dtype="f4", attachment=0),
+        framebuffer, where = self.framebuffers[self.writing], self._in_targets(tile)
+        rgba = np.frombuffer(framebuffer.read(viewport=where, components=4, dtype="f4", attachment=0),
                              dtype=np.float32).reshape(h, w, 4)
-        rays = np.frombuffer(framebuffer.read(viewport=tile, components=1, dtype="u4", attachment=1),
+        rays = np.frombuffer(framebuffer.read(viewport=where, components=1, dtype="u4", attachment=1),
                              dtype=np.uint32).reshape(h, w)
         self.truncated += int((rays >= LOOP_LIMIT_FLAG).sum())
         self.rays += int((rays & ~LOOP_LIMIT_FLAG).sum(dtype=np.uint64))

@@ -6,7 +6,7 @@ import copy
 import numpy as np
 import pytest
 
-from tracer import load_scene, with_settings
+from tracer import RenderError, load_scene, with_settings
 
 SMALL = dict(width=40, height=30, tile_size=16)
 
@@ -124,3 +124,20 @@ def test_one_shot_renders_in_calls_of_bounded_samples_and_cancels_between_them(c
         stop_after = tiles * settings.spp // 2 + 1                       # in the middle of a tile
         cancelled = session.render(should_cancel=lambda: len(session.calls) >= stop_after)
     assert cancelled.cancelled and len(session.calls) == stop_after
+
+
+def test_a_frame_wider_than_a_texture_renders_in_tile_sized_targets(renderer, scenes_dir):
+    """20,000 px is wider than GL_MAX_TEXTURE_SIZE (16,384 on llvmpipe): the one-shot render allocates
+    per tile, and its right end equals a crop rendered in one texture bit for bit."""
+    scene, settings = load(scenes_dir, "whitted", width=20000, height=6, tile_size=64, spp=2)
+    wide = renderer.render(scene, settings)
+    assert not np.isnan(wide.image).any() and wide.image[..., 3].min() == 1.0
+    crop = renderer.render(scene, with_settings(settings, region=(19936, 0, 64, 6)))
+    np.testing.assert_array_equal(crop.image, wide.image[:, 19936:])
+    with renderer.session() as session:
+        session.update(scene, settings)
+        assert session._frame.per_tile
+        with pytest.raises(RenderError, match="progressive refinement needs the 20000x6 region in one texture"):
+            session.step(10.0)
+        with pytest.raises(RenderError, match="adaptive samples need the 20000x6 region in one texture"):
+            session.update(scene, with_settings(settings, adaptive_spp=2))
