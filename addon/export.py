@@ -442,6 +442,7 @@ class SceneExporter:
         self.left_out: dict[str, str] = {}
         self.materials: list = []
         self.material_index: dict[str, int] = {}
+        self.slot_index: dict[tuple[int, int], int] = {}   # (object pointer, slot) -> material index
         self.mesh_cache: dict[int, object] = {}
         # Spheres as placed: each one's instance matrix, local centre and radius, material and object name;
         # placed (and checked for a uniform scale) together at the end.
@@ -468,10 +469,18 @@ class SceneExporter:
         self.left_out.setdefault(name, reason)
 
     def slot_materials(self, obj, slots: np.ndarray) -> np.ndarray:
-        """The material indices of the object's material ``slots`` (an array), each converted once."""
+        """The material indices of the object's material ``slots`` (an array), each converted once; an
+        object's slots are looked up once too (the instances of one object share them)."""
+        def index(slot: int) -> int:
+            key = (obj.as_pointer(), slot)
+            if key not in self.slot_index:
+                self.slot_index[key] = self.material(_slot_material(obj, slot))
+            return self.slot_index[key]
+
+        if len(slots) == 1:   # one piece: most meshes
+            return np.array([index(int(slots[0]))], dtype=np.int64)
         distinct, inverse = np.unique(slots, return_inverse=True)
-        return np.array([self.material(_slot_material(obj, int(slot))) for slot in distinct],
-                        dtype=np.int64)[inverse.reshape(-1)]
+        return np.array([index(int(slot)) for slot in distinct], dtype=np.int64)[inverse.reshape(-1)]
 
     def add_mesh(self, obj, name: str, matrix: np.ndarray) -> None:
         mesh = obj.data
