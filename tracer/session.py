@@ -27,7 +27,9 @@ Region = tuple[int, int, int, int]
 ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
 MAX_BATCH = 256   # samples per GPU call at most (a batch grows while its calls stay cheap)
 FRAME_TARGET_BYTES = 1 << 30   # the two region-sized sum targets at most; larger regions get tile-sized ones
-CALL_BUDGET_MS = 100.0   # a one-shot render's GPU calls: past ~2 s Windows resets the GPU, and Esc waits
+CALL_BUDGET_MS = 100.0
+FIRST_PIECE = 128   # pixels a side the first call of a render takes at most, to learn the cost
+MIN_PIECE = 8       # pieces no narrower than this   # a one-shot render's GPU calls: past ~2 s Windows resets the GPU, and Esc waits
 LOOP_LIMIT_FLAG = np.uint32(program.LOOP_LIMIT_FLAG)
 
 
@@ -61,8 +63,9 @@ class RenderSession:
         self._pending: list[Region] = []   # tiles of the pass in progress still to render
         self._batch = self._next_batch = 1     # samples of the pass in progress, and of the next one
         self._dearest_ms = 0.0                 # the pass's dearest tile so far, per sample
-        self._call_batch = 1                   # samples per GPU call of a one-shot render
-        self.calls: list[tuple[Region, int]] = []   # a one-shot render's GPU calls: (tile, samples)
+        self._call_batch = 1                   # the most samples the next GPU call of a one-shot render may take
+        self._pixel_sample_ms = None           # the dearest call so far, per pixel and sample (with its fixed cost)
+        self.calls: list[tuple[Region, int, float]] = []   # a one-shot render's GPU calls: (tile, samples, ms)
         self._spec = self._compiled = self._scene = self._settings = None
 
     def __enter__(self) -> "RenderSession":
@@ -253,30 +256,65 @@ class RenderSession:
 
     def _render_tiles(self, tiles: list[Region], base: int, count: int, total: int, progress: ProgressCallback | None,
                       should_cancel: Callable[[], bool] | None) -> bool:
-        """Each tile's ``count`` samples from sample ``base``, in GPU calls of about CALL_BUDGET_MS at most
-        (a batch of samples per call, sized from the calls before, continuing the tile's sums), so that no
-        call runs long at any spp or tile size and ``should_cancel`` is asked before every call. A
-        truncated pixel (llvmpipe's loop limit) stops the render at its first call. False if cancelled."""
+        """Each tile's ``count`` samples from sample ``base``, in GPU calls of about CALL_BUDGET_MS at most,
+        so that no call runs long at any spp or tile size and ``should_cancel`` is asked before every
+        call: a call takes a batch of samples sized from the calls before (continuing the sums), and a
+        tile where even one sample would overrun is rendered in pieces. ``progress`` hears each piece, its
+        tile's count rising when the tile's last piece is done. A truncated pixel (llvmpipe's loop limit)
+        stops the render at its first call. False if cancelled."""
         frame = self._frame
         for tile in tiles:
-            done = 0
-            while done < count:
-                if should_cancel is not None and should_cancel():
+            pending = [tile]
+            while pending:
+                piece = pending.pop()
+                if self._too_dear(piece):
+                    pending += reversed(quarters(piece))
+                    continue
+                window = self._render_piece(piece, base, count, should_cancel)
+                if window is None:
                     return False
-                batch = min(self._call_batch, count - done)
-                frame.begin_pass(base + done, batch, done + batch, continue_sums=done > 0, base=base)
-                start = time.perf_counter()
-                window = frame.render_tile(tile)
-                frame.end_pass()
-                self.calls.append((tile, batch))
-                self.renderer.check_loop_limit(frame)
-                done += batch
-                cost = per_sample_ms((time.perf_counter() - start) * 1000.0, batch, tile, frame.tile_pixels)
-                self._call_batch = batch_within(CALL_BUDGET_MS, cost, batch)
-            frame.done += 1
-            if progress is not None:
-                progress(frame.done, total, tile, window.copy())
+                if not pending:
+                    frame.done += 1
+                if progress is not None:
+                    progress(frame.done, total, piece, window.copy())
         return True
+
+    def _too_dear(self, piece: Region) -> bool:
+        """Whether one sample of ``piece`` might overrun a call's budget (before any call: whether it is
+        larger than FIRST_PIECE pixels a side, so the first call measures a small piece)."""
+        w, h = piece[2], piece[3]
+        if max(w, h) < 2 * MIN_PIECE:
+            return False
+        if self._pixel_sample_ms is None:
+            return max(w, h) > FIRST_PIECE
+        return self._pixel_sample_ms * w * h * 2 > CALL_BUDGET_MS   # one sample and the fixed cost
+
+    def _render_piece(self, piece: Region, base: int, count: int,
+                      should_cancel: Callable[[], bool] | None) -> np.ndarray | None:
+        """``count`` samples of ``piece`` in calls of a batch each; its image pixels, or None if cancelled."""
+        frame, done = self._frame, 0
+        pixels = piece[2] * piece[3]
+        while done < count:
+            if should_cancel is not None and should_cancel():
+                return None
+            batch = min(self._call_batch, count - done)
+            if self._pixel_sample_ms is not None:
+                fits = int(CALL_BUDGET_MS / (self._pixel_sample_ms * pixels)) - 1
+                batch = max(1, min(batch, fits))
+            frame.begin_pass(base + done, batch, done + batch, continue_sums=done > 0, base=base)
+            start = time.perf_counter()
+            window = frame.render_tile(piece)
+            frame.end_pass()
+            elapsed_ms = (time.perf_counter() - start) * 1000.0
+            self.calls.append((piece, batch, elapsed_ms))
+            self.renderer.check_loop_limit(frame)
+            done += batch
+            # A call costs about (batch + 1) samples per pixel (see per_sample_ms). The dearest pixels so far
+            # size the next calls (pieces and batches, which at most double): a frame's regions cost
+            # differently, and a call must fit the budget wherever in the frame it is.
+            self._pixel_sample_ms = max(self._pixel_sample_ms or 0.0, elapsed_ms / ((batch + 1) * pixels))
+            self._call_batch = min(2 * batch, MAX_BATCH)
+        return window
 
     def _stats(self, frame: "_TiledFrame", compile_ms: float, render_ms: float, cpu_ms: float) -> dict:
         settings, scene = self._settings, self._scene
@@ -298,6 +336,14 @@ def per_sample_ms(elapsed_ms: float, batch: int, tile: Region, full_tile_pixels:
     samples (on llvmpipe about one sample's: a 1-sample pass costs twice a sample in a batch of 16), so a
     batch of b costs about b + 1 samples."""
     return elapsed_ms / (batch + 1) * max(full_tile_pixels / (tile[2] * tile[3]), 1.0)
+
+
+def quarters(region: Region) -> list[Region]:
+    """``region`` cut in four (two where it is too thin to halve both ways), top-left first."""
+    x, y, w, h = region
+    xs = [(x, (w + 1) // 2), (x + (w + 1) // 2, w // 2)] if w >= 2 * MIN_PIECE else [(x, w)]
+    ys = [(y, (h + 1) // 2), (y + (h + 1) // 2, h // 2)] if h >= 2 * MIN_PIECE else [(y, h)]
+    return [(px, py, pw, ph) for py, ph in ys for px, pw in xs]
 
 
 def batch_within(budget_ms: float, sample_ms: float, batch: int) -> int:

@@ -15,7 +15,7 @@ import sys
 
 from tests.bench import report
 
-BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "cycles_sphereflake", "viewport"]
+BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "cycles_sphereflake", "viewport", "calls"]
 
 
 def record_run(name: str) -> None:

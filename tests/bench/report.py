@@ -376,6 +376,18 @@ def readme_viewport() -> str:
     return block(measured("viewport"), table(["Rendered mode, 960×540 camera view", "wall"], rows))
 
 
+# ---- calls -------------------------------------------------------------------------------------------------
+
+def calls() -> str:
+    data = load("calls")
+    rows = [[case["name"], f"{case['render_s']:.2f} s", case["calls"], f"{case['longest_call_ms']:.0f} ms",
+             f"{case['median_call_ms']:.0f} ms", case["largest_batch"], f"{case['longest_cancel_wait_ms']:.0f} ms"]
+            for case in data["cases"]]
+    caption = measured("calls") + f" Call budget {data['call_budget_ms']:.0f} ms; Whitted scene."
+    return block(caption, table(["one-shot render", "time", "GPU calls", "longest call", "median call",
+                                 "largest batch", "longest Esc wait"], rows))
+
+
 def readme_accuracy() -> str:
     q, bound = load("fuzz")["quantiles_over_scenes"], load("fuzz")["bound"]
     at_1e6 = load("stability_intersection")["summary"]["1e6"]
@@ -423,7 +435,7 @@ TABLES = {
     "paths": paths, "stability-intersection": intersection, "stability-offsets": offsets, "fuzz": fuzz,
     "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
     "speed-budget": sva_budget, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
-    "viewport": viewport, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,
+    "viewport": viewport, "calls": calls, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,
 }
 
 

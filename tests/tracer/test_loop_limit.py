@@ -51,5 +51,5 @@ def test_work_beyond_the_driver_budget_is_reported_at_its_first_call(path, monke
         with pytest.raises(RenderError, match="loop iterations.*llvmpipe stops after 65,535"):
             session.render()
         # It stopped at the call that overran, in the first of the two tiles.
-        assert [tile for tile, _ in session.calls] == [(0, 0, 8, 8)] * len(session.calls)
-        assert sum(samples for _, samples in session.calls) < settings.spp
+        assert [tile for tile, _, _ in session.calls] == [(0, 0, 8, 8)] * len(session.calls)
+        assert sum(samples for _, samples, _ in session.calls) < settings.spp

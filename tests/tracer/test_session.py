@@ -117,7 +117,7 @@ def test_one_shot_renders_in_calls_of_bounded_samples_and_cancels_between_them(c
         session.update(scene, settings)
         result = session.render(should_cancel=lambda: asked.append(1) and False)
         tiles = len(session._frame.tiles)
-        assert all(samples == 1 for _, samples in session.calls)
+        assert all(samples == 1 for _, samples, _ in session.calls)
         assert len(session.calls) >= tiles * settings.spp and len(asked) == len(session.calls)
         np.testing.assert_array_equal(result.image, expected.image)   # the same sums, in any split
         assert result.stats["rays"] == expected.stats["rays"]
