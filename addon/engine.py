@@ -3,7 +3,7 @@ the RenderEngine, a thin door around it as in Cycles' add-on.
 
 The door writes each tile into Blender's render result as it finishes (``begin_result``/``end_result``,
 so the Image Editor fills in), follows them with ``update_progress``, and asks ``test_break`` (Esc)
-before each tile. Errors end up in the render's status and in the reports, never as a silent black frame.
+before each GPU call. Errors end up in the render's status and in the reports, never as a silent black frame.
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
     scene's camera) and render it with the shared renderer.
 
     ``warn(message)`` hears each export warning before the render starts, ``progress(tile)`` each
-    :class:`FinishedTile`, and ``should_cancel()`` is asked before each tile. Returns the export and the
+    :class:`FinishedTile`, and ``should_cancel()`` is asked before each GPU call. Returns the export and the
     stats: the tracer's, plus ``export_ms``, ``frame``, ``cancelled`` and ``warnings`` (their count).
     Raises :class:`RenderFailed` when there is nothing to render or the export or the tracer fails."""
     scene = depsgraph.scene

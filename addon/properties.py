@@ -38,8 +38,8 @@ class WhittedGLSceneSettings(bpy.types.PropertyGroup):
         items=[("BLACKMAN_HARRIS", "Blackman-Harris", "As Cycles"), ("BOX", "Box", "Box filter")],
         default="BLACKMAN_HARRIS")
     tile_size: IntProperty(
-        name="Tile Size", description="Pixels per side of a render tile: the image updates and the render "
-        "can be cancelled between tiles", default=128, min=8, max=8192)
+        name="Tile Size", description="Pixels per side of a render tile: the image updates tile by tile "
+        "(Esc is honoured within one GPU call at any size)", default=128, min=8, max=8192)
 
 
 def register():

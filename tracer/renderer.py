@@ -196,7 +196,7 @@ class Renderer:
                should_cancel: Callable[[], bool] | None = None) -> RenderResult:
         """Render ``scene`` (validated) with ``settings``; returns the region's float32 linear RGBA.
         ``progress(done, total, tile, tile_rgba)`` is called after each tile; ``should_cancel()`` is
-        asked before each tile and a True stops the render (the result is then marked cancelled)."""
+        asked before each GPU call and a True stops the render (the result is then marked cancelled)."""
         with self.session() as session:
             session.update(scene, settings)
             return session.render(progress, should_cancel)
