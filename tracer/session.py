@@ -63,7 +63,7 @@ class RenderSession:
         self._pending: list[Region] = []   # tiles of the pass in progress still to render
         self._batch = self._next_batch = 1     # samples of the pass in progress, and of the next one
         self._dearest_ms = 0.0                 # the pass's dearest tile so far, per sample
-        self._call_batch = 1                   # the most samples the next GPU call of a one-shot render may take
+        self._last_call_batch = 1              # the samples of a one-shot render's last GPU call
         self._pixel_sample_ms = None           # the dearest call so far, per pixel and sample (with its fixed cost)
         self.calls: list[tuple[Region, int, float]] = []   # a one-shot render's GPU calls: (tile, samples, ms)
         self._spec = self._compiled = self._scene = self._settings = None
@@ -216,7 +216,8 @@ class RenderSession:
     def _learn_cost(self, tile: Region, elapsed_ms: float, budget_ms: float) -> None:
         """Size the next pass's batch from the dearest tile of this one so that its GPU calls take at
         most half the budget (a slice may run one call past it)."""
-        self._dearest_ms = max(self._dearest_ms, per_sample_ms(elapsed_ms, self._batch, tile, self._frame.tile_pixels))
+        full_tile_ms = pixel_sample_ms(elapsed_ms, self._batch, tile[2] * tile[3]) * self._frame.tile_pixels
+        self._dearest_ms = max(self._dearest_ms, full_tile_ms)
         if self._pending:
             return
         self._next_batch = batch_within(budget_ms / 2.0, self._dearest_ms, self._batch)
@@ -297,10 +298,9 @@ class RenderSession:
         while done < count:
             if should_cancel is not None and should_cancel():
                 return None
-            batch = min(self._call_batch, count - done)
-            if self._pixel_sample_ms is not None:
-                fits = int(CALL_BUDGET_MS / (self._pixel_sample_ms * pixels)) - 1
-                batch = max(1, min(batch, fits))
+            batch = 1 if self._pixel_sample_ms is None else \
+                batch_within(CALL_BUDGET_MS, self._pixel_sample_ms * pixels, self._last_call_batch)
+            batch = min(batch, count - done)
             frame.begin_pass(base + done, batch, done + batch, continue_sums=done > 0, base=base)
             start = time.perf_counter()
             window = frame.render_tile(piece)
@@ -309,11 +309,10 @@ class RenderSession:
             self.calls.append((piece, batch, elapsed_ms))
             self.renderer.check_loop_limit(frame)
             done += batch
-            # A call costs about (batch + 1) samples per pixel (see per_sample_ms). The dearest pixels so far
-            # size the next calls (pieces and batches, which at most double): a frame's regions cost
-            # differently, and a call must fit the budget wherever in the frame it is.
-            self._pixel_sample_ms = max(self._pixel_sample_ms or 0.0, elapsed_ms / ((batch + 1) * pixels))
-            self._call_batch = min(2 * batch, MAX_BATCH)
+            # The dearest pixels so far size the next calls (pieces and batches, which at most double): a
+            # frame's regions cost differently, and a call must fit the budget wherever in the frame it is.
+            self._pixel_sample_ms = max(self._pixel_sample_ms or 0.0, pixel_sample_ms(elapsed_ms, batch, pixels))
+            self._last_call_batch = batch
         return window
 
     def _stats(self, frame: "_TiledFrame", compile_ms: float, render_ms: float, cpu_ms: float) -> dict:
@@ -331,11 +330,11 @@ class RenderSession:
         }
 
 
-def per_sample_ms(elapsed_ms: float, batch: int, tile: Region, full_tile_pixels: int) -> float:
-    """A call's cost per sample, scaled to a full tile. A call pays a fixed cost per pixel besides its
-    samples (on llvmpipe about one sample's: a 1-sample pass costs twice a sample in a batch of 16), so a
-    batch of b costs about b + 1 samples."""
-    return elapsed_ms / (batch + 1) * max(full_tile_pixels / (tile[2] * tile[3]), 1.0)
+def pixel_sample_ms(elapsed_ms: float, batch: int, pixels: int) -> float:
+    """A call's cost per pixel and sample. A call pays a fixed cost per pixel besides its samples (on
+    llvmpipe about one sample's: a 1-sample pass costs twice a sample in a batch of 16), so a batch of b
+    costs about b + 1 samples."""
+    return elapsed_ms / ((batch + 1) * pixels)
 
 
 def quarters(region: Region) -> list[Region]:

@@ -20,20 +20,13 @@ def last_sphere_fills_the_view(count: int) -> Scene:
 
 
 @pytest.mark.parametrize("path", ["compute", "fragment"])
-def test_brute_force_finishes_every_sample(path):
-    """2000 spheres x 128 samples: 256,000 sphere tests per pixel, far above 65,535 single iterations."""
+@pytest.mark.parametrize("spp", [128, 400])
+def test_brute_force_finishes_every_sample(path, spp):
+    """2000 spheres x 128 samples: 256,000 sphere tests per pixel, far above 65,535 single iterations. 400
+    samples in one call overran llvmpipe's budget; in calls of bounded cost they all finish."""
     with Renderer(path) as renderer:
         image = renderer.render(last_sphere_fills_the_view(2000),
-                                RenderSettings(width=16, height=8, spp=128, max_depth=1, accel="none")).image
-    assert image[..., 3].min() == 1.0
-
-
-@pytest.mark.parametrize("path", ["compute", "fragment"])
-def test_samples_in_bounded_calls_stay_under_the_budget(path):
-    """400 samples in one call overran llvmpipe's budget; in calls of bounded cost they all finish."""
-    with Renderer(path) as renderer:
-        image = renderer.render(last_sphere_fills_the_view(2000),
-                                RenderSettings(width=16, height=8, spp=400, max_depth=1, accel="none")).image
+                                RenderSettings(width=16, height=8, spp=spp, max_depth=1, accel="none")).image
     assert image[..., 3].min() == 1.0
 
 

@@ -165,7 +165,7 @@ def test_a_byte_that_is_not_utf8_names_file_and_line(tmp_path):
         load_nff(path)
 
 
-# The SPD's own output: what each file holds (../shared/spd/README.md) and what the reader must report skipping.
+# The SPD's own output (tests/scenes/spd): what each file holds and what the reader must report skipping.
 SPD_FILES = {
     "balls1.nff": (10, 2, {"polygons": 1}, 0.01),
     "balls2.nff": (91, 2, {"polygons": 1}, 0.01),
