@@ -4,9 +4,10 @@
 #define BRUTE_FORCE_UNROLL 8
 const int BRUTE_FORCE_BLOCKS = N_SPHERES / BRUTE_FORCE_UNROLL;
 
-// Nearest hit with t > 0 (origins are offset off surfaces, so no epsilon).
-float nearest_hit(vec3 o, vec3 d, out int hit_index) {
-    float best = NO_HIT;
+// Nearest hit of the sphere table in (0, t_max) (origins are offset off surfaces, so no epsilon);
+// t_max if none, with hit_index -1.
+float nearest_hit(vec3 o, vec3 d, float t_max, out int hit_index) {
+    float best = t_max;
     hit_index = -1;
     for (int block = 0; block < BRUTE_FORCE_BLOCKS; ++block) {
         for (int k = 0; k < BRUTE_FORCE_UNROLL; ++k) {  // a constant count: unrolled by the compiler
@@ -22,7 +23,7 @@ float nearest_hit(vec3 o, vec3 d, out int hit_index) {
     return best;
 }
 
-// Shadow rays: every object, transparent or not, blocks the light. Any hit in (0, t_max) will do.
+// Shadow rays against the sphere table: any hit in (0, t_max) will do.
 bool occluded(vec3 o, vec3 d, float t_max) {
     for (int block = 0; block < BRUTE_FORCE_BLOCKS; ++block) {
         bool blocked = false;

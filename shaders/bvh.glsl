@@ -1,5 +1,6 @@
-// Traversal of the 4-wide BVH (tracer/bvh.py): nearest hits and shadow rays. BVH_COUNT_BITS,
-// BVH_EMPTY_ITEM, BVH_RECORD_TEXELS and BVH_STACK_SIZE come from tracer/bvh.py through the #defines.
+// Traversal of the 4-wide BVH over the sphere table (tracer/bvh.py): nearest hits and shadow rays.
+// BVH_COUNT_BITS, BVH_EMPTY_ITEM, BVH_RECORD_TEXELS and BVH_STACK_SIZE come from tracer/bvh.py
+// through the #defines.
 
 // BVH_RECORD_TEXELS texels per node of the 4-wide tree: its children's boxes on an 8-bit grid.
 #if IMAGE_LOADS
@@ -77,11 +78,12 @@ void order_pair(inout vec4 t, inout uvec4 items, int i, int j) {
 // network), takes the nearest and stacks the others with their entry distances, each skipped when
 // popped if a closer hit has been found by then. A push writes the slot above the top whatever
 // happens and claims it only for a hit: stores without branches around them. A path keeps at most
-// one pending child per binary level (tracer/bvh.py), so the stack cannot overflow.
-float nearest_hit(vec3 o, vec3 d, out int hit_index) {
+// one pending child per binary level (tracer/bvh.py), so the stack cannot overflow. Hits in (0, t_max);
+// t_max if none, with hit_index -1.
+float nearest_hit(vec3 o, vec3 d, float t_max, out int hit_index) {
     vec3 inv_d = safe_inverse(d);
     uvec3 negative = negative_axes(inv_d);
-    float best = NO_HIT;
+    float best = t_max;
     hit_index = -1;
     uint stack_item[BVH_STACK_SIZE];   // a record or a leaf: an item word, see tracer/bvh.py
     float stack_entry[BVH_STACK_SIZE];

@@ -57,6 +57,6 @@ vec3 light_response(Material mat, vec3 n, vec3 v, vec3 l, vec3 irradiance_perp) 
 vec3 shadowed_response(Material mat, ShadingPoint at, vec3 l, float dist, vec3 irradiance_perp) {
     if (dot(at.normal, l) <= 0.0) return vec3(0.0);
     g_rays += 1u;
-    if (occluded(at.position, l, dist)) return vec3(0.0);
+    if (light_blocked(at.position, l, dist)) return vec3(0.0);
     return light_response(mat, at.normal, at.view, l, irradiance_perp);
 }

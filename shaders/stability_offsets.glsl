@@ -80,7 +80,10 @@ void main() {
         else if (m == 1) { origin = inside = unprojected; t_min = RELATIVE_EPSILON * t; }
         else if (m == 2) origin = inside = projected;
         else if (m == 3) { origin = offset_ray_ulp(projected, n); inside = offset_ray_ulp(projected, -n); }
-        else if (m == 4) { origin = offset_origin(projected, n, sphere); inside = offset_origin(projected, -n, sphere); }
+        else if (m == 4) {
+            origin = offset_origin(projected, n, reprojection_error(sphere));
+            inside = offset_origin(projected, -n, reprojection_error(sphere));
+        }
         else { origin = projected + u_control_offset * n; inside = projected - u_control_offset * n; }
         bool self_blocked = false, other_blocked = false;
         for (int k = 0; k < N_SCENE_SPHERES; ++k) {

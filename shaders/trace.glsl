@@ -1,6 +1,6 @@
 // The camera, the ray tree and the pixel loop: what the compute and fragment entry points run per
-// pixel. Included after common, sampling, geometry, spheres, bvh or brute_force, materials, shading
-// and lights (tracer/program.py, SHADER_PARTS).
+// pixel. Included after common, sampling, geometry, spheres, bvh or brute_force, surfaces,
+// materials, shading and lights (tracer/program.py, SHADER_PARTS).
 
 uniform ivec2 u_image_size;       // full frame, pixels
 uniform ivec2 u_region_origin;    // top-left of the rendered region in the frame
@@ -45,16 +45,16 @@ vec3 trace(vec3 origin, vec3 direction, uint pixel_seed, uint sample_index, out 
         --top;
         g_rays += 1u;
         int id;
-        float t = nearest_hit(ray.origin, ray.direction, id);
-        if (id < 0) {
+        float t = nearest_surface(ray.origin, ray.direction, id);
+        if (id == -1) {
             radiance += ray.weight * u_background;
             continue;
         }
         if (ray.depth == 1) covered = true;
-        vec4 sphere = sphere_at(id);
-        Material mat = material_at(sphere_material_at(id));
-        vec3 outward = normalize(ray.origin + t * ray.direction - sphere.xyz);
-        vec3 p = sphere.xyz + sphere.w * outward;  // re-projected onto the sphere
+        Surface surface = surface_at(id, ray.origin + t * ray.direction);
+        Material mat = material_at(surface.material);
+        vec3 outward = surface.outward;
+        vec3 p = surface.position;
         bool entering = dot(ray.direction, outward) < 0.0;
         vec3 n = entering ? outward : -outward;    // facing the incoming ray
         vec3 v = -ray.direction;
@@ -68,7 +68,7 @@ vec3 trace(vec3 origin, vec3 direction, uint pixel_seed, uint sample_index, out 
 #if HAS_AMBIENT
         local += u_ambient * mat.ka * mat.color;
 #endif
-        vec3 outside = offset_origin(p, n, sphere);
+        vec3 outside = offset_origin(p, n, surface.error_bound);
         local += direct_light(mat, ShadingPoint(outside, n, v), pixel_seed, sample_index, ray.code);
         radiance += ray.weight * local;
 
@@ -82,7 +82,7 @@ vec3 trace(vec3 origin, vec3 direction, uint pixel_seed, uint sample_index, out 
             vec3 refracted = refract(ray.direction, n, 1.0 / eta);  // zero under total internal reflection
             if (worth_tracing(weight) && refracted != vec3(0.0)) {
                 ++top;
-                stack[top] = PendingRay(offset_origin(p, -n, sphere), normalize(refracted), weight,
+                stack[top] = PendingRay(offset_origin(p, -n, surface.error_bound), normalize(refracted), weight,
                                         ray.depth + 1, ray.code * 2u + 1u);
             }
         }

@@ -21,13 +21,13 @@ from .scene import FRESNEL_KINDS, AreaLight, PointLight, RenderSettings, Scene, 
 SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
 # Joined in this order after the #defines; the entry point (compute.glsl or fragment.glsl) comes last.
 SHADER_PARTS = ("common.glsl", "sampling.glsl", "geometry.glsl", "spheres.glsl", "{accel}.glsl",
-                "materials.glsl", "shading.glsl", "lights.glsl", "trace.glsl")
+                "surfaces.glsl", "materials.glsl", "shading.glsl", "lights.glsl", "trace.glsl")
 MATERIAL_TEXELS = 5
 LIGHT_TEXELS = {"point": 2, "spot": 3, "sun": 2, "area": 4}
 MAX_TEXTURE_WIDTH = 4096
 # Texture units (texelFetch) and, on the compute path, image units (imageLoad/imageStore).
 TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
-                 "u_refine_mask": 5, "u_previous": 6}
+                 "u_refine_mask": 5, "u_previous": 6, "u_large_spheres": 7}
 IMAGE_UNITS = {"COLOR_IMAGE_UNIT": 0, "RAYS_IMAGE_UNIT": 1, "SPHERE_IMAGE_UNIT": 2, "BVH_IMAGE_UNIT": 3}
 LOOP_LIMIT_FLAG = 0x80000000  # set in a pixel's ray count when llvmpipe cut its loops short
 SPECULAR_MODELS = ("none", "phong", "ggx")
@@ -35,12 +35,20 @@ SPECULAR_MODELS = ("none", "phong", "ggx")
 # `make bench` measures on llvmpipe (tests/bench/results/scaling.json, random scenes); below it the
 # fixed costs of both are within the host's noise.
 BVH_CROSSOVER = 24
+# A sphere whose radius is at least LARGE_SPHERE_RATIO times the diagonal of the rest of the scene (the
+# camera, the positioned lights, the other spheres) is large: kept out of the sphere table and
+# intersected in a local frame (shaders/surfaces.glsl). In float32 the table's test knows a point on a
+# sphere of radius r to ~6e-8 r: 6e-6 of the scene's size at this ratio, the whole scene at 1e7 times.
+LARGE_SPHERE_RATIO = 100.0
+MAX_LARGE = 8   # ground and sky spheres, not crowds: each costs every ray a test
+LARGE_TEXELS = 2
 
 
 @dataclass(frozen=True)
 class Specialisation:
     path: str                 # "compute" or "fragment"
     spheres: int
+    large: int                # large spheres, outside the table
     point: int
     spot: int
     sun: int
@@ -72,7 +80,7 @@ class Specialisation:
             offsets[kind] = offset
             offset += LIGHT_TEXELS[kind] * getattr(self, kind)
         return {
-            "N_SPHERES": self.spheres, "N_POINT": self.point, "N_SPOT": self.spot, "N_SUN": self.sun,
+            "N_SPHERES": self.spheres, "N_LARGE": self.large, "N_POINT": self.point, "N_SPOT": self.spot, "N_SUN": self.sun,
             "N_AREA": self.area, "SOFT_POINT": int(self.soft_point), "SOFT_SPOT": int(self.soft_spot),
             "SOFT_SUN": int(self.soft_sun), "HAS_REFLECTION": int(self.reflection),
             "HAS_REFRACTION": int(self.refraction), "HAS_EMISSION": int(self.emission),
@@ -94,7 +102,7 @@ class Specialisation:
 def _shared_constants() -> dict:
     """Each defined once in Python: texel layouts, the BVH's encoding, Fresnel kinds, units, flags."""
     return {
-        "MATERIAL_TEXELS": MATERIAL_TEXELS, "FILTER_TABLE_SIZE": FILTER_TABLE_SIZE,
+        "MATERIAL_TEXELS": MATERIAL_TEXELS, "LARGE_TEXELS": LARGE_TEXELS, "FILTER_TABLE_SIZE": FILTER_TABLE_SIZE,
         **{f"{kind.upper()}_TEXELS": count for kind, count in LIGHT_TEXELS.items()},
         **{f"FRESNEL_{kind.upper()}": code for code, kind in enumerate(FRESNEL_KINDS)},
         **{f"SPECULAR_{model.upper()}": code for code, model in enumerate(SPECULAR_MODELS)},
@@ -118,14 +126,70 @@ def choose_accel(sphere_count: int, requested: str) -> str:
     return "bvh" if sphere_count >= BVH_CROSSOVER else "none"
 
 
-def specialise(scene: Scene, settings: RenderSettings, path: str) -> Specialisation:
+@dataclass(frozen=True)
+class SphereSplit:
+    """Which spheres the table holds (the BVH or brute force tests them) and which are large; for each
+    large sphere, the point on it nearest the centre of the rest of the scene and the outward normal
+    there (float64: the GPU's local frame, see shaders/geometry.glsl)."""
+    table: np.ndarray
+    large: np.ndarray
+    anchors: np.ndarray
+    normals: np.ndarray
+
+
+def split_spheres(scene: Scene) -> SphereSplit:
+    """The largest spheres, largest first, while each one's radius is LARGE_SPHERE_RATIO times the
+    diagonal of the rest of the scene together with the sphere's point nearest the rest's centre (so a
+    ball seen from afar, with only the camera beside it, stays in the table)."""
+    spheres = scene.spheres
+    count = min(MAX_LARGE, len(spheres))
+    candidates = np.argpartition(-spheres.radii, count - 1)[:count] if count else np.zeros(0, dtype=np.int64)
+    candidates = candidates[np.argsort(-spheres.radii[candidates], kind="stable")]
+    others = np.ones(len(spheres), dtype=bool)
+    others[candidates] = False
+    points = np.array([scene.camera.position] + [light.position for light in scene.lights
+                                                 if hasattr(light, "position")])
+    centres, radii = spheres.centers[others], spheres.radii[others, None]
+    low = np.minimum(points.min(axis=0), (centres - radii).min(axis=0, initial=np.inf))
+    high = np.maximum(points.max(axis=0), (centres + radii).max(axis=0, initial=-np.inf))
+    rest_boxes = []   # rest_boxes[k]: the box of everything but candidates[:k + 1]
+    for index in candidates[::-1]:
+        rest_boxes.append((low, high))
+        centre, radius = spheres.centers[index], spheres.radii[index]
+        low, high = np.minimum(low, centre - radius), np.maximum(high, centre + radius)
+    rest_boxes.reverse()
+    large = 0
+    for index, (low, high) in zip(candidates, rest_boxes):
+        anchor, _ = _nearest_point(spheres.centers[index], spheres.radii[index], (low + high) / 2)
+        scale = np.linalg.norm(np.maximum(high, anchor) - np.minimum(low, anchor))
+        if spheres.radii[index] < LARGE_SPHERE_RATIO * scale:
+            break
+        large += 1
+    chosen = candidates[:large]
+    core = np.add(*rest_boxes[large - 1]) / 2 if large else np.zeros(3)
+    frames = [_nearest_point(spheres.centers[index], spheres.radii[index], core) for index in chosen]
+    return SphereSplit(table=np.flatnonzero(~np.isin(np.arange(len(spheres)), chosen)), large=chosen,
+                       anchors=np.array([anchor for anchor, _ in frames]).reshape(-1, 3),
+                       normals=np.array([normal for _, normal in frames]).reshape(-1, 3))
+
+
+def _nearest_point(centre: np.ndarray, radius: float, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The point of a sphere nearest ``target`` and the outward normal there (+z if target is the centre)."""
+    towards = target - centre
+    distance = np.linalg.norm(towards)
+    normal = towards / distance if distance > 0 else np.array([0.0, 0.0, 1.0])
+    return centre + radius * normal, normal
+
+
+def specialise(scene: Scene, settings: RenderSettings, path: str, split: SphereSplit) -> Specialisation:
     materials = used_materials(scene)
-    accel = choose_accel(len(scene.spheres), settings.accel)
+    accel = choose_accel(len(split.table), settings.accel) if len(split.table) else "none"
     bounces = settings.max_depth > 1
     kinds = {kind: [light for light in scene.lights if light.type == kind] for kind in LIGHT_ORDER}
     return Specialisation(
         path=path,
-        spheres=len(scene.spheres) if accel == "none" else 0,  # the BVH's loops do not depend on it
+        spheres=len(split.table) if accel == "none" else 0,  # the BVH's loops do not depend on it
+        large=len(split.large),
         point=len(kinds["point"]), spot=len(kinds["spot"]), sun=len(kinds["sun"]), area=len(kinds["area"]),
         soft_point=any(light.radius > 0 for light in kinds["point"]),
         soft_spot=any(light.radius > 0 for light in kinds["spot"]),
@@ -139,7 +203,7 @@ def specialise(scene: Scene, settings: RenderSettings, path: str) -> Specialisat
         depth_of_field=scene.camera.aperture_radius > 0,
         max_depth=settings.max_depth,
         accel=accel,
-        sphere_texture_width=MAX_TEXTURE_WIDTH if accel == "bvh" else texture_width(len(scene.spheres)),
+        sphere_texture_width=MAX_TEXTURE_WIDTH if accel == "bvh" else texture_width(len(split.table)),
         material_texture_width=texture_width(len(scene.materials) * MATERIAL_TEXELS),
         light_texture_width=texture_width(sum(LIGHT_TEXELS[light.type] for light in scene.lights)),
     )
@@ -163,12 +227,20 @@ def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:
     return padded.reshape(rows, width, channels)
 
 
-def pack_spheres(scene: Scene, order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Sphere texels (centre, radius) and material indices, in ``order`` (the BVH's) if given."""
+def pack_spheres(scene: Scene, order: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The table's texels (centre, radius) and material indices, for the spheres ``order`` lists."""
     spheres = scene.spheres
-    order = np.arange(len(spheres)) if order is None else order
     geometry = np.concatenate([spheres.centers[order], spheres.radii[order, None]], axis=1).astype(np.float32)
     return geometry, spheres.materials[order].astype(np.int32)[:, None]
+
+
+def pack_large_spheres(scene: Scene, split: SphereSplit) -> np.ndarray:
+    """LARGE_TEXELS per large sphere: (anchor, radius) and (outward normal there, material index)."""
+    radii = scene.spheres.radii[split.large, None]
+    materials = scene.spheres.materials[split.large, None]
+    texels = np.concatenate([np.concatenate([split.anchors, radii], axis=1),
+                             np.concatenate([split.normals, materials], axis=1)], axis=1)
+    return texels.reshape(-1, 4).astype(np.float32)
 
 
 def pack_materials(scene: Scene) -> np.ndarray:

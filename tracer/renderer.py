@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from typing import Callable, NamedTuple
 
 import moderngl
+import numpy as np
 
 from . import program
 from .bvh import BVH, build_bvh, refit_bvh
@@ -127,35 +128,37 @@ class Renderer:
 
     # ---- data -------------------------------------------------------------------------------------
 
-    def _bvh(self, scene: Scene) -> tuple[BVH, float]:
-        """The BVH for the scene's spheres and its build time (0 when the geometry is unchanged). With
+    def _bvh(self, centers: np.ndarray, radii: np.ndarray) -> tuple[BVH, float]:
+        """The BVH over these spheres and its build time (0 when the geometry is unchanged). With
         ``refit_bvh``, spheres that only moved refit the last tree while it stays within REFIT_COST_LIMIT
         of the cost it was built with."""
-        spheres = scene.spheres
-        digest = hashlib.blake2b(spheres.centers.tobytes() + spheres.radii.tobytes(), digest_size=16).digest()
+        digest = hashlib.blake2b(centers.tobytes() + radii.tobytes(), digest_size=16).digest()
         cached = self._bvh_cache
         if cached is not None and cached.digest == digest:
             return cached.bvh, 0.0
         try:
             bvh = None
-            if self.refit_bvh and cached is not None and len(cached.bvh.order) == len(spheres):
-                bvh = refit_bvh(cached.bvh, spheres.centers, spheres.radii)
+            if self.refit_bvh and cached is not None and len(cached.bvh.order) == len(radii):
+                bvh = refit_bvh(cached.bvh, centers, radii)
                 built_cost = cached.built_cost
                 if bvh.cost > REFIT_COST_LIMIT * built_cost:
                     bvh = None
             if bvh is None:
-                bvh = build_bvh(spheres.centers, spheres.radii)
+                bvh = build_bvh(centers, radii)
                 built_cost = bvh.cost
             bvh.records  # laid out once per geometry, like the tree
         except ValueError as error:
-            raise RenderError(f"cannot build a BVH over {len(spheres)} spheres: {error}") from None
+            raise RenderError(f"cannot build a BVH over {len(radii)} spheres: {error}") from None
         self._bvh_cache = _CachedBVH(digest, bvh, built_cost)
         return bvh, bvh.build_ms
 
-    def scene_textures(self, scene: Scene, spec: program.Specialisation) -> tuple[list[SceneTexture], dict]:
+    def scene_textures(self, scene: Scene, spec: program.Specialisation,
+                       split: program.SphereSplit) -> tuple[list[SceneTexture], dict]:
         """What the program reads, and the stats of the acceleration structure."""
-        bvh, bvh_build_ms = self._bvh(scene) if spec.accel == "bvh" else (None, 0.0)
-        geometry, sphere_materials = program.pack_spheres(scene, None if bvh is None else bvh.order)
+        table = split.table
+        bvh, bvh_build_ms = (self._bvh(scene.spheres.centers[table], scene.spheres.radii[table])
+                             if spec.accel == "bvh" else (None, 0.0))
+        geometry, sphere_materials = program.pack_spheres(scene, table if bvh is None else table[bvh.order])
         textures = [
             SceneTexture(sphere_materials, spec.sphere_texture_width, "sphere materials", "i4",
                          "u_sphere_material", None),
@@ -163,10 +166,14 @@ class Renderer:
                          "u_materials", None),
             SceneTexture(program.pack_lights(scene), spec.light_texture_width, "lights", "f4", "u_lights", None),
             SceneTexture(geometry, spec.sphere_texture_width, "spheres", "f4", "u_spheres", "SPHERE_IMAGE_UNIT")]
+        if spec.large:
+            textures.append(SceneTexture(program.pack_large_spheres(scene, split),
+                                         program.LARGE_TEXELS * spec.large,
+                                         "large spheres", "f4", "u_large_spheres", None))
         if bvh is not None:
             textures.append(SceneTexture(bvh.records, program.MAX_TEXTURE_WIDTH, "BVH nodes", "u4", "u_bvh",
                                          "BVH_IMAGE_UNIT"))
-        stats = {"accel": spec.accel, "bvh_build_ms": round(bvh_build_ms, 3),
+        stats = {"accel": spec.accel, "large_spheres": spec.large, "bvh_build_ms": round(bvh_build_ms, 3),
                  "bvh_nodes": 0 if bvh is None else bvh.node_count,
                  "gpu_scene_bytes": sum(texture.texels.nbytes for texture in textures)}
         return textures, stats

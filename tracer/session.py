@@ -93,8 +93,9 @@ class RenderSession:
         settings.validate()
         if len(scene.spheres) == 0:
             raise RenderError("nothing to render: the scene has no spheres")
-        spec = program.specialise(scene, settings, renderer.path)
-        textures, self.scene_stats = renderer.scene_textures(scene, spec)
+        split = program.split_spheres(scene)
+        spec = program.specialise(scene, settings, renderer.path, split)
+        textures, self.scene_stats = renderer.scene_textures(scene, spec, split)
         sent = set()
         with renderer.current():
             if spec != self._spec:

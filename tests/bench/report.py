@@ -29,7 +29,8 @@ MEASURED = RESULTS / "measured.json"
 DOCUMENTS = [ROOT / "README.md", ROOT / "docs" / "benchmarks.md"]
 MARKER = re.compile(r"(<!-- table:([\w-]+) -->\n)(.*?)(<!-- /table -->)", re.S)
 # Result files written by a benchmark of another name.
-BENCHMARK_OF = {"stability_intersection": "stability", "stability_offsets": "stability", "fuzz": "stability"}
+BENCHMARK_OF = {"stability_intersection": "stability", "stability_offsets": "stability",
+                "stability_ground": "stability", "fuzz": "stability"}
 SCENE_NAMES = {"whitted": "Whitted", "lights": "lights", "instances": "instances"}
 
 
@@ -158,6 +159,17 @@ def offsets() -> str:
                f"{sum(r['contact_shadow_samples'] for r in rows) // len(scales)} contact-shadow samples per scale.")
     methods = table(["method", "ray origin"], [[m, text] for m, text in data["methods"].items()])
     return block(caption, methods, per_scale, "Totals over all scales:", overall)
+
+
+def ground() -> str:
+    data = load("stability_ground")
+    methods = list(data["methods"])
+    rows = [[decade(row["radius"])] + [f"{pct(row[m]['over_1e-3'])} / {signed(row[m]['mean_error'])}" for m in methods]
+            for row in data["rows"]]
+    caption = (measured("stability_ground") + f" {data['size'][0]}×{data['size'][1]}; per method, the pixels with "
+               "error over 1e-3 (the tests allow 1%) / the error of the image's mean.")
+    return block(caption, table(["ground radius"] + methods, rows),
+                 table(["method", "the ground"], [[m, text] for m, text in data["methods"].items()]))
 
 
 def fuzz() -> str:
@@ -432,7 +444,8 @@ def readme_speed() -> str:
 
 
 TABLES = {
-    "paths": paths, "stability-intersection": intersection, "stability-offsets": offsets, "fuzz": fuzz,
+    "paths": paths, "stability-intersection": intersection, "stability-offsets": offsets, "stability-ground": ground,
+    "fuzz": fuzz,
     "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
     "speed-budget": sva_budget, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
     "viewport": viewport, "calls": calls, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,

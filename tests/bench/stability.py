@@ -10,18 +10,23 @@
   sun elevations down to grazing. Counts acne (a lit point shadowed by its own sphere) and leaks (a
   point in the ball's contact shadow that comes out lit), judged in float64, and refracted rays started
   inside a sphere that hit their own entry point.
+* Ground spheres (issue 14, item 1): a ball of radius 1 on a ground sphere of radius 1e3..1e9, rendered
+  with the ground in the sphere table (the table's intersection, centre and radius in float32) and as a
+  large sphere in its local frame (what the tracer does now, shaders/surfaces.glsl), each against the
+  float64 reference with the test scenes' metric.
 * Fuzz (item 4): the random scenes of tests/tracer/test_fuzz.py over FUZZ_SURVEY_SEEDS seeds, GPU
   against the float64 reference: the numbers behind the fuzz test's bound.
 
-Writes tests/bench/results/stability_intersection.{png,json}, stability_offsets.{png,json} and
-fuzz.json. The tests in tests/tracer/test_stability.py and test_fuzz.py call the same measurements and
-hold the tracer to them.
+Writes tests/bench/results/stability_intersection.{png,json}, stability_offsets.{png,json},
+stability_ground.{png,json} and fuzz.json. The tests in tests/tracer/test_stability.py and
+test_fuzz.py call the same measurements and hold the tracer to them.
 """
 
 from __future__ import annotations
 
 import json
 import math
+from contextlib import contextmanager
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
@@ -492,6 +497,90 @@ def offsets_chart(result: dict, path: Path) -> None:
     plt.close(fig)
 
 
+# ---- ground spheres ------------------------------------------------------------------------------------
+
+GROUND_RADII = [10.0 ** e for e in range(3, 10)]
+GROUND_METHODS = {"table": "the ground in the sphere table: centre and radius in float32, the tracer's "
+                           "robust intersection (shaders/geometry.glsl, intersect_sphere)",
+                  "local_frame": "the ground as a large sphere, in the frame of its point nearest the scene "
+                                 "(intersect_large_sphere, onto_large_sphere): what the tracer does"}
+GROUND_SIZE = (160, 120)
+
+
+def ground_scene(radius: float, width: int, height: int):
+    """tests/scenes/ground_contact.json (a ball of radius 1 on the ground, a point light) with a ground
+    of the given radius, its top still at z = 0."""
+    from tracer import load_scene, with_settings
+
+    scene, settings = load_scene(ROOT / "tests" / "scenes" / "ground_contact.json")
+    scene.spheres.centers[0] = [0.0, 0.0, -radius]
+    scene.spheres.radii[0] = radius
+    return scene.validate(), with_settings(settings, width=width, height=height)
+
+
+@contextmanager
+def ground_method(method: str):
+    """Render the block with `method`: "table" turns large spheres off."""
+    from tracer import program
+
+    ratio = program.LARGE_SPHERE_RATIO
+    program.LARGE_SPHERE_RATIO = math.inf if method == "table" else ratio
+    try:
+        yield
+    finally:
+        program.LARGE_SPHERE_RATIO = ratio
+
+
+def measure_ground(renderer, radii=GROUND_RADII, size=GROUND_SIZE, **overrides) -> dict:
+    """Per ground radius and method: the relative error's median and max, the fraction of pixels over
+    1e-3, and the error of the image's mean, against the float64 reference."""
+    from tests.tracer.metrics import relative_error
+    from tracer import with_settings
+    from tracer.reference import render_reference
+
+    rows = []
+    for radius in radii:
+        scene, settings = ground_scene(radius, *size)
+        settings = with_settings(settings, **overrides)
+        reference = render_reference(scene, settings).image
+        row = {"radius": radius, "reference_mean": float(reference[..., :3].mean())}
+        for method in GROUND_METHODS:
+            with ground_method(method):
+                image = renderer.render(scene, settings).image
+            error = relative_error(image, reference)
+            row[method] = {"median": float(np.median(error)), "over_1e-3": float((error > 1e-3).mean()),
+                           "max": float(error.max()),
+                           "mean_error": float(image[..., :3].mean() / row["reference_mean"] - 1.0)}
+        rows.append(row)
+    return {"rows": rows, "methods": GROUND_METHODS, "size": list(size), "device": renderer.device,
+            "scene": "tests/scenes/ground_contact.json with the ground's radius swept, its top at z = 0",
+            "metric": "per pixel, worst channel of |gpu - ref| / (|ref| + 0.01) (tests/tracer/test_render.py)"}
+
+
+def ground_chart(result: dict, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    radii = [row["radius"] for row in result["rows"]]
+    for method, marker in zip(GROUND_METHODS, "os"):
+        axes[0].plot(radii, [row[method]["over_1e-3"] for row in result["rows"]], "-" + marker, label=method)
+        axes[1].plot(radii, [abs(row[method]["mean_error"]) + 1e-9 for row in result["rows"]], "-" + marker,
+                     label=method)
+    axes[0].axhline(0.01, color="grey", ls="--", lw=1, label="test bound (1%)")
+    axes[0].set(xscale="log", xlabel="ground radius (ball radius 1)", ylabel="fraction of pixels, error > 1e-3",
+                title="Pixels off the float64 reference")
+    axes[1].set(xscale="log", yscale="log", xlabel="ground radius (ball radius 1)",
+                ylabel="|mean / reference mean - 1| (+1e-9)", title="Error of the image's mean")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"Ground spheres in float32 GLSL ({result['device']}), {result['size'][0]}x{result['size'][1]}",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 # ---- make bench -------------------------------------------------------------------------------------------
 
 def _device() -> str:
@@ -545,6 +634,17 @@ def main() -> None:
         totals = offsets["totals_per_scale"][name]
         print(f"{name:22} " + " ".join(f"{totals['acne'][f'{s:g}']:>4}/{totals['leaks'][f'{s:g}']:<3}"
                                        for s in SCALES))
+
+    from tracer import Renderer
+
+    with Renderer("compute") as renderer:
+        ground = measure_ground(renderer)
+    (RESULTS / "stability_ground.json").write_text(json.dumps(ground, indent=1) + "\n")
+    ground_chart(ground, RESULTS / "stability_ground.png")
+    print(f"{'ground radius':>13} " + " ".join(f"{m + ' >1e-3':>18} {'mean err':>9}" for m in GROUND_METHODS))
+    for row in ground["rows"]:
+        print(f"{row['radius']:13.0e} " + " ".join(f"{100 * row[m]['over_1e-3']:17.1f}% {row[m]['mean_error']:9.2e}"
+                                                  for m in GROUND_METHODS))
 
     fuzz = fuzz_survey()
     fuzz["device"] = device

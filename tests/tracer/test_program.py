@@ -26,7 +26,7 @@ def test_shared_constants_are_defined_only_in_python():
 
 def test_every_define_reaches_the_source_once(scenes_dir):
     scene, settings = load_scene(scenes_dir / "whitted.json")
-    source = program.shader_source(program.specialise(scene, settings, "compute"))
+    source = program.shader_source(program.specialise(scene, settings, "compute", program.split_spheres(scene)))
     names = re.findall(r"^#define (\w+) ", source, flags=re.MULTILINE)
     assert len(names) == len(set(names))
     assert set(SHARED) <= set(names)
@@ -70,3 +70,47 @@ def test_the_shared_renderer_is_released_and_made_anew(fragment_renderer, scenes
     second = shared_renderer()
     assert second is not first
     np.testing.assert_array_equal(second.render(scene, settings).image, fragment_renderer.render(scene, settings).image)
+
+
+def _large(scene) -> list[int]:
+    return program.split_spheres(scene).large.tolist()
+
+
+def test_only_spheres_far_larger_than_the_rest_are_large(scenes_dir):
+    """The radius-1000 ground of the Whitted scene is 67 times its scene: in the table. That of
+    ground_contact (radius 10,000, 1300 times) is large, and so is a planet seen from 1 unit above it
+    with only a sun beside it; a ball seen from afar stays in the table though nothing else is near."""
+    assert _large(load_scene(scenes_dir / "whitted.json")[0]) == []
+    assert _large(load_scene(scenes_dir / "ground_contact.json")[0]) == [0]
+    assert _large(load_scene(scenes_dir / "light_sun.json")[0]) == [0]   # not the ball beside the ground
+    scene, _ = load_scene(scenes_dir / "light_sun.json")
+    scene.spheres.centers, scene.spheres.radii = np.array([[0.0, 0.0, -1e7]]), np.array([1e7])
+    scene.spheres.materials = np.array([0])
+    scene.camera.position = np.array([0.0, -1.0, 1.0])
+    assert _large(scene.validate()) == [0]
+    scene.spheres.centers, scene.spheres.radii = np.array([[0.0, 5.0, 1.0]]), np.array([1.0])
+    assert _large(scene.validate()) == []
+
+
+def test_a_large_sphere_is_framed_at_its_point_nearest_the_scene(scenes_dir):
+    scene, _ = load_scene(scenes_dir / "ground_contact.json")
+    split = program.split_spheres(scene)
+    centre, radius = scene.spheres.centers[0], scene.spheres.radii[0]
+    np.testing.assert_allclose(np.linalg.norm(split.anchors[0] - centre), radius, rtol=1e-15)
+    np.testing.assert_allclose(split.normals[0], (split.anchors[0] - centre) / radius, atol=1e-15)
+    assert abs(split.anchors[0][2]) < 1e-3        # near the top of the ground, under the scene
+    assert split.table.tolist() == [1]
+    texels = program.pack_large_spheres(scene, split)
+    assert texels.shape == (program.LARGE_TEXELS, 4) and texels.dtype == np.float32
+    assert texels[0, 3] == radius and texels[1, 3] == scene.spheres.materials[0]
+
+
+def test_scenes_without_large_spheres_compile_none_of_their_code(scenes_dir):
+    with Renderer("compute") as renderer:
+        for name, large in (("whitted", 0), ("ground_contact", 1)):
+            scene, settings = load_scene(scenes_dir / f"{name}.json")
+            spec = program.specialise(scene, settings, "compute", program.split_spheres(scene))
+            assert spec.large == large
+            with renderer.current():
+                compiled, _ = renderer.program_for(spec)
+                assert ("u_large_spheres" in compiled) == bool(large)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tracer import RenderError, load_scene, with_settings
-from tracer.program import specialise
+from tracer.program import specialise, split_spheres
 from tracer.reference import render_reference
 
 from .metrics import relative_error
@@ -15,11 +15,9 @@ SMALL = dict(width=64, height=48, spp=2, shadow_samples=2)
 
 # Metric: e = |gpu - ref| / (|ref| + 0.01) per pixel, worst channel (RGBA). float32 against float64
 # agrees to ~1e-4 in the bulk; pixels on a discontinuity (silhouette, shadow edge) may flip. Bounds:
-# median e <= 1e-4, and at most 1% of pixels with e > 1e-3. Two scenes are limited by float32 itself:
-# points on a sphere of radius R carry ~2^-24 R of absolute error (6e-5 for the radius-1000 ground),
-# which the steep edge of a spot cone amplifies; next to a radius-10 000 ground, the shading point's
-# height is only known to ulp(10 000) ~ 1e-3.
-FRACTION_OVER_1E3 = {"light_spot": 0.08, "ground_contact": 0.25}
+# median e <= 1e-4, and at most 1% of pixels with e > 1e-3. The grounds far larger than their scenes
+# (radius 1000 or 10,000 under objects of size 1) are intersected in a local frame (shaders/surfaces.glsl):
+# in the sphere table, float32 would know their points only to ~6e-8 of the radius.
 SCENE_NAMES = ["whitted", "light_point", "light_point_soft", "light_spot", "light_sun", "light_area_rectangle",
                "light_area_disk", "metal", "glass_tir", "camera_inside_glass", "ground_contact", "area_light",
                "orthographic", "depth_of_field"]
@@ -39,7 +37,7 @@ def test_gpu_matches_float64_reference(renderer, scenes_dir, name):
     assert np.all(np.isfinite(gpu.image))
     error = relative_error(gpu.image, reference.image)
     assert np.median(error) <= 1e-4
-    assert (error > 1e-3).mean() <= FRACTION_OVER_1E3.get(name, 0.01)
+    assert (error > 1e-3).mean() <= 0.01
     # The same ray tree: ray counts agree but for the few rays whose decision flips at an edge.
     assert abs(gpu.stats["rays"] - reference.stats["rays"]) <= 1e-3 * reference.stats["rays"]
 
@@ -164,14 +162,14 @@ def test_next_frame_reuses_the_compiled_program(compute_renderer, scenes_dir):
 
 def test_specialisation_carries_only_what_the_scene_uses(scenes_dir):
     scene, settings = load(scenes_dir, "light_point")
-    spec = specialise(scene, settings, "compute")
+    spec = specialise(scene, settings, "compute", split_spheres(scene))
     assert (spec.point, spec.spot, spec.sun, spec.area) == (1, 0, 0, 0)
     assert not (spec.refraction or spec.reflection or spec.soft_point or spec.emission or spec.ambient)
     assert "#define HAS_REFRACTION 0" in spec.defines() and "#define STACK_SIZE 1" in spec.defines()
     scene, settings = load(scenes_dir, "whitted")
-    spec = specialise(scene, settings, "compute")
+    spec = specialise(scene, settings, "compute", split_spheres(scene))
     assert spec.refraction and spec.reflection and "#define STACK_SIZE 5" in spec.defines()
-    assert not specialise(scene, with_settings(settings, max_depth=1), "compute").refraction
+    assert not specialise(scene, with_settings(settings, max_depth=1), "compute", split_spheres(scene)).refraction
 
 
 def test_empty_scene_is_reported(compute_renderer, scenes_dir):

@@ -259,3 +259,35 @@ def test_touching_and_overlapping_glass_spheres(renderer, distance):
     spheres = [([-distance / 2, 1.0, 1.2], 1.0), ([distance / 2, 1.0, 1.2], 1.0)]
     scene, settings = glass_scene(GLASS, spheres, CAMERA)
     assert_matches_reference(renderer, scene, settings, over_1e3=0.02)
+
+
+# ---- 3. ground spheres far larger than the scene (issue 14) ----------------------------------------------
+
+@pytest.fixture(scope="module")
+def ground(compute_renderer):
+    return stability.measure_ground(compute_renderer, size=(64, 48), spp=2, shadow_samples=2)
+
+
+def test_a_ground_sphere_of_any_radius_matches_the_reference(ground):
+    """Radius 1e3..1e9 under a ball of radius 1: within the test scenes' bounds (tests/tracer/test_render.py),
+    and the image's mean within 1e-5 of the reference's."""
+    assert [row["radius"] for row in ground["rows"]] == stability.GROUND_RADII
+    for row in ground["rows"]:
+        local = row["local_frame"]
+        assert local["median"] <= 1e-4 and local["over_1e-3"] <= 0.01, row
+        assert abs(local["mean_error"]) <= 1e-5, row
+
+
+def test_the_sphere_table_fails_where_the_local_frame_holds(ground):
+    """The sweep discriminates: with the ground in the table, float32 loses the scene from 1e4 on, and
+    from 1e7 on the ground renders black."""
+    table = {row["radius"]: row["table"] for row in ground["rows"]}
+    assert table[1e4]["over_1e-3"] > 0.05
+    assert table[1e6]["mean_error"] > 0.01           # too bright
+    assert all(table[r]["mean_error"] < -0.5 for r in (1e7, 1e8, 1e9))
+
+
+def test_the_fragment_path_takes_the_same_local_frame(fragment_renderer):
+    ground = stability.measure_ground(fragment_renderer, radii=[1e9], size=(64, 48), spp=2, shadow_samples=2)
+    local = ground["rows"][0]["local_frame"]
+    assert local["median"] <= 1e-4 and local["over_1e-3"] <= 0.01

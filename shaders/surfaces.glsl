@@ -1,0 +1,82 @@
+// What a ray can hit: the sphere table, through the BVH or brute force, and the large spheres, each
+// in its local frame (geometry.glsl, intersect_large_sphere). tracer/program.py (split_spheres) says
+// which spheres are large: those far larger than the rest of the scene, at most MAX_LARGE. A scene
+// without any (most scenes) compiles none of their code. Hits are numbered: table spheres from 0,
+// large sphere k as -2 - k, and -1 for none.
+
+#if N_LARGE > 0
+// LARGE_TEXELS per large sphere, in one row: (anchor, radius) and (outward normal there, material).
+uniform sampler2D u_large_spheres;
+
+void large_sphere_at(int k, out vec3 anchor, out vec3 normal, out float radius, out int material) {
+    vec4 a = texelFetch(u_large_spheres, ivec2(LARGE_TEXELS * k, 0), 0);
+    vec4 b = texelFetch(u_large_spheres, ivec2(LARGE_TEXELS * k + 1, 0), 0);
+    anchor = a.xyz;
+    radius = a.w;
+    normal = b.xyz;
+    material = int(b.w);
+}
+
+// Whether ray (o, d) meets large sphere k at a t in (0, t_max).
+bool large_hit_in_range(vec3 o, vec3 d, int k, float t_max, out float t) {
+    vec3 anchor, normal;
+    float radius;
+    int material;
+    large_sphere_at(k, anchor, normal, radius, material);
+    float t0, t1;
+    if (!intersect_large_sphere(o, d, anchor, normal, radius, t0, t1)) return false;
+    t = t0 > 0.0 ? t0 : t1;
+    return t > 0.0 && t < t_max;
+}
+#endif
+
+// The nearest hit; large spheres first, so that a near ground culls the table's traversal.
+float nearest_surface(vec3 o, vec3 d, out int id) {
+    float best = NO_HIT;
+    int large = -1;
+#if N_LARGE > 0
+    for (int k = 0; k < N_LARGE; ++k) {
+        float t;
+        if (large_hit_in_range(o, d, k, best, t)) { best = t; large = k; }
+    }
+#endif
+    int table;
+    best = nearest_hit(o, d, best, table);
+    id = table >= 0 ? table : (large >= 0 ? -2 - large : -1);
+    return best;
+}
+
+// Shadow rays: every object, transparent or not, blocks the light.
+bool light_blocked(vec3 o, vec3 d, float t_max) {
+#if N_LARGE > 0
+    for (int k = 0; k < N_LARGE; ++k) {
+        float t;
+        if (large_hit_in_range(o, d, k, t_max, t)) return true;
+    }
+#endif
+    return occluded(o, d, t_max);
+}
+
+// Where a ray met surface `id` (>= 0 or <= -2) at `hit`: the point moved onto the surface, the
+// outward normal, the bound on the point's distance from the surface, and the material.
+struct Surface { vec3 position; vec3 outward; vec3 error_bound; int material; };
+
+Surface surface_at(int id, vec3 hit) {
+    Surface s;
+#if N_LARGE > 0
+    if (id <= -2) {
+        vec3 anchor, normal;
+        float radius;
+        large_sphere_at(-2 - id, anchor, normal, radius, s.material);
+        s.position = onto_large_sphere(hit, anchor, normal, radius, s.outward);
+        s.error_bound = large_sphere_error(s.position, anchor);
+        return s;
+    }
+#endif
+    vec4 sphere = sphere_at(id);
+    s.outward = normalize(hit - sphere.xyz);
+    s.position = sphere.xyz + sphere.w * s.outward;  // re-projected onto the sphere
+    s.error_bound = reprojection_error(sphere);
+    s.material = sphere_material_at(id);
+    return s;
+}
