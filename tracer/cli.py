@@ -8,7 +8,7 @@ import sys
 
 from .images import FORMATS, check_output, write_image
 from .renderer import RenderError, Renderer
-from .nff import load_nff
+from .nff import SPD_RULES, load_nff
 from .scene import SceneError, load_scene, save_scene, with_settings
 from .sphereflake import FLOOR_NOTE, sphereflake
 
@@ -38,6 +38,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="GPU entry point (auto: compute where GL 4.3 is available)")
     render.add_argument("--reference", action="store_true", help="render with the float64 numpy reference")
     render.add_argument("--stats", action="store_true", help="print one JSON line of statistics")
+    render.add_argument("--spd-rules", action="store_true",
+                        help="the SPD's rules for its ray counts (513x513, 1 spp, box filter, depth 5, no "
+                             "contribution cut-off), over the options above; with --stats")
     flake = commands.add_parser("sphereflake", help="write the SPD 'balls' sphereflake scene")
     flake.add_argument("--level", type=int, default=4, help="recursion depth (4: 7,381 spheres)")
     flake.add_argument("-o", "--output", required=True, help="scene file to write (.json)")
@@ -65,6 +68,8 @@ def _render(args: argparse.Namespace) -> None:
                              pixel_filter=args.pixel_filter, filter_width=args.filter_width,
                              tile_size=args.tile_size, accel=args.accel, adaptive_spp=args.adaptive_spp,
                              adaptive_threshold=args.adaptive_threshold)
+    if args.spd_rules:
+        settings = with_settings(settings, **SPD_RULES)
     if args.reference:
         from .reference import render_reference
         result = render_reference(scene, settings)

@@ -22,6 +22,11 @@ import numpy as np
 from .scene import (MAX_COORDINATE, Camera, Material, PointLight, RenderSettings, Scene, SceneError, Spheres,
                     World)
 
+# The SPD's rules for its reference ray counts (its Readme.txt): 513 x 513 rays, depth 5 counting the eye
+# ray, a reflection ray at every reflective hit whatever its weight. One sample per pixel through the
+# pixel (the SPD's corners are the centres of an `angle` measured between outer pixel centres).
+SPD_RULES = {"width": 513, "height": 513, "spp": 1, "max_depth": 5, "min_contribution": 0.0,
+             "pixel_filter": "box", "filter_width": 1.0, "adaptive_spp": 0}
 VIEW_KEYS = (("from", 3), ("at", 3), ("up", 3), ("angle", 1), ("hither", 1), ("resolution", 2))
 SKIPPED_LABELS = {"c": "cones/cylinders", "p": "polygons", "pp": "polygonal patches"}
 VERTEX_NUMBERS = {"p": 3, "pp": 6}  # a patch vertex carries its normal too

@@ -78,3 +78,12 @@ def test_an_output_that_cannot_be_written_fails_before_the_render(tmp_path, scen
         done = run("render", scenes_dir / "whitted.json", "-o", output, "--spp", "1000000", "--stats")
         assert done.returncode == 1 and done.stderr.startswith("error: ") and done.stderr.count("\n") == 1, done.stderr
         assert done.stdout == ""   # no stats line: nothing was rendered
+
+
+def test_spd_rules_override_the_sampling_options(tmp_path, scenes_dir):
+    done = run("render", scenes_dir / "spd" / "balls2.nff", "-o", tmp_path / "balls2.png", "--spp", 8,
+               "--max-depth", 2, "--spd-rules", "--stats")
+    assert done.returncode == 0, done.stderr
+    stats = json.loads(done.stdout.strip().splitlines()[-1])
+    assert (stats["width"], stats["height"], stats["spp"], stats["max_depth"], stats["min_contribution"]) == \
+        (513, 513, 1, 5, 0.0)

@@ -65,3 +65,17 @@ def test_sphereflake_scene_is_balls_as_the_nff_reader_reads_it(scenes_dir):
             np.testing.assert_array_equal(getattr(flake.materials[0], name), value, err_msg=name)
     assert flake.materials[0].color.tolist() == [1.0, 0.9, 0.7]
     assert settings == written_settings
+
+
+# The SPD's reference statistics for balls at size 4, over the spheres alone (../shared/spd/README.md:
+# 263,169 eye, 175,095 reflection and 954,368 shadow rays with the floor polygon; counted without it).
+SPD_SPHERE_RAYS = 786_744
+
+
+def test_ray_counts_under_the_spd_rules_land_within_1_percent(compute_renderer):
+    from tracer import with_settings
+    from tracer.nff import SPD_RULES
+
+    scene, settings = sphereflake(4)
+    rays = compute_renderer.render(scene, with_settings(settings, **SPD_RULES)).stats["rays"]
+    assert abs(rays / SPD_SPHERE_RAYS - 1.0) <= 0.01, rays
