@@ -25,6 +25,10 @@ MIN_SPHERE_VERTICES = 12
 POINT_RADIUS = 0.01          # Cycles' radius for a point cloud without a radius attribute
 
 IGNORED_TYPES = {"CAMERA", "EMPTY", "LIGHT_PROBE", "SPEAKER", "ARMATURE", "LATTICE"}
+# Blender's object Ray Visibility -> the tracer's ray kinds (its mirror reflections are Cycles' glossy
+# rays). Diffuse and volume rays do not occur in the tracer's model.
+RAY_VISIBILITY = {"visible_camera": "camera", "visible_shadow": "shadow", "visible_glossy": "reflection",
+                  "visible_transmission": "transmission"}
 
 
 @dataclass
@@ -167,14 +171,30 @@ class MetaballObject:
     only_balls: bool         # whether every element is a positive ball
     threshold: float
     material: object         # its first Blender material
+    flags: RayFlags
 
     @classmethod
-    def read(cls, obj, name: str, matrix: np.ndarray) -> "MetaballObject":
+    def read(cls, obj, name: str, matrix: np.ndarray, flags: RayFlags) -> "MetaballObject":
         elements = obj.data.elements
         balls = [(np.array(e.co, dtype=np.float64), float(e.radius), float(e.stiffness)) for e in elements
                  if e.type == "BALL" and not e.use_negative]
         return cls(name, matrix, balls, len(balls) == len(elements), float(obj.data.threshold),
-                   _object_material(obj))
+                   _object_material(obj), flags)
+
+
+@dataclass(frozen=True)
+class RayFlags:
+    """A sphere's ray visibility (the tracer's VISIBILITY_BITS) and holdout."""
+    visibility: int = tracer.VISIBLE_TO_ALL
+    holdout: bool = False
+
+    @classmethod
+    def of(cls, *objects) -> "RayFlags":
+        """The flags of an object seen through its instancers: hidden from a kind of ray where any of them
+        is, as Cycles' instances inherit their instancer's visibility."""
+        hidden = {tracer.VISIBILITY_BITS[kind] for obj in objects for attribute, kind in RAY_VISIBILITY.items()
+                  if not getattr(obj, attribute, True)}
+        return cls(tracer.VISIBLE_TO_ALL - sum(hidden), any(getattr(obj, "is_holdout", False) for obj in objects))
 
 
 def uniform_scales(matrices: np.ndarray) -> np.ndarray:
@@ -254,7 +274,15 @@ def light_left_out(light, matrix: np.ndarray, name: str) -> str | None:
 
 
 def convert_light(light, matrix: np.ndarray, name: str, warnings: list):
-    """One Blender light under a world matrix -> one tracer light (or None, with a warning)."""
+    """One Blender light under a world matrix -> one tracer light (or None, with a warning), casting
+    shadows as its Cast Shadow says."""
+    converted = _light_of_its_type(light, matrix, name, warnings)
+    if converted is not None:
+        converted.cast_shadow = bool(getattr(light, "use_shadow", True))
+    return converted
+
+
+def _light_of_its_type(light, matrix: np.ndarray, name: str, warnings: list):
     reason = light_left_out(light, matrix, name)
     if reason is not None:
         warnings.append(reason)
@@ -404,6 +432,27 @@ def convert_camera(camera_object, render, width: int, height: int, warnings: lis
     return camera
 
 
+def clip_cuts(camera_data, camera, width: int, height: int, spheres) -> bool:
+    """Whether the camera's clip range (``camera_data``, Blender's) cuts a sphere that the tracer's
+    ``camera`` sees: only then does the export clip (a clipping camera costs every camera ray a little).
+    A perspective camera sees no point of a sphere farther than its tangent length sqrt(d² - r²), and its
+    near clip rectangle lies within clip start × sqrt(1 + hx² + hy²) of the eye."""
+    if len(spheres) == 0:
+        return False
+    offset = spheres.centers - camera.position
+    distance, radii = np.linalg.norm(offset, axis=1), spheres.radii
+    depth = offset @ camera.basis()[2]
+    start, end = camera_data.clip_start, camera_data.clip_end
+    if camera.projection == "perspective":
+        hx, hy = camera.half_extent(width, height)
+        outside = distance > radii
+        near = outside & (depth + radii > 0.0) & (distance - radii < start * np.sqrt(1.0 + hx * hx + hy * hy))
+        far = outside & (np.sqrt(np.maximum(distance ** 2 - radii ** 2, 0.0)) > end)
+    else:
+        near, far = (depth - radii < start) & (depth + radii > 0.0), depth + radii > end
+    return bool((near | far).any())
+
+
 # ---- settings -------------------------------------------------------------------------------------
 
 def render_settings(scene, width: int, height: int) -> "tracer.RenderSettings":
@@ -447,9 +496,11 @@ class SceneExporter:
         # Spheres as placed: each one's instance matrix, local centre and radius, material and object name;
         # placed (and checked for a uniform scale) together at the end.
         self.matrices, self.local_centres, self.local_radii, self.sphere_materials, self.sphere_names = [], [], [], [], []
+        self.sphere_flags: list[RayFlags] = []
         # Point clouds' spheres, placed when read (a point cloud is never moved in place: not_movable), as
-        # (world centres (n, 3), radii (n,), material indices (n,)) per cloud: too many to place one by one.
-        self.placed_points: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        # (world centres (n, 3), radii (n,), material indices (n,), flags) per cloud: too many to place one
+        # by one.
+        self.placed_points: list[tuple[np.ndarray, np.ndarray, np.ndarray, RayFlags]] = []
         self.metaball_objects: list[MetaballObject] = []   # added per family once all are read
         self.lights: list = []
         # For move(): the sphere rows and the light of each object seen as itself (not as an instance),
@@ -482,7 +533,7 @@ class SceneExporter:
         distinct, inverse = np.unique(slots, return_inverse=True)
         return np.array([index(int(slot)) for slot in distinct], dtype=np.int64)[inverse.reshape(-1)]
 
-    def add_mesh(self, obj, name: str, matrix: np.ndarray) -> None:
+    def add_mesh(self, obj, name: str, matrix: np.ndarray, flags: RayFlags) -> None:
         mesh = obj.data
         key = mesh.as_pointer()
         if key not in self.mesh_cache:
@@ -495,16 +546,18 @@ class SceneExporter:
         if spheres.mixed and len({m.name_full for m in _object_materials(obj) if m is not None}) > 1:
             self.warnings.append(f"object {name!r}: several materials on one sphere; the first is used")
         for centre, radius, material in zip(spheres.centres, spheres.radii, self.slot_materials(obj, spheres.slots)):
-            self.add_sphere(matrix, centre, float(radius), int(material), name)
+            self.add_sphere(matrix, centre, float(radius), int(material), name, flags)
 
-    def add_sphere(self, matrix: np.ndarray, centre, radius: float, material: int, name: str) -> None:
+    def add_sphere(self, matrix: np.ndarray, centre, radius: float, material: int, name: str,
+                   flags: RayFlags) -> None:
+        self.sphere_flags.append(flags)
         self.matrices.append(matrix)
         self.local_centres.append(centre)
         self.local_radii.append(radius)
         self.sphere_materials.append(material)
         self.sphere_names.append(name)
 
-    def add_point_cloud(self, obj, name: str, matrix: np.ndarray) -> None:
+    def add_point_cloud(self, obj, name: str, matrix: np.ndarray, flags: RayFlags) -> None:
         """Every point of a point cloud as a sphere of its radius and the object's first material, as
         Cycles renders it (which ignores a material_index attribute there); points of radius 0 show
         nothing and are dropped."""
@@ -518,7 +571,7 @@ class SceneExporter:
         shown = radii > 0
         material = self.material(_object_material(obj))
         self.placed_points.append((positions[shown] @ matrix[:3, :3].T + matrix[:3, 3], radii[shown] * scale,
-                                   np.full(int(shown.sum()), material, dtype=np.int64)))
+                                   np.full(int(shown.sum()), material, dtype=np.int64), flags))
 
     def placed_spheres(self) -> tuple["tracer.Spheres", list]:
         """World-space spheres and the materials they use; spheres under a non-uniform scale or at scale 0
@@ -535,10 +588,16 @@ class SceneExporter:
         world = np.einsum("nij,nj->ni", matrices[:, :3, :3], centres) + matrices[:, :3, 3]
         radii = np.array(self.local_radii, dtype=np.float64) * scales
         materials = np.array(self.sphere_materials, dtype=np.int64)
-        placed = [(world[keep], radii[keep], materials[keep])] + self.placed_points
-        used, materials = np.unique(np.concatenate([m for _, _, m in placed]), return_inverse=True)
-        return (tracer.Spheres(np.concatenate([c for c, _, _ in placed]), np.concatenate([r for _, r, _ in placed]),
-                               materials.reshape(-1)), [self.materials[i] for i in used])
+        visibility = np.array([flags.visibility for flags in self.sphere_flags], dtype=np.int64)
+        holdout = np.array([flags.holdout for flags in self.sphere_flags], dtype=bool)
+        placed = [(world[keep], radii[keep], materials[keep], visibility[keep], holdout[keep])]
+        placed += [(c, r, m, np.full(len(r), flags.visibility), np.full(len(r), flags.holdout))
+                   for c, r, m, flags in self.placed_points]
+        columns = [np.concatenate(column) for column in zip(*placed)]
+        used, materials = np.unique(columns[2], return_inverse=True)
+        spheres = tracer.Spheres(columns[0], columns[1], materials.reshape(-1),
+                                 *tracer.sphere_flags_or_none(columns[3], columns[4]))
+        return spheres, [self.materials[i] for i in used]
 
     def add_metaballs(self) -> None:
         """The metaball objects read, family by family (:func:`metaball_family`)."""
@@ -562,7 +621,7 @@ class SceneExporter:
             if stiffness > threshold:
                 # An isolated ball's field s (1 - d^2/R^2)^3 equals the threshold at this distance.
                 surface = radius * math.sqrt(1.0 - (threshold / stiffness) ** (1.0 / 3.0))
-                self.add_sphere(member.matrix, centre, surface, material, member.name)
+                self.add_sphere(member.matrix, centre, surface, material, member.name, member.flags)
 
     def collect(self, depsgraph) -> None:
         """Read every object instance ``depsgraph`` shows (after :meth:`__init__`: once per exporter)."""
@@ -582,6 +641,7 @@ class SceneExporter:
         elif kind not in ("MESH", "LIGHT"):
             self.not_movable.add(name)
         matrix = _matrix(instance.matrix_world)
+        flags = RayFlags.of(obj, instance.parent) if instance.is_instance else RayFlags.of(obj)
         if kind == "LIGHT":
             light = convert_light(obj.data, matrix, name, self.warnings)
             if light is None:
@@ -591,16 +651,16 @@ class SceneExporter:
                     self.own_light[name] = len(self.lights)
                 self.lights.append(light)
         elif kind == "META":
-            self.metaball_objects.append(MetaballObject.read(obj, name, matrix))
+            self.metaball_objects.append(MetaballObject.read(obj, name, matrix, flags))
         elif kind == "MESH" and original.type == "META":
             self.not_movable.add(name)   # a metaball family's surface: its objects' balls are the spheres
         elif kind == "MESH":
             first = len(self.matrices)
-            self.add_mesh(obj, name, matrix)
+            self.add_mesh(obj, name, matrix, flags)
             if len(self.matrices) > first and not instance.is_instance:
                 self.own_spheres.setdefault(name, []).extend(range(first, len(self.matrices)))
         elif kind == "POINTCLOUD":
-            self.add_point_cloud(obj, name, matrix)
+            self.add_point_cloud(obj, name, matrix, flags)
         else:
             self.leave_out(name, kind.lower().replace("_", " "))
 
@@ -647,11 +707,12 @@ def export_scene(depsgraph, camera_object=None) -> Export:
     if camera_object is None:
         raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
     camera = convert_camera(camera_object, scene.render, width, height, content.warnings)
+    if clip_cuts(camera_object.data, camera, width, height, content.spheres):
+        camera.clip_start, camera.clip_end = float(camera_object.data.clip_start), float(camera_object.data.clip_end)
     tracer_scene = tracer.Scene(camera=camera, spheres=content.spheres, materials=content.materials,
                                 lights=content.lights, world=content.world).validate()
-    unmodelled_warnings = (unmodelled.object_flags(depsgraph.objects)
-                           + unmodelled.render_features(scene.render, depsgraph.view_layer)
-                           + unmodelled.clipped_spheres(camera_object.data, camera, width, height, content.spheres))
+    unmodelled_warnings = (unmodelled.light_linking(depsgraph.objects)
+                           + unmodelled.render_features(scene.render, depsgraph.view_layer))
     return Export(scene=tracer_scene, settings=render_settings(scene, width, height),
                   warnings=one_line_per_kind(content.warnings) + unmodelled_warnings, left_out=content.left_out,
                   left_out_summary=content.left_out_summary)

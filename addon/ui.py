@@ -106,6 +106,26 @@ class WHITTED_GL_LIGHT_PT_light(EnginePanel, bpy.types.Panel):
             column.separator()
             column.prop(light, "spot_size", text="Spot Size")
             column.prop(light, "spot_blend", text="Blend")
+        column.separator()
+        column.prop(light, "use_shadow", text="Cast Shadow")
+
+
+class WHITTED_GL_OBJECT_PT_ray_visibility(EnginePanel, bpy.types.Panel):
+    """Inside Blender's Visibility panel (which has Holdout): the ray kinds the tracer traces."""
+    bl_label = "Ray Visibility"
+    bl_context = "object"
+    bl_parent_id = "OBJECT_PT_visibility"
+    needs = "object"
+
+    def draw(self, context):
+        obj = context.object
+        layout = self.layout
+        layout.use_property_split = True
+        column = layout.column(heading="Visible to", align=True)
+        column.prop(obj, "visible_camera", text="Camera")
+        column.prop(obj, "visible_glossy", text="Reflection")
+        column.prop(obj, "visible_transmission", text="Transmission")
+        column.prop(obj, "visible_shadow", text="Shadow")
 
 
 class WHITTED_GL_CAMERA_PT_dof(EnginePanel, bpy.types.Panel):
@@ -187,7 +207,8 @@ class WHITTED_GL_WORLD_PT_surface(SurfacePanel, bpy.types.Panel):
     output_type = "ShaderNodeOutputWorld"
 
 
-ENGINE_PANELS = (WHITTED_GL_PT_settings, WHITTED_GL_PT_film, WHITTED_GL_LIGHT_PT_light, WHITTED_GL_CAMERA_PT_dof,
+ENGINE_PANELS = (WHITTED_GL_PT_settings, WHITTED_GL_PT_film, WHITTED_GL_LIGHT_PT_light,
+                 WHITTED_GL_OBJECT_PT_ray_visibility, WHITTED_GL_CAMERA_PT_dof,
                  WHITTED_GL_MATERIAL_PT_context, WHITTED_GL_MATERIAL_PT_preview, WHITTED_GL_MATERIAL_PT_surface,
                  WHITTED_GL_WORLD_PT_surface)
 _opened: list = []

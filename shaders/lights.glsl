@@ -7,6 +7,16 @@ uniform int u_shadow_samples;
 
 vec4 light_texel(int index) { return texelFetch(u_lights, texel(index, LIGHT_TEX_WIDTH), 0); }
 
+// Light `ordinal` (the numbering above) is about to be sampled: whether it casts shadows.
+#if HAS_SHADOWLESS
+uniform uint u_shadowless[SHADOWLESS_WORDS];   // bit ordinal % 32 of word ordinal / 32: casts none
+void select_light(int ordinal) {
+    g_light_casts_shadow = (u_shadowless[ordinal / 32] & (1u << uint(ordinal % 32))) == 0u;
+}
+#else
+void select_light(int ordinal) {}
+#endif
+
 struct PointLight { vec3 position; float radius; vec3 intensity; };         // intensity: W/sr
 struct SpotLight { vec3 position; float radius; vec3 direction; float cos_half_angle; vec3 intensity;
                    float smooth_width; };                                   // smooth width: in cosine
@@ -136,24 +146,32 @@ vec3 area_light_response(Material mat, ShadingPoint at, AreaLight light, uint sa
 vec3 direct_light(Material mat, ShadingPoint at, uint pixel_seed, uint sample_index, uint path_code) {
     vec3 total = vec3(0.0);
 #if N_POINT > 0
-    for (int i = 0; i < N_POINT; ++i)
+    for (int i = 0; i < N_POINT; ++i) {
+        select_light(i);
         total += point_light_response(mat, at, point_light(i), sample_index,
                                       light_scramble(pixel_seed, path_code, i));
+    }
 #endif
 #if N_SPOT > 0
-    for (int i = 0; i < N_SPOT; ++i)
+    for (int i = 0; i < N_SPOT; ++i) {
+        select_light(N_POINT + i);
         total += spot_light_response(mat, at, spot_light(i), sample_index,
                                      light_scramble(pixel_seed, path_code, N_POINT + i));
+    }
 #endif
 #if N_SUN > 0
-    for (int i = 0; i < N_SUN; ++i)
+    for (int i = 0; i < N_SUN; ++i) {
+        select_light(N_POINT + N_SPOT + i);
         total += sun_light_response(mat, at, sun_light(i), sample_index,
                                     light_scramble(pixel_seed, path_code, N_POINT + N_SPOT + i));
+    }
 #endif
 #if N_AREA > 0
-    for (int i = 0; i < N_AREA; ++i)
+    for (int i = 0; i < N_AREA; ++i) {
+        select_light(N_POINT + N_SPOT + N_SUN + i);
         total += area_light_response(mat, at, area_light(i), sample_index,
                                      light_scramble(pixel_seed, path_code, N_POINT + N_SPOT + N_SUN + i));
+    }
 #endif
     return total;
 }

@@ -53,10 +53,24 @@ vec3 light_response(Material mat, vec3 n, vec3 v, vec3 l, vec3 irradiance_perp) 
     return diffuse + specular;
 }
 
-// One shadow ray toward a light sample in direction l at distance dist; the response if it is visible.
+#if HAS_SHADOWLESS
+bool g_light_casts_shadow;   // of the light being sampled: set by lights.glsl's select_light
+#endif
+
+// One shadow ray toward a light sample in direction l at distance dist (none for a light that casts
+// no shadow); the response if it is visible.
 vec3 shadowed_response(Material mat, ShadingPoint at, vec3 l, float dist, vec3 irradiance_perp) {
     if (dot(at.normal, l) <= 0.0) return vec3(0.0);
+#if HAS_SHADOWLESS
+    if (g_light_casts_shadow) {
+#endif
     g_rays += 1u;
+#if HAS_VISIBILITY
+    g_ray_visibility = VISIBLE_SHADOW;
+#endif
     if (light_blocked(at.position, l, dist)) return vec3(0.0);
+#if HAS_SHADOWLESS
+    }
+#endif
     return light_response(mat, at.normal, at.view, l, irradiance_perp);
 }

@@ -15,10 +15,30 @@ uniform sampler2D u_spheres;
 vec4 sphere_at(int i) { return texelFetch(u_spheres, texel(i, SPHERE_TEX_WIDTH), 0); }
 #endif
 
+// A sphere's material index; with HAS_SPHERE_FLAGS its flags (VISIBLE_* and HOLDOUT_FLAG bits) sit
+// above MATERIAL_BITS in the same texel.
+#if HAS_SPHERE_FLAGS
+int sphere_material_at(int i) {
+    return texelFetch(u_sphere_material, texel(i, SPHERE_TEX_WIDTH), 0).r & ((1 << MATERIAL_BITS) - 1);
+}
+uint sphere_flags_at(int i) {
+    return uint(texelFetch(u_sphere_material, texel(i, SPHERE_TEX_WIDTH), 0).r) >> MATERIAL_BITS;
+}
+#else
 int sphere_material_at(int i) { return texelFetch(u_sphere_material, texel(i, SPHERE_TEX_WIDTH), 0).r; }
+#endif
+
+#if HAS_VISIBILITY
+// The VISIBLE_* bit of the ray being traced (camera, reflection, transmission or shadow): spheres
+// without it are passed through, as Blender's Ray Visibility makes Cycles pass them.
+uint g_ray_visibility;
+#endif
 
 // Whether ray (o, d) meets sphere i at a t in (0, t_max): origins are offset off surfaces, so no epsilon.
 bool hit_in_range(vec3 o, vec3 d, int i, float t_max, out float t) {
+#if HAS_VISIBILITY
+    if ((sphere_flags_at(i) & g_ray_visibility) == 0u) return false;
+#endif
     float t0, t1;
     if (!intersect_sphere(o, d, sphere_at(i), t0, t1)) return false;
     t = t0 > 0.0 ? t0 : t1;

@@ -5,7 +5,8 @@
 // large sphere k as -2 - k, and -1 for none.
 
 #if N_LARGE > 0
-// LARGE_TEXELS per large sphere, in one row: (anchor, radius) and (outward normal there, material).
+// LARGE_TEXELS per large sphere, in one row: (anchor, radius), (outward normal there, material) and
+// (flags, as the sphere table's, 0, 0, 0).
 uniform sampler2D u_large_spheres;
 
 void large_sphere_at(int k, out vec3 anchor, out vec3 normal, out float radius, out int material) {
@@ -17,8 +18,13 @@ void large_sphere_at(int k, out vec3 anchor, out vec3 normal, out float radius, 
     material = int(b.w);
 }
 
+uint large_sphere_flags(int k) { return uint(texelFetch(u_large_spheres, ivec2(LARGE_TEXELS * k + 2, 0), 0).x); }
+
 // Whether ray (o, d) meets large sphere k at a t in (0, t_max).
 bool large_hit_in_range(vec3 o, vec3 d, int k, float t_max, out float t) {
+#if HAS_VISIBILITY
+    if ((large_sphere_flags(k) & g_ray_visibility) == 0u) return false;
+#endif
     vec3 anchor, normal;
     float radius;
     int material;
@@ -30,9 +36,9 @@ bool large_hit_in_range(vec3 o, vec3 d, int k, float t_max, out float t) {
 }
 #endif
 
-// The nearest hit; large spheres first, so that a near ground culls the table's traversal.
-float nearest_surface(vec3 o, vec3 d, out int id) {
-    float best = NO_HIT;
+// The nearest hit in (0, t_max); large spheres first, so that a near ground culls the table's traversal.
+float nearest_surface(vec3 o, vec3 d, float t_max, out int id) {
+    float best = t_max;
     int large = -1;
 #if N_LARGE > 0
     for (int k = 0; k < N_LARGE; ++k) {
@@ -58,8 +64,9 @@ bool light_blocked(vec3 o, vec3 d, float t_max) {
 }
 
 // Where a ray met surface `id` (>= 0 or <= -2) at `hit`: the point moved onto the surface, the
-// outward normal, the bound on the point's distance from the surface, and the material.
-struct Surface { vec3 position; vec3 outward; vec3 error_bound; int material; };
+// outward normal, the bound on the point's distance from the surface, the material, and whether camera
+// rays that meet it leave the pixel transparent (HAS_HOLDOUT).
+struct Surface { vec3 position; vec3 outward; vec3 error_bound; int material; bool holdout; };
 
 Surface surface_at(int id, vec3 hit) {
     Surface s;
@@ -70,6 +77,7 @@ Surface surface_at(int id, vec3 hit) {
         large_sphere_at(-2 - id, anchor, normal, radius, s.material);
         s.position = onto_large_sphere(hit, anchor, normal, radius, s.outward);
         s.error_bound = large_sphere_error(s.position, anchor);
+        s.holdout = HAS_HOLDOUT != 0 && (large_sphere_flags(-2 - id) & HOLDOUT_FLAG) != 0u;
         return s;
     }
 #endif
@@ -78,5 +86,10 @@ Surface surface_at(int id, vec3 hit) {
     s.position = sphere.xyz + sphere.w * s.outward;  // re-projected onto the sphere
     s.error_bound = reprojection_error(sphere);
     s.material = sphere_material_at(id);
+#if HAS_HOLDOUT
+    s.holdout = (sphere_flags_at(id) & HOLDOUT_FLAG) != 0u;
+#else
+    s.holdout = false;
+#endif
     return s;
 }

@@ -22,6 +22,8 @@ uniform vec2 u_cam_half_extent;   // image-plane half size at distance 1 (or wor
 uniform vec2 u_cam_shift;         // image-plane offset, same units
 uniform float u_aperture_radius;
 uniform float u_focus_distance;
+uniform float u_clip_start;       // HAS_CLIPPING: camera rays start on the near plane at this depth
+uniform float u_clip_length;      // and end this much deeper (no far plane: the float32 maximum)
 uniform int u_sentinel_iterations;  // 2; a uniform so that the compiler cannot unroll the sentinel loop
 
 // ---- the ray tree, without recursion --------------------------------------------------------------
@@ -33,8 +35,15 @@ bool worth_tracing(vec3 weight) {
     return w > 0.0 && w >= u_min_contribution;
 }
 
-// Radiance along a camera ray; `covered` tells whether it hit anything.
-vec3 trace(vec3 origin, vec3 direction, uint pixel_seed, uint sample_index, out bool covered) {
+// The VISIBLE_* kind of a ray of the tree: code 1 is the camera ray, then a child's code is its
+// parent's times 2, plus 1 for a refraction.
+uint ray_visibility(PendingRay ray) {
+    return ray.depth == 1 ? VISIBLE_CAMERA : ((ray.code & 1u) != 0u ? VISIBLE_TRANSMISSION : VISIBLE_REFLECTION);
+}
+
+// Radiance along a camera ray that ends at camera_t_max; `covered` tells whether it hit anything (a
+// holdout does not count).
+vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uint sample_index, out bool covered) {
     PendingRay stack[STACK_SIZE];
     int top = 0;
     stack[0] = PendingRay(origin, direction, vec3(1.0), 1, 1u);
@@ -44,14 +53,20 @@ vec3 trace(vec3 origin, vec3 direction, uint pixel_seed, uint sample_index, out 
         PendingRay ray = stack[top];
         --top;
         g_rays += 1u;
+#if HAS_VISIBILITY
+        g_ray_visibility = ray_visibility(ray);
+#endif
         int id;
-        float t = nearest_surface(ray.origin, ray.direction, id);
+        float t = nearest_surface(ray.origin, ray.direction, ray.depth == 1 ? camera_t_max : NO_HIT, id);
         if (id == -1) {
             radiance += ray.weight * u_background;
             continue;
         }
-        if (ray.depth == 1) covered = true;
         Surface surface = surface_at(id, ray.origin + t * ray.direction);
+        if (ray.depth == 1) {
+            if (surface.holdout) continue;   // a camera ray's holdout: the pixel is transparent and black
+            covered = true;
+        }
         Material mat = material_at(surface.material);
         vec3 outward = surface.outward;
         vec3 p = surface.position;
@@ -103,7 +118,8 @@ vec3 trace(vec3 origin, vec3 direction, uint pixel_seed, uint sample_index, out 
 
 // ---- camera and pixel -----------------------------------------------------------------------------
 
-void camera_ray(vec2 film, vec2 lens_sample, out vec3 origin, out vec3 direction) {
+// A camera ray through a film point, and where it ends (clip end).
+void camera_ray(vec2 film, vec2 lens_sample, out vec3 origin, out vec3 direction, out float t_max) {
     vec2 ndc = vec2(2.0 * film.x / float(u_image_size.x) - 1.0, 1.0 - 2.0 * film.y / float(u_image_size.y));
     vec2 plane = ndc * u_cam_half_extent + u_cam_shift;
 #if ORTHOGRAPHIC
@@ -118,6 +134,13 @@ void camera_ray(vec2 film, vec2 lens_sample, out vec3 origin, out vec3 direction
     origin = u_cam_position + lens.x * u_cam_right + lens.y * u_cam_up;
     direction = normalize(focus - origin);
 #endif
+#endif
+    t_max = NO_HIT;
+#if HAS_CLIPPING
+    // By depth along the view axis, as Cycles clips: the ray starts on the near plane.
+    float depth_per_t = dot(direction, u_cam_forward);
+    origin += (u_clip_start / depth_per_t) * direction;
+    t_max = u_clip_length / depth_per_t;
 #endif
 }
 
@@ -151,9 +174,10 @@ vec4 render_pixel(ivec2 pixel, out uint rays) {
         vec2 u = sobol_2d(s, film_scramble);
         vec2 film = vec2(pixel) + 0.5 + vec2(filter_offset(u.x), filter_offset(u.y));
         vec3 origin, direction;
-        camera_ray(film, sobol_2d(s, lens_scramble), origin, direction);
+        float t_max;
+        camera_ray(film, sobol_2d(s, lens_scramble), origin, direction, t_max);
         bool covered;
-        sum += trace(origin, direction, seed, s, covered);
+        sum += trace(origin, direction, t_max, seed, s, covered);
         coverage += covered ? 1.0 : 0.0;
     }
     rays = g_rays | loop_limit_reached();

@@ -1,9 +1,9 @@
 """Reader for Eric Haines' Neutral File Format (NFF), the format of the Standard Procedural Databases (SPD).
 
-Modelled: viewpoint (v: from/at/up/angle/resolution), background (b), point lights (l), fill materials
-(f r g b Kd Ks Shine T ior), spheres (s). Skipped, and reported with a count each: cones/cylinders (c, with base
-and apex on the record's own line as the SPD writes them, or on the next two as NFF.TXT shows them), polygons
-(p), polygonal patches (pp), and the viewpoint's ``hither`` (the tracer's camera has no near clipping plane).
+Modelled: viewpoint (v: from/at/up/angle/hither/resolution; hither is the camera's near clipping plane),
+background (b), point lights (l), fill materials (f r g b Kd Ks Shine T ior), spheres (s). Skipped, and
+reported with a count each: cones/cylinders (c, with base and apex on the record's own line as the SPD writes
+them, or on the next two as NFF.TXT shows them), polygons (p) and polygonal patches (pp).
 ``angle`` spans the centres of the outermost pixels (NFF.TXT), taken across the image's width. A ``#`` starts a
 comment that runs to the end of its line. Every error names the file and line.
 NFF lights carry no intensity: each gets d^2 * pi / (light count) W/sr, d its distance to the look-at point,
@@ -86,11 +86,12 @@ def field_of_view(angle_deg: float, pixels: int) -> float:
     return math.degrees(2.0 * math.atan(half))
 
 
-def nff_camera(eye, at, up, angle_deg: float, width: int) -> Camera:
-    """The camera of an NFF viewpoint whose angle spans the outer pixel centres of ``width`` pixels across."""
+def nff_camera(eye, at, up, angle_deg: float, width: int, hither: float) -> Camera:
+    """The camera of an NFF viewpoint whose angle spans the outer pixel centres of ``width`` pixels across,
+    clipping at ``hither``."""
     return Camera(position=np.asarray(eye, dtype=np.float64), forward=np.subtract(at, eye, dtype=np.float64),
                   up=np.asarray(up, dtype=np.float64), fov_deg=field_of_view(angle_deg, width),
-                  fov_axis="horizontal")
+                  fov_axis="horizontal", clip_start=hither)
 
 
 def nff_lights(positions, colours, eye, at) -> list[PointLight]:
@@ -170,7 +171,11 @@ class _Reader:
         if width != int(width) or height != int(height) or width < 2 or height < 1:
             raise SceneError(f"{self.where(lines['resolution'])}: resolution must be whole numbers of pixels, at "
                              f"least 2 across (the angle spans the outer pixel centres), got {width:g} {height:g}")
-        return nff_camera(eye, at, up, angle, int(width))
+        hither = self.view["hither"][0]
+        if not 0.0 <= hither <= MAX_COORDINATE:
+            raise SceneError(f"{self.where(lines['hither'])}: hither must lie between 0 and {MAX_COORDINATE:g}, "
+                             f"got {hither:g}")
+        return nff_camera(eye, at, up, angle, int(width), hither)
 
     def background_colour(self, i: int, kind: str, rest: list[str]) -> int:
         self.background = np.array(_numbers(rest, 3, self.where(i)))
@@ -244,8 +249,6 @@ class _Reader:
         settings = RenderSettings(width=width, height=height, specular="phong")
         notes = [f"{count} {SKIPPED_LABELS[kind]} not modelled (the tracer models spheres only)"
                  for kind, count in self.skipped.items() if count]
-        notes.append(f"hither {self.view['hither'][0]:g} not modelled (the tracer's camera has no near clipping "
-                     f"plane)")
         return scene, settings, notes
 
 

@@ -16,7 +16,8 @@ import numpy as np
 from . import bvh
 from .frame import LIGHT_ORDER, ordered_lights
 from .sampling import FILTER_TABLE_SIZE
-from .scene import FRESNEL_KINDS, AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
+from .scene import (FRESNEL_KINDS, VISIBILITY_BITS, VISIBLE_TO_ALL, AreaLight, PointLight, RenderSettings, Scene,
+                    SpotLight, SunLight)
 
 SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
 # Joined in this order after the #defines; the entry point (compute.glsl or fragment.glsl) comes last.
@@ -41,7 +42,10 @@ BVH_CROSSOVER = 24
 # sphere of radius r to ~6e-8 r: 6e-6 of the scene's size at this ratio, the whole scene at 1e7 times.
 LARGE_SPHERE_RATIO = 100.0
 MAX_LARGE = 8   # ground and sky spheres, not crowds: each costs every ray a test
-LARGE_TEXELS = 2
+LARGE_TEXELS = 3
+# A sphere's flags (VISIBILITY_BITS, HOLDOUT_FLAG) sit above this many bits of its material index.
+MATERIAL_BITS = 24
+HOLDOUT_FLAG = 16
 
 
 @dataclass(frozen=True)
@@ -63,6 +67,10 @@ class Specialisation:
     specular: str             # "phong", "ggx" or "none"
     orthographic: bool
     depth_of_field: bool
+    visibility: bool          # some sphere is hidden from some kind of ray
+    holdout: bool             # some sphere is a holdout
+    clipping: bool            # the camera clips
+    shadowless_words: int     # 32-bit words of the lights' cast-no-shadow bits (0: every light casts)
     max_depth: int
     accel: str                # "bvh" or "none"
     sphere_texture_width: int
@@ -86,6 +94,9 @@ class Specialisation:
             "HAS_REFRACTION": int(self.refraction), "HAS_EMISSION": int(self.emission),
             "HAS_AMBIENT": int(self.ambient), "SPECULAR_MODEL": SPECULAR_MODELS.index(self.specular),
             "ORTHOGRAPHIC": int(self.orthographic), "DEPTH_OF_FIELD": int(self.depth_of_field),
+            "HAS_SPHERE_FLAGS": int(self.visibility or self.holdout), "HAS_VISIBILITY": int(self.visibility),
+            "HAS_HOLDOUT": int(self.holdout), "HAS_CLIPPING": int(self.clipping),
+            "HAS_SHADOWLESS": int(self.shadowless_words > 0), "SHADOWLESS_WORDS": max(1, self.shadowless_words),
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
             "IMAGE_LOADS": int(self.path == "compute"),
             # Depth-first with at most two children per hit leaves one pending sibling per level.
@@ -102,7 +113,9 @@ class Specialisation:
 def _shared_constants() -> dict:
     """Each defined once in Python: texel layouts, the BVH's encoding, Fresnel kinds, units, flags."""
     return {
-        "MATERIAL_TEXELS": MATERIAL_TEXELS, "LARGE_TEXELS": LARGE_TEXELS, "FILTER_TABLE_SIZE": FILTER_TABLE_SIZE,
+        "MATERIAL_TEXELS": MATERIAL_TEXELS, "LARGE_TEXELS": LARGE_TEXELS, "MATERIAL_BITS": MATERIAL_BITS,
+        "HOLDOUT_FLAG": f"{HOLDOUT_FLAG}u", **{f"VISIBLE_{kind.upper()}": f"{bit}u" for kind, bit in VISIBILITY_BITS.items()},
+        "FILTER_TABLE_SIZE": FILTER_TABLE_SIZE,
         **{f"{kind.upper()}_TEXELS": count for kind, count in LIGHT_TEXELS.items()},
         **{f"FRESNEL_{kind.upper()}": code for code, kind in enumerate(FRESNEL_KINDS)},
         **{f"SPECULAR_{model.upper()}": code for code, model in enumerate(SPECULAR_MODELS)},
@@ -201,6 +214,11 @@ def specialise(scene: Scene, settings: RenderSettings, path: str, split: SphereS
         specular=settings.specular if any(m.ks > 0 for m in materials) else "none",
         orthographic=scene.camera.projection == "orthographic",
         depth_of_field=scene.camera.aperture_radius > 0,
+        visibility=bool(np.any(scene.spheres.visibility_bits() != VISIBLE_TO_ALL)),
+        holdout=bool(np.any(scene.spheres.holdouts())),
+        clipping=scene.camera.clip_start > 0 or scene.camera.clip_end is not None,
+        shadowless_words=math.ceil(len(scene.lights) / 32) if any(not light.cast_shadow for light in scene.lights)
+        else 0,
         max_depth=settings.max_depth,
         accel=accel,
         sphere_texture_width=MAX_TEXTURE_WIDTH if accel == "bvh" else texture_width(len(split.table)),
@@ -227,19 +245,32 @@ def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:
     return padded.reshape(rows, width, channels)
 
 
-def pack_spheres(scene: Scene, order: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The table's texels (centre, radius) and material indices, for the spheres ``order`` lists."""
+def sphere_flags(scene: Scene, spec: Specialisation) -> np.ndarray:
+    """Per sphere, the bits above MATERIAL_BITS (none where the specialisation uses no flags)."""
+    spheres = scene.spheres
+    if not (spec.visibility or spec.holdout):
+        return np.zeros(len(spheres), dtype=np.int64)
+    return spheres.visibility_bits() + HOLDOUT_FLAG * spheres.holdouts()
+
+
+def pack_spheres(scene: Scene, spec: Specialisation, order: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The table's texels (centre, radius) and material indices with their flags, for the spheres
+    ``order`` lists."""
     spheres = scene.spheres
     geometry = np.concatenate([spheres.centers[order], spheres.radii[order, None]], axis=1).astype(np.float32)
-    return geometry, spheres.materials[order].astype(np.int32)[:, None]
+    material_words = spheres.materials[order] | (sphere_flags(scene, spec)[order] << MATERIAL_BITS)
+    return geometry, material_words.astype(np.int32)[:, None]
 
 
-def pack_large_spheres(scene: Scene, split: SphereSplit) -> np.ndarray:
-    """LARGE_TEXELS per large sphere: (anchor, radius) and (outward normal there, material index)."""
+def pack_large_spheres(scene: Scene, spec: Specialisation, split: SphereSplit) -> np.ndarray:
+    """LARGE_TEXELS per large sphere: (anchor, radius), (outward normal there, material index) and
+    (flags, 0, 0, 0)."""
     radii = scene.spheres.radii[split.large, None]
     materials = scene.spheres.materials[split.large, None]
+    flags = np.zeros((len(split.large), 4))
+    flags[:, 0] = sphere_flags(scene, spec)[split.large]
     texels = np.concatenate([np.concatenate([split.anchors, radii], axis=1),
-                             np.concatenate([split.normals, materials], axis=1)], axis=1)
+                             np.concatenate([split.normals, materials], axis=1), flags], axis=1)
     return texels.reshape(-1, 4).astype(np.float32)
 
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import sampling
 from .frame import RenderResult, differs_from_neighbours, ordered_lights
-from .scene import AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
+from .scene import VISIBILITY_BITS, AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
 
 UNIT_ROUNDOFF = 2.0 ** -53
 REPROJECTION_ERROR = 8.0 * UNIT_ROUNDOFF  # the shader's bound (geometry.glsl), with float64's roundoff
@@ -96,6 +96,8 @@ class ReferenceRenderer:
         self.centers = scene.spheres.centers
         self.radii = scene.spheres.radii
         self.sphere_material = scene.spheres.materials
+        self.visibility = scene.spheres.visibility_bits()
+        self.holdout = scene.spheres.holdouts()
         self.m = _Materials(scene)
         self.lights = ordered_lights(scene)
         self.rays = 0
@@ -115,20 +117,21 @@ class ReferenceRenderer:
             t0 = np.where(q != 0.0, c / q, 0.0)
         return valid, np.minimum(t0, q), np.maximum(t0, q)
 
-    def _nearest(self, o: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        best = np.full(len(o), np.inf)
+    def _nearest(self, o: np.ndarray, d: np.ndarray, t_max: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray]:
+        """The nearest sphere visible to rays of `kind` in (0, t_max), and its t; -1 and inf where none."""
+        best = t_max.copy()
         index = np.full(len(o), -1)
-        for i in range(len(self.radii)):
+        for i in np.flatnonzero(self.visibility & VISIBILITY_BITS[kind]):
             valid, t_near, t_far = self._roots(o, d, i)
             t = np.where(t_near > 0.0, t_near, t_far)
             closer = valid & (t > 0.0) & (t < best)
             best[closer] = t[closer]
             index[closer] = i
-        return best, index
+        return np.where(index >= 0, best, np.inf), index
 
     def _occluded(self, o: np.ndarray, d: np.ndarray, t_max: np.ndarray) -> np.ndarray:
         blocked = np.zeros(len(o), dtype=bool)
-        for i in range(len(self.radii)):
+        for i in np.flatnonzero(self.visibility & VISIBILITY_BITS["shadow"]):
             valid, t_near, t_far = self._roots(o, d, i)
             blocked |= valid & (((t_near > 0.0) & (t_near < t_max)) | ((t_far > 0.0) & (t_far < t_max)))
         return blocked
@@ -176,15 +179,16 @@ class ReferenceRenderer:
         return np.where(kind == "dielectric", fresnel_dielectric(cos_i, eta),
                         np.where(kind == "conductor", conductor, 0.0))
 
-    def _shadowed(self, mat, p, n, v, l, dist, irradiance_perp, active):
-        """Response of light samples, zero where behind the surface, inactive or blocked."""
+    def _shadowed(self, mat, p, n, v, l, dist, irradiance_perp, active, cast_shadow):
+        """Response of light samples, zero where behind the surface, inactive or blocked (a light that
+        casts no shadow is never blocked, and takes no shadow rays)."""
         facing = active & (_dot(n, l) > 0.0)
-        self.rays += int(facing.sum())
         out = np.zeros((len(p), 3))
         if facing.any():
             idx = np.flatnonzero(facing)
-            visible = ~self._occluded(p[idx], l[idx], dist[idx])
-            idx = idx[visible]
+            if cast_shadow:
+                self.rays += len(idx)
+                idx = idx[~self._occluded(p[idx], l[idx], dist[idx])]
             out[idx] = self._response(mat[idx], n[idx], v[idx], l[idx], irradiance_perp[idx])
         return out
 
@@ -199,20 +203,22 @@ class ReferenceRenderer:
             light_sum = np.zeros((len(p), 3))
             for k in range(count):
                 u = sampling.sobol_2d(sample * count + k, scramble) if sized else None
-                light_sum += self._shadowed(mat, p, n, v, *sample_light(u))
+                light_sum += self._shadowed(mat, p, n, v, *sample_light(u), light.cast_shadow)
             total += light_sum / count
         return total
 
     # ---- the ray tree -----------------------------------------------------------------------------
 
-    def _trace(self, o, d, w, depth, code, pixel, seeds, sample, radiance, coverage):
-        """Trace a batch of rays of one tree level and recurse into their children."""
+    def _trace(self, o, d, w, depth, code, pixel, seeds, sample, radiance, coverage, t_max, kind):
+        """Trace a batch of rays of one tree level (rays of `kind`, up to t_max) and recurse into their
+        children."""
         self.rays += len(o)
-        t, sphere = self._nearest(o, d)
+        t, sphere = self._nearest(o, d, t_max, kind)
         miss = sphere < 0
         np.add.at(radiance, pixel[miss], w[miss] * self.scene.world.background)
         hit = ~miss
-        if depth == 1:
+        if depth == 1:   # camera rays: a holdout leaves the pixel transparent and black
+            hit &= ~self.holdout[np.maximum(sphere, 0)]
             coverage[pixel[hit]] += 1.0
         if not hit.any():
             return
@@ -244,13 +250,13 @@ class ReferenceRenderer:
                          + (ratio[go] * cos_i[go] - np.sqrt(cos_t2[go]))[:, None] * n[go])
             self._trace(self._offset(p[go], -n[go], sphere[go]), _normalize(refracted), refract_weight[go],
                         depth + 1, code[go] * np.uint32(2) + np.uint32(1), pixel[go], seeds, sample,
-                        radiance, coverage)
+                        radiance, coverage, np.full(go.sum(), np.inf), "transmission")
         reflect_weight = w * m.kr[mat][:, None] * self._reflectance(mat, cos_i, eta)
         go = (m.kr[mat] > 0) & self._worth(reflect_weight, threshold)
         if go.any():
             reflected = d[go] + 2.0 * cos_i[go][:, None] * n[go]
             self._trace(outside[go], reflected, reflect_weight[go], depth + 1, code[go] * np.uint32(2),
-                        pixel[go], seeds, sample, radiance, coverage)
+                        pixel[go], seeds, sample, radiance, coverage, np.full(go.sum(), np.inf), "reflection")
 
     @staticmethod
     def _worth(weight: np.ndarray, threshold: float) -> np.ndarray:
@@ -264,15 +270,19 @@ class ReferenceRenderer:
         film_x = px + 0.5 + sampling.filter_offset(table, ux)
         film_y = py + 0.5 + sampling.filter_offset(table, uy)
         o, d = camera.pinhole_rays(film_x, film_y, settings.width, settings.height)
-        if camera.aperture_radius == 0:   # (orthographic cameras have none)
-            return o, d
         right, up, forward = camera.basis()
-        focus = camera.position + d * (camera.focus_distance / (d @ forward))[:, None]
-        lx, ly = sampling.concentric_disk(*sampling.sobol_2d(np.full(len(px), sample),
-                                                             sampling.hash_pair(seeds, 1)))
-        o = (camera.position + (lx * camera.aperture_radius)[:, None] * right
-             + (ly * camera.aperture_radius)[:, None] * up)
-        return o, _normalize(focus - o)
+        if camera.aperture_radius > 0:   # (orthographic cameras have none)
+            focus = camera.position + d * (camera.focus_distance / (d @ forward))[:, None]
+            lx, ly = sampling.concentric_disk(*sampling.sobol_2d(np.full(len(px), sample),
+                                                                 sampling.hash_pair(seeds, 1)))
+            o = (camera.position + (lx * camera.aperture_radius)[:, None] * right
+                 + (ly * camera.aperture_radius)[:, None] * up)
+            d = _normalize(focus - o)
+        # Clipping by depth along the view axis, as Cycles clips: start on the near plane.
+        depth_per_t = d @ forward
+        o = o + (camera.clip_start / depth_per_t)[:, None] * d
+        far = np.inf if camera.clip_end is None else (camera.clip_end - camera.clip_start) / depth_per_t
+        return o, d, np.broadcast_to(far, len(o)).astype(np.float64)
 
     def render(self) -> RenderResult:
         settings = self.settings
@@ -287,9 +297,9 @@ class ReferenceRenderer:
             """Sum of RGB and coverage over samples first..first+count-1 of the pixels `where`."""
             radiance, coverage = np.zeros((len(px), 3)), np.zeros(len(px))
             for sample in range(first, first + count):
-                o, d = self._camera_rays(px[where], py[where], seeds[where], sample)
+                o, d, t_max = self._camera_rays(px[where], py[where], seeds[where], sample)
                 self._trace(o, d, np.ones((len(o), 3)), 1, np.ones(len(o), dtype=np.uint32), pixel[where],
-                            seeds, sample, radiance, coverage)
+                            seeds, sample, radiance, coverage, t_max, "camera")
             return np.concatenate([radiance, coverage[:, None]], axis=1)
 
         image = samples(0, settings.spp, pixel) / settings.spp

@@ -158,7 +158,7 @@ class Renderer:
         table = split.table
         bvh, bvh_build_ms = (self._bvh(scene.spheres.centers[table], scene.spheres.radii[table])
                              if spec.accel == "bvh" else (None, 0.0))
-        geometry, sphere_materials = program.pack_spheres(scene, table if bvh is None else table[bvh.order])
+        geometry, sphere_materials = program.pack_spheres(scene, spec, table if bvh is None else table[bvh.order])
         textures = [
             SceneTexture(sphere_materials, spec.sphere_texture_width, "sphere materials", "i4",
                          "u_sphere_material", None),
@@ -167,7 +167,7 @@ class Renderer:
             SceneTexture(program.pack_lights(scene), spec.light_texture_width, "lights", "f4", "u_lights", None),
             SceneTexture(geometry, spec.sphere_texture_width, "spheres", "f4", "u_spheres", "SPHERE_IMAGE_UNIT")]
         if spec.large:
-            textures.append(SceneTexture(program.pack_large_spheres(scene, split),
+            textures.append(SceneTexture(program.pack_large_spheres(scene, spec, split),
                                          program.LARGE_TEXELS * spec.large,
                                          "large spheres", "f4", "u_large_spheres", None))
         if bvh is not None:

@@ -25,7 +25,11 @@ class SceneError(ValueError):
 # useful out there anyway (its spacing at 1e15 is 6e7).
 MAX_COORDINATE = 1e15
 FLOAT32_MAX = float(np.finfo(np.float32).max)
-MAX_INT = 2 ** 31 - 1   # the GPU's int uniforms (samples per pixel, sizes)   # what the GPU can hold: beyond it a value becomes Inf
+MAX_INT = 2 ** 31 - 1   # the GPU's int uniforms (samples per pixel, sizes)
+# Ray visibility of a sphere, as bits (Blender's object Ray Visibility; reflection is its Glossy): a sphere
+# without a ray kind's bit is passed through by rays of that kind.
+VISIBILITY_BITS = {"camera": 1, "shadow": 2, "reflection": 4, "transmission": 8}
+VISIBLE_TO_ALL = sum(VISIBILITY_BITS.values())
 FresnelKind = Literal["dielectric", "conductor", "none"]
 FRESNEL_KINDS: tuple[str, ...] = FresnelKind.__args__
 
@@ -91,6 +95,8 @@ class Camera:
     shift: np.ndarray = field(default_factory=lambda: np.zeros(2))
     aperture_radius: float = 0.0
     focus_distance: float = 10.0
+    clip_start: float = 0.0            # camera rays see depths (along forward) from clip_start
+    clip_end: float | None = None      # to clip_end (None: no far plane)
 
     def validate(self) -> None:
         w = "camera"
@@ -110,6 +116,11 @@ class Camera:
         self.shift = _vec(self.shift, 2, f"{w}.shift")
         self.aperture_radius = _num(self.aperture_radius, f"{w}.aperture_radius", 0.0)
         self.focus_distance = _num(self.focus_distance, f"{w}.focus_distance", 0.0, low_open=True)
+        self.clip_start = _num(self.clip_start, f"{w}.clip_start", 0.0, MAX_COORDINATE)
+        if self.clip_end is not None:
+            self.clip_end = _num(self.clip_end, f"{w}.clip_end", 0.0, MAX_COORDINATE, low_open=True)
+        if self.clip_end is not None and self.clip_end <= self.clip_start:
+            raise SceneError(f"{w}: clip_end {self.clip_end:g} must be beyond clip_start {self.clip_start:g}")
         if self.aperture_radius > 0 and self.projection != "perspective":
             raise SceneError(f"{w}: depth of field needs a perspective camera")
 
@@ -181,13 +192,24 @@ class Material:
 
 @dataclass
 class Spheres:
-    """All spheres as arrays: ``centers`` (N, 3), ``radii`` (N,), ``materials`` (N,) material indices."""
+    """All spheres as arrays: ``centers`` (N, 3), ``radii`` (N,), ``materials`` (N,) material indices;
+    ``visibility`` (N,) sums of VISIBILITY_BITS (None: visible to every ray) and ``holdout`` (N,) bools
+    (None: none), where camera rays that meet the sphere leave the pixel transparent and black. Read them
+    through visibility_bits() and holdouts(), which give the defaults for None."""
     centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
     materials: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    visibility: np.ndarray | None = None
+    holdout: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.radii)
+
+    def visibility_bits(self) -> np.ndarray:
+        return np.full(len(self), VISIBLE_TO_ALL, dtype=np.int64) if self.visibility is None else self.visibility
+
+    def holdouts(self) -> np.ndarray:
+        return np.zeros(len(self), dtype=bool) if self.holdout is None else self.holdout
 
     def validate(self, material_count: int) -> None:
         self.centers = np.asarray(self.centers, dtype=np.float64).reshape(-1, 3)
@@ -199,6 +221,18 @@ class Spheres:
         if self.materials.dtype.kind not in "iu":
             raise SceneError("spheres: material indices must be integers")
         self.materials = self.materials.astype(np.int64)
+        if self.visibility is not None:
+            self.visibility = np.asarray(self.visibility)
+            if self.visibility.shape != (n,) or self.visibility.dtype.kind not in "iu":
+                raise SceneError(f"spheres: {n} spheres need {n} integer visibility masks (or none)")
+            if ((self.visibility < 0) | (self.visibility > VISIBLE_TO_ALL)).any():
+                raise SceneError(f"spheres: visibility masks are sums of {VISIBILITY_BITS}")
+            self.visibility = self.visibility.astype(np.int64)
+        if self.holdout is not None:
+            self.holdout = np.asarray(self.holdout)
+            if self.holdout.shape != (n,):
+                raise SceneError(f"spheres: {n} spheres need {n} holdout flags (or none)")
+            self.holdout = self.holdout.astype(bool)
 
         def first(mask: np.ndarray) -> int:
             return int(np.flatnonzero(mask)[0])
@@ -229,6 +263,7 @@ class PointLight:
     color: np.ndarray = field(default_factory=lambda: np.ones(3))
     strength: float = 1.0  # radiant intensity, W/sr
     radius: float = 0.0
+    cast_shadow: bool = True   # False: no shadow rays toward it (Blender's Cast Shadow)
     type: Literal["point"] = "point"
 
     def validate(self, w: str) -> None:
@@ -247,6 +282,7 @@ class SpotLight:
     radius: float = 0.0
     spot_angle_deg: float = 45.0
     blend: float = 0.15
+    cast_shadow: bool = True   # False: no shadow rays toward it (Blender's Cast Shadow)
     type: Literal["spot"] = "spot"
 
     def validate(self, w: str) -> None:
@@ -264,6 +300,7 @@ class SunLight:
     color: np.ndarray = field(default_factory=lambda: np.ones(3))
     strength: float = 1.0  # irradiance on a surface facing the sun, W/m^2
     angle_deg: float = 0.0
+    cast_shadow: bool = True   # False: no shadow rays toward it (Blender's Cast Shadow)
     type: Literal["sun"] = "sun"
 
     def validate(self, w: str) -> None:
@@ -282,6 +319,7 @@ class AreaLight:
     shape: Literal["rectangle", "disk"] = "rectangle"
     color: np.ndarray = field(default_factory=lambda: np.ones(3))
     strength: float = 1.0  # radiance, W/(m^2 sr)
+    cast_shadow: bool = True   # False: no shadow rays toward it (Blender's Cast Shadow)
     type: Literal["area"] = "area"
 
     def validate(self, w: str) -> None:
@@ -394,6 +432,8 @@ class Scene:
             where = f"lights[{i}] ({light.type})"
             light.color = _colour(light.color, f"{where}.color")
             light.strength = _num(light.strength, f"{where}.strength", 0.0)
+            if not isinstance(light.cast_shadow, (bool, np.bool_)):
+                raise SceneError(f"{where}.cast_shadow: expected true or false, got {light.cast_shadow!r}")
             light.validate(where)
         self.world.validate()
         return self
@@ -457,10 +497,11 @@ def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
         if not isinstance(material.name, str):
             raise SceneError(f"materials[{i}].name: expected a string, got {material.name!r}")
     names = {m.name: i for i, m in enumerate(materials)}
-    centers, radii, indices = [], [], []
+    centers, radii, indices, visibility, holdout = [], [], [], [], []
     for i, sphere in enumerate(_list(data, "spheres")):
-        if not isinstance(sphere, dict) or set(sphere) - {"center", "radius", "material"}:
-            raise SceneError(f"spheres[{i}]: expected {{center, radius, material}}, got {sphere!r}")
+        if not isinstance(sphere, dict) or set(sphere) - {"center", "radius", "material", "hidden_from", "holdout"}:
+            raise SceneError(f"spheres[{i}]: expected {{center, radius, material[, hidden_from, holdout]}}, "
+                             f"got {sphere!r}")
         material = sphere.get("material", 0)
         if isinstance(material, str):
             if material not in names:
@@ -471,8 +512,12 @@ def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
         centers.append(_vec(sphere.get("center"), 3, f"spheres[{i}].center"))
         radii.append(_num(sphere.get("radius"), f"spheres[{i}].radius"))
         indices.append(material)
+        visibility.append(_visibility(sphere.get("hidden_from", []), f"spheres[{i}].hidden_from"))
+        holdout.append(sphere.get("holdout", False))
+        if not isinstance(holdout[-1], bool):
+            raise SceneError(f"spheres[{i}].holdout: expected true or false, got {holdout[-1]!r}")
     spheres = Spheres(np.array(centers).reshape(-1, 3), np.array(radii, dtype=np.float64),
-                      np.array(indices, dtype=np.int64))
+                      np.array(indices, dtype=np.int64), *sphere_flags_or_none(visibility, holdout))
     lights = []
     for i, light in enumerate(_list(data, "lights")):
         kind = light.get("type") if isinstance(light, dict) else None
@@ -486,12 +531,34 @@ def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
     return scene, settings
 
 
+def sphere_flags_or_none(visibility, holdout) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Spheres.visibility and .holdout from per-sphere values: None where every sphere has the default."""
+    visibility, holdout = np.asarray(visibility, dtype=np.int64), np.asarray(holdout, dtype=bool)
+    return (None if np.all(visibility == VISIBLE_TO_ALL) else visibility), (holdout if holdout.any() else None)
+
+
+def _visibility(hidden_from, where: str) -> int:
+    if not isinstance(hidden_from, list) or not all(kind in VISIBILITY_BITS for kind in hidden_from):
+        raise SceneError(f"{where}: expected a list of {', '.join(VISIBILITY_BITS)}, got {hidden_from!r}")
+    return VISIBLE_TO_ALL - sum(VISIBILITY_BITS[kind] for kind in set(hidden_from))
+
+
+def _sphere_record(spheres: Spheres, i: int) -> dict:
+    record = {"center": spheres.centers[i].tolist(), "radius": float(spheres.radii[i]),
+              "material": int(spheres.materials[i])}
+    hidden = [kind for kind, bit in VISIBILITY_BITS.items() if not spheres.visibility_bits()[i] & bit]
+    if hidden:
+        record["hidden_from"] = hidden
+    if spheres.holdouts()[i]:
+        record["holdout"] = True
+    return record
+
+
 def scene_to_dict(scene: Scene, settings: RenderSettings | None = None) -> dict:
     data = {
         "camera": _record(scene.camera),
         "materials": [_record(m) for m in scene.materials],
-        "spheres": [{"center": c.tolist(), "radius": float(r), "material": int(m)}
-                    for c, r, m in zip(scene.spheres.centers, scene.spheres.radii, scene.spheres.materials)],
+        "spheres": [_sphere_record(scene.spheres, i) for i in range(len(scene.spheres))],
         "lights": [_record(light) for light in scene.lights],
         "world": _record(scene.world),
     }

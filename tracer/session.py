@@ -10,6 +10,7 @@ bit. ``render`` is the one-shot render, tile by tile with progress and cancel: `
 from __future__ import annotations
 
 import hashlib
+import math
 import time
 from collections import Counter
 from contextlib import ExitStack
@@ -19,9 +20,9 @@ import moderngl
 import numpy as np
 
 from . import program
-from .frame import RenderError, RenderResult, differs_from_neighbours
+from .frame import RenderError, RenderResult, differs_from_neighbours, ordered_lights
 from .sampling import filter_table
-from .scene import RenderSettings, Scene
+from .scene import FLOAT32_MAX, RenderSettings, Scene
 
 Region = tuple[int, int, int, int]
 ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
@@ -29,7 +30,7 @@ MAX_BATCH = 256   # samples per GPU call at most (a batch grows while its calls 
 FRAME_TARGET_BYTES = 1 << 30   # the two region-sized sum targets at most; larger regions get tile-sized ones
 CALL_BUDGET_MS = 100.0
 FIRST_PIECE = 128   # pixels a side the first call of a render takes at most, to learn the cost
-MIN_PIECE = 8       # pieces no narrower than this   # a one-shot render's GPU calls: past ~2 s Windows resets the GPU, and Esc waits
+MIN_PIECE = 8       # pieces no narrower than this
 LOOP_LIMIT_FLAG = np.uint32(program.LOOP_LIMIT_FLAG)
 
 
@@ -357,10 +358,25 @@ def _uniform_inputs(scene: Scene, settings: RenderSettings) -> bytes:
     """A digest of what reaches the shader as uniforms: a change starts the samples over."""
     camera, world = scene.camera, scene.world
     values = [camera.position, *camera.basis(), camera.half_extent(settings.width, settings.height), camera.shift,
-              camera.aperture_radius, camera.focus_distance, world.background, world.ambient,
+              camera.aperture_radius, camera.focus_distance, camera.clip_start, _clip_length(camera),
+              _shadowless_words(scene), world.background, world.ambient,
               (settings.width, settings.height, settings.shadow_samples, settings.min_contribution,
                settings.pixel_filter, settings.filter_width, settings.adaptive_threshold)]
     return hashlib.blake2b(repr([np.asarray(v).tolist() for v in values]).encode(), digest_size=16).digest()
+
+
+def _clip_length(camera) -> float:
+    """From the near plane to the far one; no far plane: FLOAT32_MAX (a t_max that no hit reaches)."""
+    return FLOAT32_MAX if camera.clip_end is None else camera.clip_end - camera.clip_start
+
+
+def _shadowless_words(scene: Scene) -> list[int]:
+    """The lights' cast-no-shadow bits in their shader order, 32 to a word."""
+    words = [0] * max(1, math.ceil(len(scene.lights) / 32))
+    for ordinal, light in enumerate(ordered_lights(scene)):
+        if not light.cast_shadow:
+            words[ordinal // 32] |= 1 << (ordinal % 32)
+    return words
 
 
 def _set_uniforms(compiled, scene: Scene, settings: RenderSettings) -> None:
@@ -382,13 +398,18 @@ def _set_uniforms(compiled, scene: Scene, settings: RenderSettings) -> None:
         "u_cam_shift": tuple(camera.shift * 2.0 * half.max()),
         "u_aperture_radius": camera.aperture_radius,
         "u_focus_distance": camera.focus_distance,
+        "u_clip_start": camera.clip_start,
+        "u_clip_length": _clip_length(camera),
+        "u_shadowless": np.array(_shadowless_words(scene), dtype=np.uint32).tobytes(),   # an array: written
         "u_filter_table": tuple(filter_table(settings.pixel_filter, settings.filter_width)),
         "u_sentinel_iterations": 2,
         "u_refine_only": False,  # set per pass; a cached program keeps the last render's value
         **program.TEXTURE_UNITS,
     }
     for name, value in values.items():
-        if name in compiled:  # the compiler drops uniforms a specialisation does not use
+        if name in compiled and isinstance(value, bytes):
+            compiled[name].write(value)
+        elif name in compiled:  # the compiler drops uniforms a specialisation does not use
             compiled[name].value = value
 
 

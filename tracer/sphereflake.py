@@ -19,6 +19,7 @@ FLOOR_NOTE = "the SPD floor polygon is left out (the tracer models spheres only)
 SPHERE_FILL = [1.0, 0.9, 0.7, 0.5, 0.5, 3.0827, 0.0, 1.0]  # balls.c's `f` line for the spheres
 LIGHTS = ((4.0, 3.0, 2.0), (1.0, -4.0, 4.0), (-3.0, 1.0, 5.0))
 EYE, AT, UP, ANGLE_DEG, RESOLUTION = (2.1, 1.3, 1.7), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 45.0, 512
+HITHER = 0.01
 BACKGROUND = (0.078, 0.361, 0.753)
 NEAR_POLE = 0.9999  # balls.c turns directions this close to +z or -z by a fixed rotation
 
@@ -66,7 +67,7 @@ def sphereflake(level: int) -> tuple[Scene, RenderSettings]:
         radii.append(np.repeat(radii[-1] / 3.0, 9))
         directions = turned.reshape(-1, 3)
     centers, radii = np.concatenate(centers), np.concatenate(radii)
-    camera = nff_camera(EYE, AT, UP, ANGLE_DEG, RESOLUTION)
+    camera = nff_camera(EYE, AT, UP, ANGLE_DEG, RESOLUTION, HITHER)
     lights = nff_lights(LIGHTS, [(1.0, 1.0, 1.0)] * len(LIGHTS), EYE, AT)
     scene = Scene(camera, Spheres(centers, radii, np.zeros(len(radii), dtype=np.int64)),
                   [fill_material(SPHERE_FILL, "flake")], lights, World(background=np.array(BACKGROUND)))

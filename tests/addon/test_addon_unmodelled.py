@@ -2,7 +2,6 @@
 scene that uses none of them gets none of these warnings."""
 
 import bpy
-import pytest
 
 import blender_util as bu
 from addon import export
@@ -15,29 +14,14 @@ def warnings_of(scene) -> list[str]:
 def test_the_committed_scene_uses_nothing_unmodelled():
     scene = bu.open_blend("whitted")
     assert not [w for w in warnings_of(scene) if any(word in w for word in
-                                                     ("visibility", "holdout", "linking", "Cast Shadow",
-                                                      "motion blur", "pass", "multiview", "clip"))]
+                                                     ("linking", "motion blur", "pass", "multiview"))]
 
 
-@pytest.mark.parametrize("attribute, expected", [
-    ("visible_camera", "hidden from camera rays"), ("visible_shadow", "hidden from shadow rays"),
-    ("visible_glossy", "hidden from glossy rays"), ("visible_transmission", "hidden from transmission rays")])
-def test_ray_visibility_switched_off_is_named(attribute, expected):
+def test_light_linking_is_named():
     scene = bu.open_blend("whitted")
-    setattr(scene.objects["Sphere.03 red"], attribute, False)
-    (warning,) = [w for w in warnings_of(scene) if expected in w]
-    assert "Sphere.03 red" in warning and "1 (" in warning
-
-
-def test_holdout_light_linking_and_cast_shadow_are_named():
-    scene = bu.open_blend("whitted")
-    scene.objects["Sphere.04 blue"].is_holdout = True
-    scene.objects["Key"].data.use_shadow = False
     scene.objects["Sphere.05 yellow"].light_linking.receiver_collection = bpy.data.collections.new("receivers")
-    text = "\n".join(warnings_of(scene))
-    assert "holdout is not modelled" in text and "Sphere.04 blue" in text
-    assert "Cast Shadow off" in text and "Key" in text
-    assert "light linking" in text and "Sphere.05 yellow" in text
+    (warning,) = [w for w in warnings_of(scene) if "light linking" in w]
+    assert "Sphere.05 yellow" in warning and "1 (" in warning
 
 
 def test_motion_blur_passes_and_stereo_are_named():
@@ -49,10 +33,3 @@ def test_motion_blur_passes_and_stereo_are_named():
     assert "motion blur is not modelled" in text
     assert "these passes stay empty: Z, Normal" in text
     assert "multiview is not modelled" in text
-
-
-def test_a_clip_range_that_cuts_a_sphere_is_named():
-    scene = bu.open_blend("whitted")
-    scene.camera.data.clip_end = 9.0     # the far spheres reach past 9 m from the camera
-    text = "\n".join(warnings_of(scene))
-    assert "clip start/end (0.1 m / 9 m) are not modelled" in text

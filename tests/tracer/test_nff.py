@@ -36,7 +36,6 @@ c
 0 0 1 1
 """
 NOT_SPHERES = "not modelled (the tracer models spheres only)"
-HITHER = "not modelled (the tracer's camera has no near clipping plane)"
 
 
 def replaced(line: int, text: str, last: int | None = None) -> str:
@@ -56,7 +55,21 @@ def test_every_record_type():
     glass = scene.materials[1]
     assert (glass.kd, glass.ks, glass.kr, glass.kt, glass.ior, glass.shininess) == (0, 0.1, 0.1, 0.9, 1.5, 200)
     assert notes == [f"1 cones/cylinders {NOT_SPHERES}", f"1 polygons {NOT_SPHERES}",
-                     f"1 polygonal patches {NOT_SPHERES}", f"hither 0.01 {HITHER}"]
+                     f"1 polygonal patches {NOT_SPHERES}"]
+    assert scene.camera.clip_start == 0.01   # hither: the near clipping plane
+
+
+def test_hither_clips_what_is_nearer():
+    """A hither beyond the first sphere's front leaves only the sphere behind it; a negative one names its line."""
+    from tracer import SceneError, Renderer
+
+    near, settings, _ = parse_nff(GOOD.replace("hither 0.01", "hither 10.5"))
+    far, _, _ = parse_nff(GOOD)
+    with Renderer("compute") as renderer:
+        settings = with_settings(settings, width=32, height=24, spp=1)
+        assert not np.array_equal(renderer.render(near, settings).image, renderer.render(far, settings).image)
+    with pytest.raises(SceneError, match=r"<nff>:7: hither must lie between 0"):
+        parse_nff(GOOD.replace("hither 0.01", "hither -1"))
 
 
 def test_angle_spans_the_centres_of_the_outermost_pixels():
@@ -99,7 +112,7 @@ def test_comments_run_from_a_hash_to_the_end_of_any_line():
     text = (GOOD.replace("s 0 0 1 1", "s 0 0 1 1 # the ball").replace("angle 40", "# the view\nangle 40#degrees")
             .replace("10 -10 0\n", "10 -10 0 # corner\n# between vertex lines\n\n"))
     scene, _, notes = parse_nff(text)
-    assert scene.spheres.radii.tolist() == [1.0, 0.5] and len(notes) == 4
+    assert scene.spheres.radii.tolist() == [1.0, 0.5] and len(notes) == 3
 
 
 def test_opaque_fill_with_ior_zero_is_accepted():
@@ -184,7 +197,8 @@ def test_spd_files_read_and_report_exactly_what_they_skip(scenes_dir, name):
     scene, _, notes = load_nff(scenes_dir / "spd" / name)
     assert len(scene.spheres) == spheres and len(scene.materials) == materials
     expected = [f"{count} {kind} {NOT_SPHERES}" for kind, count in skipped.items()]
-    assert notes == expected + [f"hither {hither:g} {HITHER}"]
+    assert notes == expected
+    assert scene.camera.clip_start == hither   # the near clipping plane
 
 
 @pytest.mark.parametrize("name", [name for name, facts in SPD_FILES.items() if facts[0]])
