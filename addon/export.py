@@ -255,11 +255,7 @@ def light_power(light) -> float:
 def light_left_out(light, matrix: np.ndarray, name: str) -> str | None:
     """Why the Blender light ``light`` under ``matrix`` is left out, as a warning in Blender's terms, or
     None. Cycles renders no light from a spot or area light with a zero scale or size, nor from a sun
-    with a zero Z scale; a negative power (a negative light in Cycles) the tracer's model does not take."""
-    if light.energy < 0:
-        quantity, unit = ("strength", "W/m²") if light.type == "SUN" else ("power", "W")
-        return (f"light {name!r}: negative {quantity} {light.energy:g} {unit} (a negative light) is not "
-                f"modelled; left out")
+    with a zero Z scale. (A negative power is a negative light, in Cycles and here.)"""
     axes = np.linalg.norm(matrix[:3, :3], axis=0)
     shaping_axes = {"SPOT": (0, 1, 2), "AREA": (0, 1, 2), "SUN": (2,)}.get(light.type, ())
     if any(axes[i] == 0 for i in shaping_axes):

@@ -431,7 +431,7 @@ class Scene:
         for i, light in enumerate(self.lights):
             where = f"lights[{i}] ({light.type})"
             light.color = _colour(light.color, f"{where}.color")
-            light.strength = _num(light.strength, f"{where}.strength", 0.0)
+            light.strength = _num(light.strength, f"{where}.strength")   # < 0: a negative light, as in Cycles
             if not isinstance(light.cast_shadow, (bool, np.bool_)):
                 raise SceneError(f"{where}.cast_shadow: expected true or false, got {light.cast_shadow!r}")
             light.validate(where)

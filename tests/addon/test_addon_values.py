@@ -1,5 +1,5 @@
-"""Values Blender accepts never fail the render: Spot Size at its 180° maximum, negative light power,
-area lights of size 0, objects, lights and cameras at scale 0. Each is modelled, left out as Cycles
+"""Values Blender accepts never fail the render: Spot Size at its 180° maximum, negative light power (a
+negative light), area lights of size 0, objects, lights and cameras at scale 0. Each is modelled, left out as Cycles
 renders it (nothing), or named in a warning or an error in Blender's terms: the object's name, degrees,
 W, m."""
 
@@ -48,17 +48,17 @@ def test_spot_size_at_the_slider_maximum_is_a_180_degree_cone():
     assert image[..., :3].mean() > 0.01
 
 
-@pytest.mark.parametrize("kind,energy,quantity", [("POINT", -100.0, "power -100 W"),
-                                                  ("SPOT", -50.0, "power -50 W"),
-                                                  ("AREA", -10.0, "power -10 W"),
-                                                  ("SUN", -2.0, "strength -2 W/m²")])
-def test_a_negative_light_is_left_out_with_a_warning_naming_it_and_its_power(kind, energy, quantity):
+@pytest.mark.parametrize("kind,energy", [("POINT", -100.0), ("SPOT", -50.0), ("AREA", -10.0), ("SUN", -2.0)])
+def test_a_negative_light_is_a_negative_light(kind, energy):
     scene = sphere_scene()
+    add_light(scene, "POINT", name="Key", energy=1000.0)
+    lit = bu.render(scene)
     add_light(scene, kind, name="Darkness", energy=energy)
-    add_light(scene, "POINT", name="Key", energy=100.0)
     result = exported()
-    assert [light.strength > 0 for light in result.scene.lights] == [True]
-    assert f"light 'Darkness': negative {quantity} (a negative light) is not modelled; left out" in result.warnings
+    assert sorted(light.strength < 0 for light in result.scene.lights) == [False, True]
+    assert not [w for w in result.warnings if "Darkness" in w]
+    darker = bu.render(scene)
+    assert darker[..., :3].mean() < lit[..., :3].mean()
 
 
 @pytest.mark.parametrize("shape,size,size_y,shown", [("SQUARE", 0.0, 1.0, "0 m × 0 m"),
@@ -150,8 +150,7 @@ def test_a_light_moved_to_scale_0_makes_the_viewport_collect_again():
     lamp.scale = (0, 0, 0)
     assert exporter.move(bpy.context.evaluated_depsgraph_get(), ["Lamp"]) is False
     assert exporter.lights[0].spot_angle_deg == pytest.approx(math.degrees(lamp.data.spot_size))   # unchanged
-    lamp.scale = (1, 1, 1)
-    lamp.data.energy = -5.0              # a light left out is collected again once it moves
+    lamp.scale = (1, 0, 1)               # a light left out is collected again once it moves
     exporter = export.SceneExporter()
     exporter.collect(bpy.context.evaluated_depsgraph_get())
     lamp.location.x += 1.0
@@ -167,6 +166,7 @@ def test_a_scene_of_every_odd_value_renders_with_one_warning_each():
     bu.add_sphere(scene, (2, 0, 0), 1.0, name="Vanished").scale = (0, 0, 0)
     image, result, stats = bu.render_recorded(scene)
     assert image[..., :3].mean() > 0.01 and not stats["cancelled"]
-    assert [light.type for light in result.scene.lights] == ["spot"]
-    for name in ("Negative", "Zero panel", "Flat spot", "Vanished"):
+    assert [(light.type, light.strength < 0) for light in result.scene.lights] == [("spot", False), ("point", True)]
+    assert not [warning for warning in result.warnings if "Negative" in warning]   # a negative light
+    for name in ("Zero panel", "Flat spot", "Vanished"):
         assert sum(name in warning for warning in result.warnings) == 1, (name, result.warnings)

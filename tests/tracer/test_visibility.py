@@ -164,3 +164,12 @@ def test_large_spheres_carry_the_flags_too(renderer, scenes_dir, fields):
     gpu, _ = assert_matches_reference(renderer, scene, settings)
     base, _ = variant(data)
     assert not np.array_equal(gpu.image, renderer.render(base, settings).image)
+
+
+def test_a_negative_light_subtracts_its_light_as_the_reference_does(renderer, whitted):
+    """Cycles takes negative strengths (a negative light darkens what it lights); so do the tracer and
+    its reference."""
+    scene, settings = variant(whitted, lights={1: {"strength": -20.0}})
+    gpu, _ = assert_matches_reference(renderer, scene, settings)
+    base, _ = variant(whitted)
+    assert gpu.image[..., :3].mean() < renderer.render(base, settings).image[..., :3].mean()
