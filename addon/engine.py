@@ -54,9 +54,10 @@ def _tiles_for_blender(progress: Callable[[FinishedTile], None], exported: expor
 
 def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile], None] | None = None,
                  should_cancel: Callable[[], bool] | None = None,
-                 warn: Callable[[str], None] | None = None) -> tuple[export.Export, dict]:
+                 warn: Callable[[str], None] | None = None,
+                 eye: export.StereoEye | None = None) -> tuple[export.Export, dict]:
     """Export what ``depsgraph`` (evaluated) shows through ``camera_object`` (evaluated; default: the
-    scene's camera) and render it with the shared renderer.
+    scene's camera), or through one ``eye`` of it, and render it with the shared renderer.
 
     ``warn(message)`` hears each export warning before the render starts, ``progress(tile)`` each
     :class:`FinishedTile`, and ``should_cancel()`` is asked before each GPU call. Returns the export and the
@@ -65,7 +66,7 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
     scene = depsgraph.scene
     start = time.perf_counter()
     try:
-        exported = export.export_scene(depsgraph, camera_object)
+        exported = export.export_scene(depsgraph, camera_object, eye)
     except tracer.SceneError as error:
         raise RenderFailed(f"cannot export the scene: {error}") from error
     export_ms = (time.perf_counter() - start) * 1000.0
@@ -139,24 +140,34 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
 
     def render(self, depsgraph):
         self.update_stats("", "Whitted GL | exporting")
-        camera = self.camera_override
+        scene = depsgraph.scene
+        camera = self.camera_override or scene.camera
+        camera = camera.evaluated_get(depsgraph) if camera is not None else None
         layer = depsgraph.view_layer.name
         if not self.is_preview:
-            _reported_warnings.start(depsgraph.scene, self.is_animation)
-        try:
-            exported, stats = render_scene(depsgraph, camera.evaluated_get(depsgraph) if camera else None,
-                                           progress=lambda tile: self.write_tile(tile, layer),
-                                           should_cancel=self.cancel_requested,
-                                           warn=None if self.is_preview else self.warn)
-        except RenderFailed as error:
-            if not self.is_preview:   # a preview of what the tracer cannot show stays empty, quietly
-                self.fail(str(error))
-            return
-        except Exception as error:  # a bug: still say so in the render's status, never a blank frame
-            traceback.print_exc()
-            self.fail(f"internal error: {type(error).__name__}: {error}")
-            return
-        self.finished(exported, stats)
+            _reported_warnings.start(scene, self.is_animation)
+        for view in render_views(scene.render):   # each eye of a stereo render, as Cycles renders them
+            try:
+                eye = None
+                if view and camera is not None:
+                    self.active_view_set(view)
+                    eye = export.StereoEye(np.array(self.camera_model_matrix(camera, use_spherical_stereo=False)),
+                                           self.camera_shift_x(camera, use_spherical_stereo=False))
+                exported, stats = render_scene(depsgraph, camera, eye=eye,
+                                               progress=lambda tile: self.write_tile(tile, layer, view),
+                                               should_cancel=self.cancel_requested,
+                                               warn=None if self.is_preview else self.warn)
+            except RenderFailed as error:
+                if not self.is_preview:   # a preview of what the tracer cannot show stays empty, quietly
+                    self.fail(str(error))
+                return
+            except Exception as error:  # a bug: still say so in the render's status, never a blank frame
+                traceback.print_exc()
+                self.fail(f"internal error: {type(error).__name__}: {error}")
+                return
+            self.finished(exported, stats)
+            if stats["cancelled"]:
+                return
 
     # ---- Rendered mode in a 3D view (main thread) ----------------------------------------------------
 
@@ -231,9 +242,9 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
 
     # ---- F12 --------------------------------------------------------------------------------------
 
-    def write_tile(self, tile: FinishedTile, layer: str) -> None:
+    def write_tile(self, tile: FinishedTile, layer: str, view: str) -> None:
         x, y, width, height = tile.rect
-        result = self.begin_result(x, y, width, height, layer=layer)
+        result = self.begin_result(x, y, width, height, layer=layer, view=view)
         combined = result.layers[0].passes["Combined"]
         if len(combined.rect) != width * height:
             self.end_result(result, cancel=True)
@@ -264,6 +275,16 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
     def finished(self, exported: export.Export, stats: dict) -> None:
         """The render completed or was cancelled: say what happened in the status line."""
         self.update_stats("", status_line(exported, stats))
+
+
+def render_views(render) -> list[str]:
+    """The views a render fills: "left" and "right" for stereo 3D, the views in use for multiview, or one
+    unnamed view."""
+    if not render.use_multiview:
+        return [""]
+    if render.views_format == "STEREO_3D":
+        return ["left", "right"]
+    return [view.name for view in render.views if view.use]
 
 
 def status_line(exported: export.Export, stats: dict) -> str:

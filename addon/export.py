@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -372,10 +373,18 @@ def depth_of_field(camera_object, position: np.ndarray, forward: np.ndarray, war
     return data.lens * 1e-3 / (2.0 * fstop), focus_distance(camera_object, data, position, forward)
 
 
-def camera_axes(camera_object) -> np.ndarray:
-    """The camera's world matrix with unit axes; a SceneError naming the camera where its scale is 0 along
-    an axis or its axes lie in one plane (Cycles renders a black frame through such a camera)."""
-    matrix = _matrix(camera_object.matrix_world)
+class StereoEye(NamedTuple):
+    """The camera of one view of a stereo or multiview render, as Blender places it for the view
+    (RenderEngine.camera_model_matrix and camera_shift_x): a world matrix and a horizontal lens shift."""
+    matrix: np.ndarray
+    shift_x: float
+
+
+def camera_axes(camera_object, eye: StereoEye | None = None) -> np.ndarray:
+    """The camera's world matrix (the eye's, for one view of a stereo render) with unit axes; a
+    SceneError naming the camera where its scale is 0 along an axis or its axes lie in one plane (Cycles
+    renders a black frame through such a camera)."""
+    matrix = _matrix(camera_object.matrix_world) if eye is None else np.array(eye.matrix, dtype=np.float64)
     lengths = np.linalg.norm(matrix[:3, :3], axis=0)
     if np.all(lengths > 0):
         matrix[:3, :3] /= lengths
@@ -386,8 +395,9 @@ def camera_axes(camera_object) -> np.ndarray:
                             f"one plane; give it a non-zero Scale (Object Properties > Transform)")
 
 
-def convert_camera(camera_object, render, width: int, height: int, warnings: list) -> "tracer.Camera":
-    matrix = camera_axes(camera_object)
+def convert_camera(camera_object, render, width: int, height: int, warnings: list,
+                   eye: StereoEye | None = None) -> "tracer.Camera":
+    matrix = camera_axes(camera_object, eye)
     position = matrix[:3, 3].copy()
     forward = -matrix[:3, 2]
     up = matrix[:3, 1]
@@ -418,7 +428,8 @@ def convert_camera(camera_object, render, width: int, height: int, warnings: lis
     half = camera.half_extent(width, height)
     fit_extent = half[0] if axis == "horizontal" else half[1]
     ratio = fit_extent / max(half)
-    camera.shift = np.array([data.shift_x * ratio, data.shift_y * ratio])
+    shift_x = data.shift_x if eye is None else eye.shift_x
+    camera.shift = np.array([shift_x * ratio, data.shift_y * ratio])
     if data.dof.use_dof:
         if camera.projection != "perspective":
             warnings.append("camera: depth of field needs a perspective camera; ignored")
@@ -690,9 +701,9 @@ class SceneExporter:
                             left_out_summary(self.left_out))
 
 
-def export_scene(depsgraph, camera_object=None) -> Export:
+def export_scene(depsgraph, camera_object=None, eye: StereoEye | None = None) -> Export:
     """Export what ``depsgraph`` (evaluated, e.g. the render's) shows through ``camera_object``
-    (default: the scene's camera, evaluated)."""
+    (default: the scene's camera, evaluated), or through one ``eye`` of it in a stereo render."""
     scene = depsgraph.scene
     if camera_object is None and scene.camera is not None:
         camera_object = scene.camera.evaluated_get(depsgraph)
@@ -702,7 +713,7 @@ def export_scene(depsgraph, camera_object=None) -> Export:
     width, height = frame_size(scene.render)
     if camera_object is None:
         raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
-    camera = convert_camera(camera_object, scene.render, width, height, content.warnings)
+    camera = convert_camera(camera_object, scene.render, width, height, content.warnings, eye)
     if clip_cuts(camera_object.data, camera, width, height, content.spheres):
         camera.clip_start, camera.clip_end = float(camera_object.data.clip_start), float(camera_object.data.clip_end)
     tracer_scene = tracer.Scene(camera=camera, spheres=content.spheres, materials=content.materials,

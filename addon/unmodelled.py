@@ -1,9 +1,9 @@
 """Blender settings a scene uses that the tracer does not model: each named in one warning, so that no
 setting is silently ignored (issue 13). The export calls these once per render.
 
-Light linking, motion blur, render passes besides Combined and stereo views: Cycles honours all of them;
-the tracer renders as if each had its default. (Ray visibility, holdout, Cast Shadow and the camera's
-clip range are modelled: addon/export.py.)
+Light linking, motion blur and render passes besides Combined: Cycles honours all of them; the tracer
+renders as if each had its default. (Ray visibility, holdout, Cast Shadow, the camera's clip range and
+stereo views are modelled: addon/export.py, addon/engine.py.)
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def light_linking(objects) -> list[str]:
 
 
 def render_features(render, view_layer) -> list[str]:
-    """Warnings for motion blur, passes besides Combined and stereo views."""
+    """Warnings for motion blur and passes besides Combined."""
     warnings = []
     if render.use_motion_blur:
         warnings.append("motion blur is not modelled (Render Properties › Motion Blur): the frame is rendered "
@@ -47,6 +47,4 @@ def render_features(render, view_layer) -> list[str]:
     asked = [label for attribute, label in PASSES.items() if getattr(view_layer, attribute, False)]
     if asked:
         warnings.append(f"only the Combined pass is rendered; these passes stay empty: {', '.join(asked)}")
-    if render.use_multiview:
-        warnings.append("stereoscopy / multiview is not modelled: every view gets the scene camera's image")
     return warnings

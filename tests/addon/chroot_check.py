@@ -1,6 +1,7 @@
 """Run by a real `blender` binary (make test-blender: Debian trixie's Blender 4.3.2) with the extension
-installed: check it is enabled, the batch render it follows wrote a non-black image, and the engine's
-brightness matches Cycles (denoising off: the Debian build has no OpenImageDenoise) for each light type.
+installed: check it is enabled, the batch render it follows wrote a non-black image, the Properties
+editor's panels, a stereo render's two eyes, and the engine's brightness against Cycles (denoising off:
+the Debian build has no OpenImageDenoise) for each light type.
 
     blender -b --python-exit-code 1 --python chroot_check.py -- BATCH_RENDER.png
 """
@@ -42,6 +43,37 @@ def check_panels():
         if shown != sorted(expected):
             differ[tab] = shown
     return differ
+
+
+def check_stereo():
+    """A stereo 3D render of the Whitted scene: both eyes written, neither black, and they differ (the
+    parallax); a failure message, or None."""
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(HERE, "whitted.blend"))
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 64, 48, 100
+    scene.whitted_gl.samples = 1
+    scene.render.use_multiview = True
+    scene.render.views_format = "STEREO_3D"
+    scene.camera.data.stereo.interocular_distance = 0.5
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.views_format = "INDIVIDUAL"
+    folder = tempfile.mkdtemp()
+    scene.render.filepath = os.path.join(folder, "eye")
+    bpy.ops.render.render(write_still=True)
+    eyes = []
+    for side in "LR":
+        path = os.path.join(folder, f"eye_{side}.png")
+        if not os.path.exists(path):
+            return f"stereo: {path} was not written"
+        eyes.append(pixels_of(path))
+    means = [mean_rgb(eye) for eye in eyes]
+    difference = sum(abs(a - b) for a, b in zip(*eyes)) / len(eyes[0])
+    print(f"STEREO: eye means {means[0]:.4f} / {means[1]:.4f}, mean difference {difference:.4f}")
+    if min(means) < 0.05:
+        return "stereo: an eye is (nearly) black"
+    if difference < 0.002:
+        return "stereo: the two eyes are the same image"
+    return None
 
 
 def mean_rgb(values):
@@ -123,6 +155,7 @@ def main():
         if value < 0.05:
             fail("the batch render is (nearly) black")
     panels_differ = check_panels()
+    stereo_failure = check_stereo()
     failures = []
     for kind in ("POINT", "SPOT", "SUN", "AREA"):
         scene = lit_scene(kind)
@@ -143,6 +176,8 @@ def main():
             failures.append(kind)
     if failures:
         fail(f"brightness differs from Cycles by more than 2% for {failures}")
+    if stereo_failure:
+        fail(stereo_failure)
     if panels_differ:
         fail(f"the Properties editor shows other panels than expected: {panels_differ}")
     print("OK")

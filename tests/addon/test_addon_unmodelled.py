@@ -14,7 +14,7 @@ def warnings_of(scene) -> list[str]:
 def test_the_committed_scene_uses_nothing_unmodelled():
     scene = bu.open_blend("whitted")
     assert not [w for w in warnings_of(scene) if any(word in w for word in
-                                                     ("linking", "motion blur", "pass", "multiview"))]
+                                                     ("linking", "motion blur", "pass"))]
 
 
 def test_light_linking_is_named():
@@ -24,12 +24,10 @@ def test_light_linking_is_named():
     assert "Sphere.05 yellow" in warning and "1 (" in warning
 
 
-def test_motion_blur_passes_and_stereo_are_named():
+def test_motion_blur_and_passes_are_named():
     scene = bu.open_blend("whitted")
     scene.render.use_motion_blur = True
     scene.view_layers[0].use_pass_z = scene.view_layers[0].use_pass_normal = True
-    scene.render.use_multiview = True
     text = "\n".join(warnings_of(scene))
     assert "motion blur is not modelled" in text
     assert "these passes stay empty: Z, Normal" in text
-    assert "multiview is not modelled" in text
