@@ -19,7 +19,7 @@ import numpy as np
 
 import bpy
 
-from . import export, pixels, report, viewport
+from . import export, passes as render_passes, pixels, report, viewport
 from .tracer_link import tracer
 
 
@@ -55,12 +55,15 @@ def _tiles_for_blender(progress: Callable[[FinishedTile], None], exported: expor
 def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile], None] | None = None,
                  should_cancel: Callable[[], bool] | None = None,
                  warn: Callable[[str], None] | None = None,
-                 eye: export.StereoEye | None = None) -> tuple[export.Export, dict]:
+                 eye: export.StereoEye | None = None,
+                 finished: Callable[[np.ndarray, dict], None] | None = None) -> tuple[export.Export, dict]:
     """Export what ``depsgraph`` (evaluated) shows through ``camera_object`` (evaluated; default: the
     scene's camera), or through one ``eye`` of it, and render it with the shared renderer.
 
     ``warn(message)`` hears each export warning before the render starts, ``progress(tile)`` each
-    :class:`FinishedTile`, and ``should_cancel()`` is asked before each GPU call. Returns the export and the
+    :class:`FinishedTile`, ``finished(pixels, passes)`` the whole region's Combined and render passes in
+    Blender's layout (when the view layer asks for passes), and ``should_cancel()`` is asked before each
+    GPU call. Returns the export and the
     stats: the tracer's, plus ``export_ms``, ``frame``, ``cancelled`` and ``warnings`` (their count).
     Raises :class:`RenderFailed` when there is nothing to render or the export or the tracer fails."""
     scene = depsgraph.scene
@@ -86,6 +89,10 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
                                                      should_cancel=should_cancel)
     except (tracer.RenderError, tracer.SceneError) as error:
         raise RenderFailed(str(error)) from error
+    if finished is not None and result.passes:
+        finished(pixels.to_blender_pixels(result.image, exported.scene.world.background,
+                                          bool(scene.render.film_transparent)),
+                 render_passes.blender_layout(result.passes, scene, depsgraph.view_layer))
     stats = dict(result.stats)
     stats["export_ms"] = round(export_ms, 3)
     stats["frame"] = scene.frame_current
@@ -155,6 +162,8 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
                                            self.camera_shift_x(camera, use_spherical_stereo=False))
                 exported, stats = render_scene(depsgraph, camera, eye=eye,
                                                progress=lambda tile: self.write_tile(tile, layer, view),
+                                               finished=lambda image, passes: self.write_passes(image, passes,
+                                                                                                layer, view),
                                                should_cancel=self.cancel_requested,
                                                warn=None if self.is_preview else self.warn)
             except RenderFailed as error:
@@ -254,6 +263,23 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         self.end_result(result)
         self.update_progress(tile.done / tile.total)
         self.update_stats("", f"Whitted GL | tile {tile.done}/{tile.total}")
+
+    def write_passes(self, image: np.ndarray, passes: dict, layer: str, view: str) -> None:
+        """The whole region once more, with its render passes (tiles carry only Combined)."""
+        height, width = image.shape[:2]
+        result = self.begin_result(0, 0, width, height, layer=layer, view=view)
+        layer_result = result.layers[0]
+        layer_result.passes["Combined"].rect.foreach_set(image.ravel())
+        for name, values in passes.items():
+            layer_result.passes[name].rect.foreach_set(values.ravel())
+        self.end_result(result)
+
+    def update_render_passes(self, scene=None, renderlayer=None):
+        """The passes the render result holds for ``renderlayer``: Combined and those it asks for."""
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
+        for blender_pass in render_passes.wanted(scene, renderlayer):
+            self.register_pass(scene, renderlayer, blender_pass.name, len(blender_pass.channels),
+                               blender_pass.channels, blender_pass.kind)
 
     def cancel_requested(self) -> bool:
         """Esc; a Python method (unlike ``test_break``) so that a subclass can stand in for the user."""

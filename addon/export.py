@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import materials as material_mapping, unmodelled
+from . import materials as material_mapping, passes as render_passes, unmodelled
 from .report import left_out_message, left_out_summary, one_line_per_kind
 from .tracer_link import tracer
 
@@ -462,7 +462,8 @@ def clip_cuts(camera_data, camera, width: int, height: int, spheres) -> bool:
 
 # ---- settings -------------------------------------------------------------------------------------
 
-def render_settings(scene, width: int, height: int) -> "tracer.RenderSettings":
+def render_settings(scene, width: int, height: int, passes: tuple[str, ...] = ()) -> "tracer.RenderSettings":
+    """The engine's settings for a ``width`` x ``height`` frame and the tracer's render ``passes``."""
     props = scene.whitted_gl
     render = scene.render
     return tracer.RenderSettings(
@@ -471,7 +472,7 @@ def render_settings(scene, width: int, height: int) -> "tracer.RenderSettings":
         specular=props.specular_model.lower(), pixel_filter=props.pixel_filter.lower().replace("_", "-"),
         filter_width=max(float(render.filter_size), 0.01), tile_size=int(props.tile_size),
         adaptive_spp=int(props.adaptive_samples), adaptive_threshold=float(props.adaptive_threshold),
-        region=border_region(render, width, height))
+        region=border_region(render, width, height), passes=passes)
 
 
 # ---- the whole scene ------------------------------------------------------------------------------
@@ -691,7 +692,8 @@ class SceneExporter:
         return True
 
     def content(self, scene) -> SceneContent:
-        world = tracer.World(background=material_mapping.world_background(scene.world, self.warnings))
+        world = tracer.World(background=material_mapping.world_background(scene.world, self.warnings),
+                             **material_mapping.world_mist(scene.world))
         spheres, materials = self.placed_spheres()
         left_out = [f"{name} ({reason})" for name, reason in sorted(self.left_out.items())]
         warnings = one_line_per_kind(self.warnings)
@@ -720,6 +722,7 @@ def export_scene(depsgraph, camera_object=None, eye: StereoEye | None = None) ->
                                 lights=content.lights, world=content.world).validate()
     unmodelled_warnings = (unmodelled.light_linking(depsgraph.objects)
                            + unmodelled.render_features(scene.render, depsgraph.view_layer))
-    return Export(scene=tracer_scene, settings=render_settings(scene, width, height),
+    settings = render_settings(scene, width, height, render_passes.tracer_passes(scene, depsgraph.view_layer))
+    return Export(scene=tracer_scene, settings=settings,
                   warnings=one_line_per_kind(content.warnings) + unmodelled_warnings, left_out=content.left_out,
                   left_out_summary=content.left_out_summary)

@@ -297,6 +297,7 @@ def convert_material(material, warnings: list[str]) -> Material:
     result = _convert(material, warnings)
     for attribute in ("color", "specular_color", "emission"):
         setattr(result, attribute, np.asarray(getattr(result, attribute), dtype=np.float64))
+    result.pass_index = int(material.pass_index) if material is not None else 0
     return result
 
 
@@ -320,6 +321,19 @@ def _convert(material, warnings: list[str]) -> Material:
 
 
 # ---- the world ------------------------------------------------------------------------------------
+
+# Blender's mist falloffs as the exponent of (distance - start) / depth, as Cycles applies them.
+MIST_FALLOFF = {"QUADRATIC": 2.0, "LINEAR": 1.0, "INVERSE_QUADRATIC": 0.5}
+
+
+def world_mist(world) -> dict:
+    """The world's mist settings (World Properties > Mist Pass) as tracer.World fields."""
+    if world is None:
+        return {}
+    mist = world.mist_settings
+    return {"mist_start": max(float(mist.start), 0.0), "mist_depth": max(float(mist.depth), 1e-6),
+            "mist_falloff": MIST_FALLOFF[mist.falloff]}
+
 
 def world_background(world, warnings: list[str]) -> np.ndarray:
     """What rays leaving the scene see: the colour x strength of the Background node on the active

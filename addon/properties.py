@@ -1,7 +1,7 @@
 """The engine's settings, stored on the scene (``scene.whitted_gl``); every property is animatable."""
 
 import bpy
-from bpy.props import EnumProperty, FloatProperty, IntProperty, PointerProperty
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty
 
 
 class WhittedGLSceneSettings(bpy.types.PropertyGroup):
@@ -37,6 +37,9 @@ class WhittedGLSceneSettings(bpy.types.PropertyGroup):
         name="Pixel Filter", description="Reconstruction filter (its width is Film > Pixel Filter width)",
         items=[("BLACKMAN_HARRIS", "Blackman-Harris", "As Cycles"), ("BOX", "Box", "Box filter")],
         default="BLACKMAN_HARRIS")
+    denoising_data: BoolProperty(
+        name="Denoising Data", description="Render the Denoising Normal and Denoising Albedo passes, for the "
+        "compositor's Denoise node", default=False)
     tile_size: IntProperty(
         name="Tile Size", description="Pixels per side of a render tile: the image updates tile by tile "
         "(Esc is honoured within one GPU call at any size)", default=128, min=8, max=8192)

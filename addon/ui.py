@@ -128,6 +128,24 @@ class WHITTED_GL_OBJECT_PT_ray_visibility(EnginePanel, bpy.types.Panel):
         column.prop(obj, "visible_shadow", text="Shadow")
 
 
+class WHITTED_GL_VIEWLAYER_PT_passes(EnginePanel, bpy.types.Panel):
+    """The passes the engine renders (addon/passes.py), under Cycles' names."""
+    bl_label = "Passes"
+    bl_context = "view_layer"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layer = context.view_layer
+        column = layout.column(heading="Data", align=True)
+        column.prop(layer, "use_pass_z")
+        column.prop(layer, "use_pass_mist")
+        column.prop(layer, "use_pass_normal")
+        column.prop(layer, "use_pass_position")
+        column.prop(layer, "use_pass_material_index")
+        layout.column(heading="Denoising").prop(context.scene.whitted_gl, "denoising_data", text="Data")
+
+
 class WHITTED_GL_CAMERA_PT_dof(EnginePanel, bpy.types.Panel):
     bl_label = "Depth of Field"
     bl_context = "data"
@@ -208,7 +226,7 @@ class WHITTED_GL_WORLD_PT_surface(SurfacePanel, bpy.types.Panel):
 
 
 ENGINE_PANELS = (WHITTED_GL_PT_settings, WHITTED_GL_PT_film, WHITTED_GL_LIGHT_PT_light,
-                 WHITTED_GL_OBJECT_PT_ray_visibility, WHITTED_GL_CAMERA_PT_dof,
+                 WHITTED_GL_OBJECT_PT_ray_visibility, WHITTED_GL_VIEWLAYER_PT_passes, WHITTED_GL_CAMERA_PT_dof,
                  WHITTED_GL_MATERIAL_PT_context, WHITTED_GL_MATERIAL_PT_preview, WHITTED_GL_MATERIAL_PT_surface,
                  WHITTED_GL_WORLD_PT_surface)
 _opened: list = []

@@ -20,6 +20,10 @@ Material material_at(int m) {
     return Material(t0.rgb, t0.a, t1.rgb, t1.a, t2.rgb, t2.a, t3.x, t3.y, t3.z, t3.w, t4.x, int(t4.y));
 }
 
+#if AUX_PASS
+float material_pass_index(int m) { return texelFetch(u_materials, texel(m * MATERIAL_TEXELS + 4, MATERIAL_TEX_WIDTH), 0).z; }
+#endif
+
 // Exact unpolarised Fresnel reflectance; eta = n_transmitted / n_incident. 1 under total reflection.
 float fresnel_dielectric(float cos_i, float eta) {
     float c = abs(cos_i);

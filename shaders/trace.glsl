@@ -144,6 +144,46 @@ void camera_ray(vec2 film, vec2 lens_sample, out vec3 origin, out vec3 direction
 #endif
 }
 
+#if AUX_PASS
+// ---- render passes: what a camera ray meets first -------------------------------------------------
+// AUX_PASS picks the four channels (tracer/program.py, AUX_PROGRAMS): 1 normal (facing the ray) and
+// depth along the view axis, 2 position and mist, 3 albedo, 4 the material's pass index. The host
+// averages them over the samples as it averages colour (the index: one sample).
+uniform vec3 u_mist;   // start, 1 / depth, falloff exponent
+
+vec4 first_hit_pass(vec3 origin, vec3 direction, float t_max) {
+#if HAS_VISIBILITY
+    g_ray_visibility = VISIBLE_CAMERA;
+#endif
+    g_rays += 1u;
+    int id;
+    float t = nearest_surface(origin, direction, t_max, id);
+    if (id == -1) {
+        const vec4 background[4] = vec4[4](vec4(0.0, 0.0, 0.0, 1e10), vec4(0.0, 0.0, 0.0, 1.0), vec4(0.0), vec4(0.0));
+        return background[AUX_PASS - 1];
+    }
+    Surface surface = surface_at(id, origin + t * direction);
+#if AUX_PASS == 1
+    vec3 n = dot(direction, surface.outward) < 0.0 ? surface.outward : -surface.outward;
+    return vec4(n, dot(surface.position - u_cam_position, u_cam_forward));
+#elif AUX_PASS == 2
+#if ORTHOGRAPHIC
+    float distance = dot(surface.position - u_cam_position, u_cam_forward);
+#else
+    float distance = length(surface.position - u_cam_position);
+#endif
+    float mist = pow(clamp((distance - u_mist.x) * u_mist.y, 0.0, 1.0), u_mist.z);
+    return vec4(surface.position, mist);
+#elif AUX_PASS == 3
+    Material mat = material_at(surface.material);
+    vec3 albedo = mat.kd * mat.color + (mat.ks + mat.kr) * mat.specular_color + mat.kt * mat.color;
+    return vec4(clamp(albedo, 0.0, 1.0), 0.0);
+#else
+    return vec4(material_pass_index(surface.material), 0.0, 0.0, 0.0);
+#endif
+}
+#endif
+
 // llvmpipe (Mesa's software rasteriser) counts every loop iteration of an invocation against one
 // budget of 65,535 and, once it is spent, leaves every loop after its current iteration: the work is
 // silently cut short. A two-iteration loop at the very end runs only once if the budget is gone; the
@@ -176,9 +216,15 @@ vec4 render_pixel(ivec2 pixel, out uint rays) {
         vec3 origin, direction;
         float t_max;
         camera_ray(film, sobol_2d(s, lens_scramble), origin, direction, t_max);
+#if AUX_PASS
+        vec4 value = first_hit_pass(origin, direction, t_max);
+        sum += value.rgb;
+        coverage += value.a;
+#else
         bool covered;
         sum += trace(origin, direction, t_max, seed, s, covered);
         coverage += covered ? 1.0 : 0.0;
+#endif
     }
     rays = g_rays | loop_limit_reached();
     return vec4(sum, coverage);

@@ -22,6 +22,7 @@ class RenderResult:
     image: np.ndarray            # (height, width, 4) linear RGBA, row 0 at the top
     stats: dict = field(default_factory=dict)
     cancelled: bool = False
+    passes: dict = field(default_factory=dict)   # name (scene.PASSES) -> (height, width, channels) float32
 
 
 def ordered_lights(scene: Scene) -> list:

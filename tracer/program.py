@@ -43,6 +43,10 @@ BVH_CROSSOVER = 24
 LARGE_SPHERE_RATIO = 100.0
 MAX_LARGE = 8   # ground and sky spheres, not crowds: each costs every ray a test
 LARGE_TEXELS = 3
+# The render passes' programs (shaders/trace.glsl, AUX_PASS): the passes each fills, in which of its four
+# channels, and how many camera samples it takes (0: the image's).
+AUX_PROGRAMS = {1: ({"normal": (0, 3), "depth": (3, 4)}, 0), 2: ({"position": (0, 3), "mist": (3, 4)}, 0),
+                3: ({"albedo": (0, 3)}, 0), 4: ({"material_index": (0, 1)}, 1)}
 # A sphere's flags (VISIBILITY_BITS, HOLDOUT_FLAG) sit above this many bits of its material index.
 MATERIAL_BITS = 24
 HOLDOUT_FLAG = 16
@@ -76,6 +80,7 @@ class Specialisation:
     sphere_texture_width: int
     material_texture_width: int
     light_texture_width: int
+    aux: int = 0              # 0: the image; else the render passes of AUX_PROGRAMS[aux]
 
     def defines(self) -> str:
         """The scene's features, then the constants Python and GLSL share, as #define lines."""
@@ -97,6 +102,7 @@ class Specialisation:
             "HAS_SPHERE_FLAGS": int(self.visibility or self.holdout), "HAS_VISIBILITY": int(self.visibility),
             "HAS_HOLDOUT": int(self.holdout), "HAS_CLIPPING": int(self.clipping),
             "HAS_SHADOWLESS": int(self.shadowless_words > 0), "SHADOWLESS_WORDS": max(1, self.shadowless_words),
+            "AUX_PASS": self.aux,
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
             "IMAGE_LOADS": int(self.path == "compute"),
             # Depth-first with at most two children per hit leaves one pending sibling per level.
@@ -278,7 +284,7 @@ def pack_materials(scene: Scene) -> np.ndarray:
     rows = []
     for m in scene.materials:
         rows += [[*m.color, m.ka], [*m.specular_color, m.ks], [*m.emission, m.kd],
-                 [m.kr, m.kt, m.ior, m.shininess], [m.roughness, FRESNEL_KINDS.index(m.fresnel), 0.0, 0.0]]
+                 [m.kr, m.kt, m.ior, m.shininess], [m.roughness, FRESNEL_KINDS.index(m.fresnel), m.pass_index, 0.0]]
     return np.array(rows, dtype=np.float32).reshape(-1, 4)
 
 

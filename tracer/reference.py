@@ -14,7 +14,7 @@ import numpy as np
 
 from . import sampling
 from .frame import RenderResult, differs_from_neighbours, ordered_lights
-from .scene import VISIBILITY_BITS, AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
+from .scene import PASSES, VISIBILITY_BITS, AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
 
 UNIT_ROUNDOFF = 2.0 ** -53
 REPROJECTION_ERROR = 8.0 * UNIT_ROUNDOFF  # the shader's bound (geometry.glsl), with float64's roundoff
@@ -83,7 +83,7 @@ class _Materials:
         self.color = np.array([m.color for m in ms])
         self.specular_color = np.array([m.specular_color for m in ms])
         self.emission = np.array([m.emission for m in ms])
-        for name in ("ka", "kd", "ks", "kr", "kt", "ior", "shininess", "roughness"):
+        for name in ("ka", "kd", "ks", "kr", "kt", "ior", "shininess", "roughness", "pass_index"):
             setattr(self, name, np.array([getattr(m, name) for m in ms], dtype=np.float64))
         self.fresnel = np.array([m.fresnel for m in ms])
 
@@ -308,6 +308,7 @@ class ReferenceRenderer:
             extra = samples(settings.spp, settings.adaptive_spp, pixel[marked])
             total = settings.spp + settings.adaptive_spp
             image[marked] = (image[marked] * settings.spp + extra[marked]) / total
+        passes = self._passes(px, py, seeds) if settings.passes else {}
         render_ms = (time.perf_counter() - start) * 1000.0
         stats = {"width": width, "height": height, "spp": settings.spp, "max_depth": settings.max_depth,
                  "min_contribution": settings.min_contribution, "shadow_samples": settings.shadow_samples,
@@ -315,7 +316,43 @@ class ReferenceRenderer:
                  "path": "reference", "device": "numpy float64", "compile_ms": 0.0,
                  "render_ms": round(render_ms, 3), "cpu_ms": round((time.process_time() - cpu_start) * 1000.0, 3),
                  "rays": self.rays, "rays_per_s": round(self.rays / max(render_ms / 1000.0, 1e-9), 1)}
-        return RenderResult(image=image.reshape(height, width, 4), stats=stats)
+        return RenderResult(image=image.reshape(height, width, 4), stats=stats,
+                            passes={name: value.reshape(height, width, -1) for name, value in passes.items()})
+
+    def _passes(self, px, py, seeds) -> dict:
+        """The render passes (scene.PASSES): per pixel, the mean over its camera samples of what the camera
+        ray meets first (the material index: its first sample's)."""
+        camera, world, m = self.scene.camera, self.scene.world, self.m
+        _, _, forward = camera.basis()
+        sums = {name: np.zeros((len(px), channels)) for name, channels in PASSES.items()}
+        for sample in range(self.settings.spp):
+            o, d, t_max = self._camera_rays(px, py, seeds, sample)
+            t, sphere = self._nearest(o, d, t_max, "camera")
+            hit = sphere >= 0
+            centre, radius = self.centers[sphere[hit]], self.radii[sphere[hit]]
+            outward = _normalize(o[hit] + t[hit, None] * d[hit] - centre)
+            p = centre + radius[:, None] * outward
+            values = {name: np.zeros((len(px), channels)) for name, channels in PASSES.items()}
+            values["depth"][:] = 1e10
+            values["mist"][:] = 1.0
+            values["normal"][hit] = np.where((_dot(d[hit], outward) < 0.0)[:, None], outward, -outward)
+            values["depth"][hit, 0] = (p - camera.position) @ forward
+            values["position"][hit] = p
+            distance = values["depth"][hit, 0] if camera.projection == "orthographic" else \
+                np.linalg.norm(p - camera.position, axis=1)
+            mist = np.clip((distance - world.mist_start) / world.mist_depth, 0.0, 1.0) ** world.mist_falloff
+            values["mist"][hit, 0] = mist
+            mat = self.sphere_material[sphere[hit]]
+            albedo = (m.kd[mat, None] * m.color[mat] + (m.ks[mat] + m.kr[mat])[:, None] * m.specular_color[mat]
+                      + m.kt[mat, None] * m.color[mat])
+            values["albedo"][hit] = np.clip(albedo, 0.0, 1.0)
+            if sample == 0:
+                values["material_index"][hit, 0] = m.pass_index[mat]
+                sums["material_index"] = values["material_index"]
+            for name in PASSES:
+                if name != "material_index":
+                    sums[name] += values[name] / self.settings.spp
+        return {name: sums[name] for name in self.settings.passes}
 
 
 def _is_sized(light) -> bool:

@@ -30,6 +30,12 @@ MAX_INT = 2 ** 31 - 1   # the GPU's int uniforms (samples per pixel, sizes)
 # without a ray kind's bit is passed through by rays of that kind.
 VISIBILITY_BITS = {"camera": 1, "shadow": 2, "reflection": 4, "transmission": 8}
 VISIBLE_TO_ALL = sum(VISIBILITY_BITS.values())
+# Render passes besides the image (RenderSettings.passes), as Cycles names them, and their channels: the
+# mean over a pixel's camera samples of what its camera ray meets first (material_index: its first
+# sample's). Depth is along the view axis (1e10 where the ray leaves the scene), normal and position are
+# in world space, mist goes from 0 at World.mist_start to 1 past mist_start + mist_depth, albedo is the
+# surface's colour for the compositor's Denoise node.
+PASSES = {"depth": 1, "normal": 3, "position": 3, "mist": 1, "albedo": 3, "material_index": 1}
 FresnelKind = Literal["dielectric", "conductor", "none"]
 FRESNEL_KINDS: tuple[str, ...] = FresnelKind.__args__
 
@@ -175,6 +181,7 @@ class Material:
     ior: float = 1.5
     fresnel: FresnelKind = "dielectric"
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    pass_index: int = 0   # in the material_index pass
 
     def validate(self, index: int) -> None:
         w = f"materials[{index}] ({self.name!r})"
@@ -188,6 +195,9 @@ class Material:
         self.ior = _num(self.ior, f"{w}.ior", 0.0, low_open=True)
         if self.fresnel not in FRESNEL_KINDS:
             raise SceneError(f"{w}.fresnel: unknown {self.fresnel!r}")
+        if not isinstance(self.pass_index, (int, np.integer)) or isinstance(self.pass_index, bool) \
+                or not 0 <= self.pass_index < 2 ** 24:
+            raise SceneError(f"{w}.pass_index: an integer from 0 to {2 ** 24 - 1}, got {self.pass_index!r}")
 
 
 @dataclass
@@ -346,13 +356,21 @@ LIGHT_TYPES: dict[str, type] = {"point": PointLight, "spot": SpotLight, "sun": S
 
 @dataclass
 class World:
-    """``background`` is the radiance seen by rays that leave the scene; ``ambient`` is Ia."""
+    """``background`` is the radiance seen by rays that leave the scene; ``ambient`` is Ia. The mist
+    pass rises from 0 at ``mist_start`` (distance from the camera) over ``mist_depth`` to 1, as
+    ((distance - start) / depth) ** ``mist_falloff`` (Blender's Quadratic 2, Linear 1, Inverse Quadratic 0.5)."""
     background: np.ndarray = field(default_factory=lambda: np.zeros(3))
     ambient: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    mist_start: float = 5.0
+    mist_depth: float = 25.0
+    mist_falloff: float = 2.0
 
     def validate(self) -> None:
         self.background = _colour(self.background, "world.background")
         self.ambient = _colour(self.ambient, "world.ambient")
+        self.mist_start = _num(self.mist_start, "world.mist_start", 0.0)
+        self.mist_depth = _num(self.mist_depth, "world.mist_depth", 0.0, low_open=True)
+        self.mist_falloff = _num(self.mist_falloff, "world.mist_falloff", 0.0, low_open=True)
 
 
 @dataclass
@@ -378,6 +396,7 @@ class RenderSettings:
     accel: Literal["auto", "bvh", "none"] = "auto"
     adaptive_spp: int = 0
     adaptive_threshold: float = 0.05
+    passes: tuple[str, ...] = ()   # render passes besides the image: names from PASSES
 
     def validate(self) -> None:
         for name, low in (("width", 1), ("height", 1), ("spp", 1), ("max_depth", 1), ("shadow_samples", 1),
@@ -399,6 +418,9 @@ class RenderSettings:
         self.adaptive_threshold = _num(self.adaptive_threshold, "render.adaptive_threshold", 0.0)
         if self.accel not in ("auto", "bvh", "none"):
             raise SceneError(f"render.accel: 'auto', 'bvh' or 'none', got {self.accel!r}")
+        if not isinstance(self.passes, (list, tuple)) or not set(self.passes) <= set(PASSES):
+            raise SceneError(f"render.passes: a list of {', '.join(PASSES)}, got {self.passes!r}")
+        self.passes = tuple(name for name in PASSES if name in self.passes)
         if self.region is not None:
             try:
                 x, y, w, h = (int(v) for v in self.region)

@@ -14,6 +14,7 @@ import math
 import time
 from collections import Counter
 from contextlib import ExitStack
+from dataclasses import replace
 from typing import Callable, NamedTuple
 
 import moderngl
@@ -248,14 +249,46 @@ class RenderSession:
                 refine = frame.mark_for_refinement(settings.adaptive_threshold)
                 completed = self._render_tiles(refine, settings.spp, settings.adaptive_spp, len(tiles) + len(refine),
                                                progress, should_cancel)
+            passes = {}
+            if completed and settings.passes:
+                passes = self._render_passes(should_cancel)
+                completed = passes is not None
         frame.blank_unrendered()
         renderer.check_loop_limit(frame)
         self.samples = 0   # the frame now holds a one-shot image, not sums a session could continue
         self._pending, frame.current_pass = [], None
         render_ms = (time.perf_counter() - wall_start) * 1000.0
         cpu_ms = (time.process_time() - cpu_start) * 1000.0
-        return RenderResult(image=frame.image, cancelled=not completed,
+        return RenderResult(image=frame.image, cancelled=not completed, passes=passes or {},
                             stats=self._stats(frame, compile_ms, render_ms, cpu_ms))
+
+    def _render_passes(self, should_cancel: Callable[[], bool] | None) -> dict | None:
+        """The settings' render passes, program by program (program.AUX_PROGRAMS), over the image's camera
+        samples and in the same bounded calls; None if cancelled."""
+        settings, wanted, passes = self._settings, set(self._settings.passes), {}
+        image = self._spec, self._compiled, self._frame
+        try:
+            for aux, (channels, samples) in program.AUX_PROGRAMS.items():
+                if not wanted & set(channels):
+                    continue
+                self._spec = replace(image[0], aux=aux)
+                self._compiled, _ = self.renderer.program_for(self._spec)
+                self._frame = _TiledFrame(self.renderer.ctx, self._compiled, self._spec.path,
+                                          replace(settings, adaptive_spp=0))
+                try:
+                    self._bind()
+                    if not self._render_tiles(self._frame.tiles, 0, samples or settings.spp, len(self._frame.tiles),
+                                              None, should_cancel):
+                        return None
+                    self.renderer.check_loop_limit(self._frame)
+                    passes.update({name: self._frame.image[..., first:last].copy()
+                                   for name, (first, last) in channels.items() if name in wanted})
+                finally:
+                    self._frame.release()
+        finally:
+            self._spec, self._compiled, self._frame = image
+            self._bind()
+        return {name: passes[name] for name in settings.passes}
 
     def _render_tiles(self, tiles: list[Region], base: int, count: int, total: int, progress: ProgressCallback | None,
                       should_cancel: Callable[[], bool] | None) -> bool:
@@ -328,7 +361,7 @@ class RenderSession:
             "path": frame.path, "device": self.renderer.device, "compile_ms": round(compile_ms, 3),
             "render_ms": round(render_ms, 3), "cpu_ms": round(cpu_ms, 3), "rays": rays,
             "rays_per_s": round(rays / max(render_ms / 1000.0, 1e-9), 1), "tiles": len(frame.tiles),
-            "adaptive_spp": settings.adaptive_spp, **self.scene_stats,
+            "adaptive_spp": settings.adaptive_spp, "passes": list(settings.passes), **self.scene_stats,
         }
 
 
@@ -401,6 +434,7 @@ def _set_uniforms(compiled, scene: Scene, settings: RenderSettings) -> None:
         "u_clip_start": camera.clip_start,
         "u_clip_length": _clip_length(camera),
         "u_shadowless": np.array(_shadowless_words(scene), dtype=np.uint32).tobytes(),   # an array: written
+        "u_mist": (scene.world.mist_start, 1.0 / scene.world.mist_depth, scene.world.mist_falloff),
         "u_filter_table": tuple(filter_table(settings.pixel_filter, settings.filter_width)),
         "u_sentinel_iterations": 2,
         "u_refine_only": False,  # set per pass; a cached program keeps the last render's value

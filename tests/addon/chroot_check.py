@@ -1,7 +1,7 @@
 """Run by a real `blender` binary (make test-blender: Debian trixie's Blender 4.3.2) with the extension
 installed: check it is enabled, the batch render it follows wrote a non-black image, the Properties
-editor's panels, a stereo render's two eyes, and the engine's brightness against Cycles (denoising off:
-the Debian build has no OpenImageDenoise) for each light type.
+editor's panels, a stereo render's two eyes, render passes in a multilayer EXR, and the engine's
+brightness against Cycles (denoising off: the Debian build has no OpenImageDenoise) for each light type.
 
     blender -b --python-exit-code 1 --python chroot_check.py -- BATCH_RENDER.png
 """
@@ -74,6 +74,35 @@ def check_stereo():
     if difference < 0.002:
         return "stereo: the two eyes are the same image"
     return None
+
+
+def check_passes():
+    """A render of the Whitted scene with every pass the engine renders, saved as a multilayer EXR: each
+    pass's channels are in the file (its header names them); a failure message, or None."""
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(HERE, "whitted.blend"))
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 48, 36, 100
+    scene.whitted_gl.samples = 1
+    layer = scene.view_layers[0]
+    layer.use_pass_z = layer.use_pass_mist = layer.use_pass_normal = layer.use_pass_position = True
+    layer.use_pass_material_index = True
+    scene.whitted_gl.denoising_data = True
+    bpy.ops.render.render()
+    settings = scene.render.image_settings
+    if hasattr(settings, "media_type"):
+        settings.media_type = "MULTI_LAYER_IMAGE"
+    else:
+        settings.file_format = "OPEN_EXR_MULTILAYER"
+    handle, path = tempfile.mkstemp(suffix=".exr")
+    os.close(handle)
+    bpy.data.images["Render Result"].save_render(path, scene=scene)
+    with open(path, "rb") as exr:
+        header = exr.read(65536)
+    os.unlink(path)
+    missing = [name for name in ("Depth.Z", "Mist.Z", "Normal.X", "Position.X", "IndexMA.X", "Denoising Albedo.R",
+                                 "Denoising Normal.X") if f"{layer.name}.{name}".encode() not in header]
+    print(f"PASSES: missing {missing}")
+    return f"passes missing from the multilayer EXR: {missing}" if missing else None
 
 
 def mean_rgb(values):
@@ -155,7 +184,7 @@ def main():
         if value < 0.05:
             fail("the batch render is (nearly) black")
     panels_differ = check_panels()
-    stereo_failure = check_stereo()
+    render_failure = check_stereo() or check_passes()
     failures = []
     for kind in ("POINT", "SPOT", "SUN", "AREA"):
         scene = lit_scene(kind)
@@ -176,8 +205,8 @@ def main():
             failures.append(kind)
     if failures:
         fail(f"brightness differs from Cycles by more than 2% for {failures}")
-    if stereo_failure:
-        fail(stereo_failure)
+    if render_failure:
+        fail(render_failure)
     if panels_differ:
         fail(f"the Properties editor shows other panels than expected: {panels_differ}")
     print("OK")

@@ -10,7 +10,7 @@ EXPECTED_5_0 = {
                "WHITTED_GL_PT_settings"],
     "output": ["RENDER_PT_format", "RENDER_PT_frame_range", "RENDER_PT_output", "RENDER_PT_post_processing",
                "RENDER_PT_stamp"],
-    "view_layer": ["VIEWLAYER_PT_context_layer", "VIEWLAYER_PT_layer"],
+    "view_layer": ["VIEWLAYER_PT_context_layer", "VIEWLAYER_PT_layer", "WHITTED_GL_VIEWLAYER_PT_passes"],
     "world": ["WHITTED_GL_WORLD_PT_surface", "WORLD_PT_animation", "WORLD_PT_context_world", "WORLD_PT_custom_props"],
     "material": ["MATERIAL_PT_animation", "MATERIAL_PT_custom_props", "WHITTED_GL_MATERIAL_PT_context",
                  "WHITTED_GL_MATERIAL_PT_preview", "WHITTED_GL_MATERIAL_PT_surface"],
@@ -22,7 +22,7 @@ EXPECTED_5_0 = {
 }
 
 
-EXPECTED_4_3 = {**EXPECTED_5_0, "view_layer": ["VIEWLAYER_PT_layer"]}   # (measured in Debian's 4.3.2)
+EXPECTED_4_3 = {**EXPECTED_5_0, "view_layer": ["VIEWLAYER_PT_layer", "WHITTED_GL_VIEWLAYER_PT_passes"]}   # (Debian's 4.3.2)
 
 
 def expected_panels() -> dict:

@@ -53,7 +53,7 @@ def test_the_engine_panels_draw_without_errors():
 
     light, camera, obj = objects["LIGHT"], objects["CAMERA"], objects["MESH"]
     context = panel_listing.Context(scene=scene, engine="WHITTED_GL", light=light.data, camera=camera.data, object=obj,
-                      material=obj.active_material, world=scene.world)
+                      material=obj.active_material, world=scene.world, view_layer=scene.view_layers[0])
     drawn = []
     for panel_class in ui.ENGINE_PANELS:
         assert panel_class.poll(context), panel_class.__name__

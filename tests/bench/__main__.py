@@ -15,7 +15,8 @@ import sys
 
 from tests.bench import report
 
-BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "cycles_sphereflake", "viewport", "calls"]
+BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "cycles_sphereflake", "viewport", "calls",
+              "equal_quality"]
 
 
 def record_run(name: str) -> None:

@@ -44,7 +44,7 @@ def test_base_scene_is_valid():
     (lambda d: d["materials"][0].update(roughness=1.5), "materials[0] ('grey').roughness: must be <= 1"),
     (lambda d: d["materials"][0].update(fresnel="metal"), "fresnel: unknown 'metal'"),
     (lambda d: d["materials"][0].update(emission=[0, float("inf"), 0]), "emission: NaN or Inf"),
-    (lambda d: d["lights"][0].update(strength=-1), "lights[0] (point).strength: must be >= 0"),
+    (lambda d: d["lights"][0].update(strength="bright"), "lights[0] (point).strength: expected a number"),
     (lambda d: d["lights"][0].update(position=[0, 0]), "lights[0] (point).position: expected 3 numbers"),
     (lambda d: d["lights"].append({"type": "laser"}), "lights[1]: unknown type 'laser'"),
     (lambda d: d["lights"].append({"type": "sun", "direction": [0, 0, 0]}), "lights[1] (sun).direction: zero-length"),

@@ -173,3 +173,46 @@ def test_a_negative_light_subtracts_its_light_as_the_reference_does(renderer, wh
     gpu, _ = assert_matches_reference(renderer, scene, settings)
     base, _ = variant(whitted)
     assert gpu.image[..., :3].mean() < renderer.render(base, settings).image[..., :3].mean()
+
+
+# ---- render passes ----------------------------------------------------------------------------------------
+
+ALL_PASSES = ["depth", "normal", "position", "mist", "albedo", "material_index"]
+
+
+@pytest.mark.parametrize("scene_name", ["whitted", "orthographic", "ground_contact"])
+def test_render_passes_match_the_reference(renderer, scenes_dir, scene_name):
+    """Each pass against the float64 reference, to float32's precision (lengths in units of the scene's
+    size: a point on the Whitted scene's radius-1000 ground is known to ~1e-4); edge pixels, which mix
+    spheres (and the 1e10 depth of the sky), may differ in a few."""
+    data = json.loads((scenes_dir / f"{scene_name}.json").read_text())
+    for i, material in enumerate(data["materials"]):
+        material["pass_index"] = i + 1
+    scene, settings = variant(data)
+    settings = with_settings(settings, passes=ALL_PASSES)
+    gpu = renderer.render(scene, settings)
+    reference = render_reference(scene, settings)
+    assert list(gpu.passes) == ALL_PASSES
+    for name in ALL_PASSES:
+        assert gpu.passes[name].shape == reference.passes[name].shape == (48, 64, len(reference.passes[name][0, 0]))
+        floor = 1.0 if name in ("position", "depth") else 1e-2   # lengths: relative to the scene's unit size
+        error = np.abs(gpu.passes[name] - reference.passes[name]) / (np.abs(reference.passes[name]) + floor)
+        assert (error.max(axis=2) > 1e-3).mean() <= 0.01, name
+    assert len(np.unique(gpu.passes["material_index"])) >= 2   # two materials, or one and the sky (0)
+
+
+def test_passes_change_nothing_in_the_image(compute_renderer, whitted):
+    scene, settings = variant(whitted)
+    image = compute_renderer.render(scene, settings)
+    with_passes = compute_renderer.render(scene, with_settings(settings, passes=ALL_PASSES))
+    assert np.array_equal(image.image, with_passes.image) and image.passes == {}
+    assert image.stats["rays"] == with_passes.stats["rays"]   # the passes' rays are not the image's
+
+
+def test_esc_during_the_passes_cancels_the_render(compute_renderer, whitted):
+    scene, settings = variant(whitted)
+    image_done = []
+    result = compute_renderer.render(scene, with_settings(settings, passes=ALL_PASSES),
+                                     progress=lambda done, total, tile, rgba: image_done.append(done == total),
+                                     should_cancel=lambda: any(image_done))
+    assert image_done[-1] and result.cancelled and result.passes == {}
