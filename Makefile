@@ -3,6 +3,12 @@ PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# Benchmarks run in a venv of their own: the test venv's pins plus Mitsuba 3 (requirements-bench.txt), whose
+# LLVM variants need LLVM 19 (Debian bookworm's libllvm19, unpacked into dist/).
+BENCH_VENV := .venv-bench
+BENCH_PY := $(BENCH_VENV)/bin/python
+BENCH_STAMP := $(BENCH_VENV)/.installed
+LIBLLVM19 := dist/libllvm19/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1
 export PYTHONPATH := $(CURDIR)
 
 .PHONY: test render bench addon test-blender clean
@@ -20,11 +26,21 @@ render: $(STAMP)
 	mkdir -p renders
 	$(PY) -m addon blend_scenes/whitted.blend -o renders/whitted.png --stats
 
-bench: $(STAMP)
-	$(PY) -m tests.bench
+$(BENCH_STAMP): requirements.lock requirements-bench.txt pyproject.toml
+	$(PYTHON) -m venv $(BENCH_VENV)
+	$(BENCH_PY) -m pip install --quiet --upgrade pip==25.3
+	$(BENCH_PY) -m pip install --quiet -r requirements.lock -r requirements-bench.txt
+	touch $(BENCH_STAMP)
+
+$(LIBLLVM19):
+	mkdir -p dist/libllvm19 && cd dist/libllvm19 && apt-get download 'libllvm19=1:19.1.7-3~deb12u1' \
+		&& dpkg-deb -x libllvm19_*.deb . && rm libllvm19_*.deb
+
+bench: $(BENCH_STAMP) $(LIBLLVM19)
+	$(BENCH_PY) -m tests.bench
 
 clean:
-	rm -rf $(VENV) renders dist
+	rm -rf $(VENV) $(BENCH_VENV) renders dist
 
 # The Blender extension zips (one per platform) in dist/, wheels cached in dist/wheels.
 addon: $(STAMP)

@@ -83,6 +83,20 @@ def rmse(image: np.ndarray, truth: np.ndarray) -> float:
     return float(np.sqrt(np.mean((srgb(image) - srgb(truth)) ** 2)))
 
 
+def worst_pixels(image: np.ndarray, truth: np.ndarray, count: int = 5) -> dict:
+    """The sRGB RMSE without the `count` pixels of largest squared error, and those pixels (row, column,
+    linear RGB of both): sub-pixel highlights (GGX alpha 0.0025 on the mirror and the glass, radiance up
+    to ~1e4) make a few pixels converge slowly, and at 80x60 they dominate the RMSE."""
+    squared = (srgb(image) - srgb(truth)) ** 2
+    per_pixel = squared.sum(axis=2).ravel()
+    order = np.argsort(per_pixel)[::-1][:count]
+    rest = (squared.sum() - per_pixel[order].sum()) / squared.size
+    pixels = [{"row": int(i // image.shape[1]), "column": int(i % image.shape[1]),
+               "image": np.asarray(image[..., :3]).reshape(-1, 3)[i].tolist(),
+               "truth": np.asarray(truth[..., :3]).reshape(-1, 3)[i].tolist()} for i in order]
+    return {"rmse_without_worst": float(np.sqrt(max(rest, 0.0))), "worst": pixels}
+
+
 # ---- Cycles -------------------------------------------------------------------------------------------
 
 def _blender():
@@ -280,6 +294,7 @@ def main() -> None:
              "mitsuba_spp": TRUTH_SPP, "rmse": rmse(small_truth, reference),
              "rmse_image_flipped_vertically": rmse(small_truth[::-1], reference),
              "rmse_image_flipped_horizontally": rmse(small_truth[:, ::-1], reference),
+             "worst_pixels": worst_pixels(small_truth, reference),
              "mean_linear_clipped": {"mitsuba": np.clip(small_truth, 0, 1).mean(axis=(0, 1)).tolist(),
                                      "reference": np.clip(reference, 0, 1).mean(axis=(0, 1)).tolist()}}
     log(f"truth check at {cw}x{ch}: sRGB RMSE {check['rmse']:.4f} against the float64 reference")
