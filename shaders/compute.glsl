@@ -4,8 +4,23 @@ layout(rgba32f, binding = COLOR_IMAGE_UNIT) uniform writeonly image2D u_color_ou
 layout(r32ui, binding = RAYS_IMAGE_UNIT) uniform writeonly uimage2D u_rays_out;
 uniform ivec2 u_tile_origin;  // in region pixels
 uniform ivec2 u_tile_size;
+// The refine pass of adaptive sampling dispatches only the pixels it refines, listed densely (region
+// pixel x, y per texel, REFINE_LIST_WIDTH texels a row): llvmpipe runs every lane of a SIMD vector, so a
+// tile-shaped dispatch would cost the whole tile. 0: the tile's pixels.
+uniform int u_refine_count;
+uniform isampler2D u_refine_list;
 
 void main() {
+    if (u_refine_count > 0) {
+        int index = int(gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x + gl_GlobalInvocationID.x);
+        if (index >= u_refine_count) return;
+        ivec2 listed = texelFetch(u_refine_list, ivec2(index % REFINE_LIST_WIDTH, index / REFINE_LIST_WIDTH), 0).xy;
+        uint listed_rays;
+        vec4 listed_color = render_pixel(u_region_origin + listed, listed_rays);
+        imageStore(u_color_out, listed - u_target_origin, listed_color);
+        imageStore(u_rays_out, listed - u_target_origin, uvec4(listed_rays));
+        return;
+    }
     // llvmpipe runs eight consecutive invocations as one SIMD vector: give each vector a 4x2 block of
     // pixels rather than a row of 8, so that its rays stay closer together.
     // The bit shuffle below assumes the 8x8 group declared above.

@@ -28,7 +28,8 @@ LIGHT_TEXELS = {"point": 2, "spot": 3, "sun": 2, "area": 4}
 MAX_TEXTURE_WIDTH = 4096
 # Texture units (texelFetch) and, on the compute path, image units (imageLoad/imageStore).
 TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
-                 "u_refine_mask": 5, "u_previous": 6, "u_large_spheres": 7}
+                 "u_refine_mask": 5, "u_previous": 6, "u_large_spheres": 7, "u_refine_list": 8}
+REFINE_LIST_WIDTH = 1024   # texels a row of the compute path's list of pixels to refine
 IMAGE_UNITS = {"COLOR_IMAGE_UNIT": 0, "RAYS_IMAGE_UNIT": 1, "SPHERE_IMAGE_UNIT": 2, "BVH_IMAGE_UNIT": 3}
 LOOP_LIMIT_FLAG = 0x80000000  # set in a pixel's ray count when llvmpipe cut its loops short
 SPECULAR_MODELS = ("none", "phong", "ggx")
@@ -127,7 +128,7 @@ def _shared_constants() -> dict:
         **{f"SPECULAR_{model.upper()}": code for code, model in enumerate(SPECULAR_MODELS)},
         "BVH_TEX_WIDTH": MAX_TEXTURE_WIDTH, "BVH_STACK_SIZE": bvh.STACK_SIZE, "BVH_COUNT_BITS": bvh.COUNT_BITS,
         "BVH_EMPTY_ITEM": f"{bvh.EMPTY_ITEM}u", "BVH_RECORD_TEXELS": bvh.RECORD_TEXELS,
-        **IMAGE_UNITS, "LOOP_LIMIT_FLAG": f"{LOOP_LIMIT_FLAG:#x}u",
+        **IMAGE_UNITS, "LOOP_LIMIT_FLAG": f"{LOOP_LIMIT_FLAG:#x}u", "REFINE_LIST_WIDTH": REFINE_LIST_WIDTH,
     }
 
 

@@ -329,7 +329,7 @@ class RenderSession:
                       should_cancel: Callable[[], bool] | None) -> np.ndarray | None:
         """``count`` samples of ``piece`` in calls of a batch each; its image pixels, or None if cancelled."""
         frame, done = self._frame, 0
-        pixels = piece[2] * piece[3]
+        pixels = max(frame.work_pixels(piece, refining=base > 0), 1)
         while done < count:
             if should_cancel is not None and should_cancel():
                 return None
@@ -487,6 +487,11 @@ class _TiledFrame:
             return resource
 
         ray_counts = own(ctx.texture((width, height), 1, dtype="u4"))
+        # The compute path's refine pass runs only the marked pixels, from a list (compute.glsl).
+        self.compact_refine = adaptive and self.path == "compute"
+        rows = math.ceil(width * height / program.REFINE_LIST_WIDTH) if self.compact_refine else 1
+        self.refine_list = own(ctx.texture((program.REFINE_LIST_WIDTH if self.compact_refine else 1, rows), 2,
+                                           dtype="i4"))
         self.sums = [own(ctx.texture((width, height), 4, dtype="f4")) for _ in range(2)]
         self.framebuffers = [own(ctx.framebuffer(color_attachments=[sums, ray_counts])) for sums in self.sums]
         self.ray_counts = ray_counts
@@ -499,6 +504,7 @@ class _TiledFrame:
 
     def bind(self) -> None:
         self.mask.use(program.TEXTURE_UNITS["u_refine_mask"])
+        self.refine_list.use(program.TEXTURE_UNITS["u_refine_list"])
         if self.path == "compute":
             self.ray_counts.bind_to_image(program.IMAGE_UNITS["RAYS_IMAGE_UNIT"], read=False, write=True)
         if self.current_pass is not None:   # resume it: another session may have used the program
@@ -519,11 +525,31 @@ class _TiledFrame:
         x, y, w, h = tile
         return (0, 0, w, h) if self.per_tile else tile
 
+    def listing(self) -> bool:
+        """Whether the pass in progress dispatches a list of the pixels it refines."""
+        return self.compact_refine and self.current_pass is not None and self.current_pass[4] > 0
+
+    def work_pixels(self, tile: Region, refining: bool) -> int:
+        """The pixels a call over ``tile`` renders: in a refine pass that dispatches a list, the marked ones."""
+        x, y, w, h = tile
+        return int(self.marked[y:y + h, x:x + w].sum()) if refining and self.compact_refine else w * h
+
     def dispatch(self, tile: Region) -> None:
         x, y, w, h = tile
         if "u_target_origin" in self.compiled:
             self.compiled["u_target_origin"].value = (x, y) if self.per_tile else (0, 0)
-        if self.path == "compute":
+        if self.path == "compute" and self.listing():
+            rows, columns = np.nonzero(self.marked[y:y + h, x:x + w])
+            listed = np.zeros((self.refine_list.height * program.REFINE_LIST_WIDTH, 2), dtype=np.int32)
+            listed[:len(rows), 0], listed[:len(rows), 1] = columns + x, rows + y
+            self.refine_list.write(listed.tobytes())
+            self.compiled["u_refine_count"].value = len(rows)
+            if len(rows):
+                self.compiled.run((len(rows) + 63) // 64, 1, 1)
+                self.ctx.memory_barrier(moderngl.FRAMEBUFFER_BARRIER_BIT | moderngl.TEXTURE_FETCH_BARRIER_BIT)
+        elif self.path == "compute":
+            if "u_refine_count" in self.compiled:
+                self.compiled["u_refine_count"].value = 0
             self.compiled["u_tile_origin"].value = (x, y)
             self.compiled["u_tile_size"].value = (w, h)
             self.compiled.run((w + 7) // 8, (h + 7) // 8, 1)
@@ -540,6 +566,8 @@ class _TiledFrame:
                              dtype=np.float32).reshape(h, w, 4)
         rays = np.frombuffer(framebuffer.read(viewport=where, components=1, dtype="u4", attachment=1),
                              dtype=np.uint32).reshape(h, w)
+        if self.listing():   # the unlisted pixels hold counts of earlier calls
+            rays = rays[self.marked[y:y + h, x:x + w]]
         self.truncated += int((rays >= LOOP_LIMIT_FLAG).sum())
         self.rays += int((rays & ~LOOP_LIMIT_FLAG).sum(dtype=np.uint64))
         return rgba
