@@ -31,6 +31,7 @@ def small_whitted(percentage=25):
     scene = bu.open_blend("whitted")
     scene.render.resolution_percentage = percentage
     scene.whitted_gl.samples = 2
+    scene.whitted_gl.adaptive_samples = 0   # a border's adaptive marks see no neighbour outside it
     return scene
 
 
@@ -234,7 +235,7 @@ def test_render_scene_cancels_between_tiles_within_a_second_at_1080p():
     end = time.perf_counter()
     assert stats["cancelled"] is True and len(asked) == 4
     assert [tile.done for tile in tiles] == [1, 2, 3]
-    assert tiles[0].total == 15 * 9 == stats["tiles"]
+    assert tiles[0].total == 2 * 15 * 9 and stats["tiles"] == 15 * 9   # the refine pass's tiles at most
     assert end - asked[-1] < 1.0, f"took {end - asked[-1]:.2f} s to stop after the cancel"
 
 

@@ -122,8 +122,8 @@ def converged(render: viewport.ViewportRender, view: ViewParameters) -> viewport
 def test_the_converged_camera_view_equals_the_f12_render():
     scene = bu.open_blend("whitted")
     bu.set_resolution(scene, 160, 120)
-    scene.whitted_gl.samples = scene.whitted_gl.viewport_samples = 4
-    f12 = bu.render(scene)
+    scene.whitted_gl.viewport_samples = 4
+    f12 = bu.render(scene_with_samples(scene, 4))
     render = viewport.ViewportRender()
     try:
         render.sync(bpy.context.evaluated_depsgraph_get())
@@ -205,7 +205,9 @@ def test_edits_send_only_what_changed_and_selection_sends_nothing():
 
 
 def scene_with_samples(scene, samples):
+    """F12 at the viewport's samples: uniform ones (the viewport takes no adaptive samples)."""
     scene.whitted_gl.samples = samples
+    scene.whitted_gl.adaptive_samples = 0
     return scene
 
 

@@ -185,6 +185,8 @@ class UICheck:
         for name in ("samples", "viewport_samples"):
             if settings is not None and hasattr(settings, name):
                 setattr(settings, name, samples)
+        if settings is not None:
+            settings.adaptive_samples = 0   # the viewport takes none: F12 at the same uniform samples
         self.log(f"opened {bpy.data.filepath}, engine {engine}, {render.resolution_x}x{render.resolution_y}")
 
     def view3d(self):

@@ -64,6 +64,12 @@ BOX = dict(pixel_filter="box", filter_width=1.0)
 TRUTH_SPP, TRUTH_PASS_SPP, TRUTH_SEED = 1024, 128, 1_000_000
 CHECK_SIZE, CHECK_SPP = (80, 60), 64
 TRACER_SPP = [1, 2, 4, 8, 16]
+# Adaptive supersampling: spp, then adaptive_spp more where a neighbour differs by the threshold (the
+# compute path refines only the marked pixels); each is also an equal-quality target.
+TRACER_ADAPTIVE = {"1 + 4 adaptive": dict(spp=1, adaptive_spp=4, adaptive_threshold=0.1),
+                   "1 + 8 adaptive": dict(spp=1, adaptive_spp=8, adaptive_threshold=0.2),
+                   "2 + 8 adaptive": dict(spp=2, adaptive_spp=8, adaptive_threshold=0.1),
+                   "2 + 16 adaptive": dict(spp=2, adaptive_spp=16, adaptive_threshold=0.1)}
 MITSUBA_SPP = [1, 2, 4, 8, 16, 32, 64, 128]
 CYCLES_SAMPLES = [1, 2, 4, 8, 16, 32, 64]
 REPEATS = 3
@@ -230,7 +236,8 @@ def chart(points: list[dict], defaults: dict, targets: dict, path: Path) -> None
     fig, ax = plt.subplots(figsize=(7.5, 5.2))
     styles = {"tracer": ("tab:blue", "o"), "mitsuba": ("tab:green", "s"), "cycles": ("tab:red", "^")}
     for renderer, (colour, marker) in styles.items():
-        curve = [p for p in points if p["renderer"] == renderer and p["settings_name"] != "defaults"]
+        curve = [p for p in points if p["renderer"] == renderer and p["settings_name"] != "defaults"
+                 and p["settings_name"] not in TRACER_ADAPTIVE]
         if not curve:
             continue
         ax.plot([p["cpu_s"] for p in curve], [p["rmse"] for p in curve], "-" + marker, color=colour, ms=4,
@@ -239,6 +246,12 @@ def chart(points: list[dict], defaults: dict, targets: dict, path: Path) -> None
         for p in curve:
             ax.annotate(str(p["spp"]), (p["cpu_s"], p["rmse"]), fontsize=7, color=colour,
                         textcoords="offset points", xytext=(3, 3))
+    adaptive = [p for p in points if p["renderer"] == "tracer" and p["settings_name"] in TRACER_ADAPTIVE]
+    ax.scatter([p["cpu_s"] for p in adaptive], [p["rmse"] for p in adaptive], marker="D", s=28, color="tab:purple",
+               zorder=4, label="tracer, adaptive (spp + adaptive samples)")
+    for p in adaptive:
+        ax.annotate(p["settings_name"].replace(" adaptive", ""), (p["cpu_s"], p["rmse"]), fontsize=7,
+                    color="tab:purple", textcoords="offset points", xytext=(3, -9))
     ax.scatter([defaults["cpu_s"]], [defaults["rmse"]], marker="*", s=160, color="black", zorder=4,
                label="tracer defaults")
     ax.set_xscale("log")
@@ -311,7 +324,8 @@ def main() -> None:
     log(f"Cycles set up (the .blend as is, {CYCLES_SAMPLES[-1]} samples: {as_is_wall:.1f} s)")
 
     renderer = Renderer()
-    tracer_runs = [("defaults", defaults)] + [(f"spp {s}", with_settings(defaults, spp=s)) for s in TRACER_SPP]
+    tracer_runs = ([("defaults", defaults)] + [(f"spp {s}", with_settings(defaults, spp=s)) for s in TRACER_SPP]
+                   + [(name, with_settings(defaults, **overrides)) for name, overrides in TRACER_ADAPTIVE.items()])
     jobs = []   # (renderer, settings name, spp, run(repeat) -> (image, wall, cpu))
 
     def tracer_job(settings):
@@ -362,7 +376,8 @@ def main() -> None:
         if p["renderer"] == "tracer":
             s = dict(tracer_runs)[p["settings_name"]]
             p["settings"] = {k: getattr(s, k) for k in ("spp", "max_depth", "min_contribution", "shadow_samples",
-                                                        "adaptive_spp", "specular", "pixel_filter", "filter_width")}
+                                                        "adaptive_spp", "adaptive_threshold", "specular",
+                                                        "pixel_filter", "filter_width")}
         elif p["renderer"] == "mitsuba":
             p["settings"] = {"integrator": "whitted_bench", "max_depth": truth_settings.max_depth,
                              "sampler": "independent", "rfilter": "box", "variant": mw.VARIANT}
@@ -395,12 +410,14 @@ def main() -> None:
     device = renderer.device
     renderer.close()
 
-    curves = {r: [p for p in points if p["renderer"] == r and p["settings_name"] != "defaults"]
-              for r in ("tracer", "mitsuba", "cycles")}
+    curves = {r: [p for p in points if p["renderer"] == r and p["settings_name"] != "defaults"
+                  and p["settings_name"] not in TRACER_ADAPTIVE] for r in ("tracer", "mitsuba", "cycles")}
     default_point = next(p for p in points if p["renderer"] == "tracer" and p["settings_name"] == "defaults")
     two = next(p for p in points if p["renderer"] == "tracer" and p["settings_name"] == "spp 2")
     equal_quality = {}
-    for label, target in (("tracer defaults", default_point), ("tracer 2 spp", two)):
+    adaptive = [p for p in points if p["renderer"] == "tracer" and p["settings_name"] in TRACER_ADAPTIVE]
+    for label, target in [("tracer defaults", default_point), ("tracer 2 spp", two)] + \
+            [(f"tracer {p['settings_name']}", p) for p in adaptive]:
         equal_quality[label] = {"rmse": target["rmse"], "cpu_s": target["cpu_s"], "wall_s": target["wall_s"],
                                 "mitsuba": ratios(target, curves["mitsuba"]), "cycles": ratios(target, curves["cycles"])}
     import moderngl
@@ -437,11 +454,11 @@ def main() -> None:
           RESULTS / "equal_quality.png")
 
     print(f"truth: Mitsuba {TRUTH_SPP} spp; vs float64 reference at {cw}x{ch}: sRGB RMSE {check['rmse']:.4f}")
-    print(f"{'renderer':10} {'setting':12} {'rmse':>8} {'cpu s':>8} {'wall s':>8}")
+    print(f"{'renderer':10} {'setting':16} {'rmse':>8} {'cpu s':>8} {'wall s':>8}")
     for p in points:
         if p["cpu_s"] is None:
             continue
-        print(f"{p['renderer']:10} {p['settings_name']:12} {p['rmse']:8.4f} {p['cpu_s']:8.3f} {p['wall_s']:8.3f}")
+        print(f"{p['renderer']:10} {p['settings_name']:16} {p['rmse']:8.4f} {p['cpu_s']:8.3f} {p['wall_s']:8.3f}")
     print(f"Cycles, the .blend as is, {CYCLES_SAMPLES[-1]} samples: rmse {points[-1]['rmse']:.4f}")
     for label, entry in equal_quality.items():
         for other in ("mitsuba", "cycles"):
