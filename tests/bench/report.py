@@ -421,16 +421,45 @@ def readme_accuracy() -> str:
                  table(["accuracy", "measured"], rows))
 
 
+def _ratio(entry: dict) -> str:
+    """An equal-quality CPU ratio, or its bound where the other curve does not reach the error."""
+    cpu = entry["cpu"]
+    if cpu["ratio"] is not None:
+        return times(cpu["ratio"])
+    return f"≥ {times(cpu['ratio_at_least'])}" if "ratio_at_least" in cpu else f"≤ {times(cpu['ratio_at_most'])}"
+
+
+def equal_quality() -> str:
+    data = load("equal_quality")
+    rows = [[p["renderer"], p["settings_name"], f"{p['rmse']:.4f}", f"{p['cpu_s']:.3f}", f"{p['wall_s']:.3f}"]
+            for p in data["points"] if p["cpu_s"] is not None]
+    targets = [[label.replace("tracer defaults", "the scene file's (1 spp)").replace("tracer ", ""), f"{entry['rmse']:.4f}", f"{entry['cpu_s']:.3f}", _ratio(entry["mitsuba"]),
+                _ratio(entry["cycles"])] for label, entry in data["equal_quality"].items()]
+    truth = data["truth"]
+    caption = (measured("equal_quality") + f" whitted.json at {data['width']}×{data['height']}, box filter; sRGB "
+               f"RMSE against Mitsuba {data['versions']['mitsuba']} ({truth['variant']}, the Whitted integrator) at "
+               f"{truth['spp']} spp, which agrees with the float64 reference to {data['truth_check']['rmse']:.4f}; "
+               "CPU and wall seconds, minimum of the interleaved runs.")
+    return block(caption, table(["tracer setting", "its RMSE", "its CPU s", "Mitsuba CPU / tracer CPU",
+                                 "Cycles CPU / tracer CPU"], targets),
+                 table(["renderer", "setting", "sRGB RMSE", "CPU s", "wall s"], rows))
+
+
 def readme_speed() -> str:
     paths_summary = load("paths")["summary"]
     scenes = _scenes()
     flake_data = load("cycles_sphereflake")
     q = flake_data["equal_quality"]
+    quality = load("equal_quality")
+    engine = quality["equal_quality"]["tracer 2 + 8 adaptive"]
     rows = [
         ["Whitted scene, 640×480, 1 spp, depth 5: compute / fragment path",
-         f"{mega(paths_summary['compute']['rays_per_s_median'])} / "
-         f"{mega(paths_summary['fragment']['rays_per_s_median'])} rays/s", ""],
-        ["three .blend scenes, 160 px wide, engine defaults: Whitted / lights / instances",
+         " / ".join(f"{mega(paths_summary[path]['rays'] / (paths_summary[path]['cpu_ms_median'] / 1000))}"
+                    for path in ("compute", "fragment")) + " rays per CPU second", ""],
+        [f"Whitted scene, {quality['width']}×{quality['height']}, 2 + 8 adaptive samples (the engine's defaults): "
+         f"against Mitsuba 3 / Cycles", f"{engine['cpu_s']:.2f} CPU s",
+         f"{_ratio(engine['mitsuba'])} / {_ratio(engine['cycles'])} CPU"],
+        [f"three .blend scenes, 160 px wide, {scenes[0]['engine_defaults']['spp']} spp: Whitted / lights / instances",
          " / ".join(f"{1000 * s['defaults_vs_cycles']['wall_s']:.0f}" for s in scenes) + " ms",
          " / ".join(times(s["defaults_vs_cycles"]["equal_quality_speedup"]["relative_mse"]["wall_s"])
                     for s in scenes) + " (wall)"],
@@ -439,8 +468,8 @@ def readme_speed() -> str:
          f"{_tracer_at(flake_data, flake_data['engine_settings']['samples'])['op_wall_s']:.2f} s",
          f"{times(q['speedup_op_wall'])} wall, {times(q['speedup_op_cpu'])} CPU"],
     ]
-    return block(measured("paths", "speed_vs_accuracy", "cycles_sphereflake"),
-                 table(["speed", "tracer", "faster than Cycles at equal error"], rows))
+    return block(measured("paths", "equal_quality", "speed_vs_accuracy", "cycles_sphereflake"),
+                 table(["speed", "tracer", "faster at equal error"], rows))
 
 
 TABLES = {
@@ -448,7 +477,7 @@ TABLES = {
     "fuzz": fuzz,
     "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
     "speed-budget": sva_budget, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
-    "viewport": viewport, "calls": calls, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,
+    "viewport": viewport, "calls": calls, "equal-quality": equal_quality, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,
 }
 
 
