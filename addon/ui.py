@@ -7,16 +7,17 @@ panels share one COMPAT_ENGINES set, so adding the engine to one of them would s
 
 import bpy
 
+from . import passes as render_passes
+
 ENGINE = "WHITTED_GL"
 
-# Generic panels that do not apply: light probes (not modelled), stereoscopy (one view is rendered), the
-# generic light panel (the engine's own shows what it models), and Freestyle's (EXCLUDED_WORDS: no lines
-# are drawn over this engine's renders).
+# Generic panels that do not apply: light probes (not modelled), the generic light panel (the engine's
+# own shows what it models), and Freestyle's (EXCLUDED_WORDS: no lines are drawn over this engine's
+# renders). Stereoscopy's are open: each view is rendered through its own eye.
 EXCLUDED_WORDS = ("freestyle",)
 EXCLUDED = {
     "DATA_PT_light", "NODE_DATA_PT_light", "DATA_PT_lightprobe", "DATA_PT_lightprobe_display",
     "DATA_PT_lightprobe_visibility", "DATA_PT_context_lightprobe", "DATA_PT_lightprobe_parallax",
-    "RENDER_PT_stereoscopy", "DATA_PT_camera_stereoscopy", "RENDER_PT_output_views",
     "DATA_PT_distance",            # a light's custom clipping distance (EEVEE's)
 }
 
@@ -138,11 +139,8 @@ class WHITTED_GL_VIEWLAYER_PT_passes(EnginePanel, bpy.types.Panel):
         layout.use_property_split = True
         layer = context.view_layer
         column = layout.column(heading="Data", align=True)
-        column.prop(layer, "use_pass_z")
-        column.prop(layer, "use_pass_mist")
-        column.prop(layer, "use_pass_normal")
-        column.prop(layer, "use_pass_position")
-        column.prop(layer, "use_pass_material_index")
+        for switch in render_passes.LAYER_PASSES:
+            column.prop(layer, switch)
         layout.column(heading="Denoising").prop(context.scene.whitted_gl, "denoising_data", text="Data")
 
 

@@ -9,7 +9,7 @@ EXPECTED_5_0 = {
     "render": ["RENDER_PT_color_management", "RENDER_PT_gpencil", "RENDER_PT_simplify", "WHITTED_GL_PT_film",
                "WHITTED_GL_PT_settings"],
     "output": ["RENDER_PT_format", "RENDER_PT_frame_range", "RENDER_PT_output", "RENDER_PT_post_processing",
-               "RENDER_PT_stamp"],
+               "RENDER_PT_stamp", "RENDER_PT_stereoscopy"],
     "view_layer": ["VIEWLAYER_PT_context_layer", "VIEWLAYER_PT_layer", "WHITTED_GL_VIEWLAYER_PT_passes"],
     "world": ["WHITTED_GL_WORLD_PT_surface", "WORLD_PT_animation", "WORLD_PT_context_world", "WORLD_PT_custom_props"],
     "material": ["MATERIAL_PT_animation", "MATERIAL_PT_custom_props", "WHITTED_GL_MATERIAL_PT_context",
