@@ -172,30 +172,34 @@ class MetaballObject:
     only_balls: bool         # whether every element is a positive ball
     threshold: float
     material: object         # its first Blender material
-    flags: RayFlags
+    tags: ObjectTags
 
     @classmethod
-    def read(cls, obj, name: str, matrix: np.ndarray, flags: RayFlags) -> "MetaballObject":
+    def read(cls, obj, name: str, matrix: np.ndarray, tags: ObjectTags) -> "MetaballObject":
         elements = obj.data.elements
         balls = [(np.array(e.co, dtype=np.float64), float(e.radius), float(e.stiffness)) for e in elements
                  if e.type == "BALL" and not e.use_negative]
         return cls(name, matrix, balls, len(balls) == len(elements), float(obj.data.threshold),
-                   _object_material(obj), flags)
+                   _object_material(obj), tags)
 
 
 @dataclass(frozen=True)
-class RayFlags:
-    """A sphere's ray visibility (the tracer's VISIBILITY_BITS) and holdout."""
+class ObjectTags:
+    """What a sphere takes from its object besides geometry and material: ray visibility (the tracer's
+    VISIBILITY_BITS), holdout, and the object's pass index (the Object Index pass)."""
     visibility: int = tracer.VISIBLE_TO_ALL
     holdout: bool = False
+    pass_index: int = 0
 
     @classmethod
-    def of(cls, *objects) -> "RayFlags":
-        """The flags of an object seen through its instancers: hidden from a kind of ray where any of them
-        is, as Cycles' instances inherit their instancer's visibility."""
-        hidden = {tracer.VISIBILITY_BITS[kind] for obj in objects for attribute, kind in RAY_VISIBILITY.items()
-                  if not getattr(obj, attribute, True)}
-        return cls(tracer.VISIBLE_TO_ALL - sum(hidden), any(getattr(obj, "is_holdout", False) for obj in objects))
+    def of(cls, obj, *instancers) -> "ObjectTags":
+        """The tags of an object seen through its instancers: hidden from a kind of ray where any of them
+        is, as Cycles' instances inherit their instancer's visibility; the object's own pass index."""
+        objects = (obj, *instancers)
+        hidden = {tracer.VISIBILITY_BITS[kind] for o in objects for attribute, kind in RAY_VISIBILITY.items()
+                  if not getattr(o, attribute, True)}
+        return cls(tracer.VISIBLE_TO_ALL - sum(hidden), any(getattr(o, "is_holdout", False) for o in objects),
+                   int(getattr(obj, "pass_index", 0)))
 
 
 def uniform_scales(matrices: np.ndarray) -> np.ndarray:
@@ -504,11 +508,11 @@ class SceneExporter:
         # Spheres as placed: each one's instance matrix, local centre and radius, material and object name;
         # placed (and checked for a uniform scale) together at the end.
         self.matrices, self.local_centres, self.local_radii, self.sphere_materials, self.sphere_names = [], [], [], [], []
-        self.sphere_flags: list[RayFlags] = []
+        self.sphere_tags: list[ObjectTags] = []
         # Point clouds' spheres, placed when read (a point cloud is never moved in place: not_movable), as
-        # (world centres (n, 3), radii (n,), material indices (n,), flags) per cloud: too many to place one
+        # (world centres (n, 3), radii (n,), material indices (n,), tags) per cloud: too many to place one
         # by one.
-        self.placed_points: list[tuple[np.ndarray, np.ndarray, np.ndarray, RayFlags]] = []
+        self.placed_points: list[tuple[np.ndarray, np.ndarray, np.ndarray, ObjectTags]] = []
         self.metaball_objects: list[MetaballObject] = []   # added per family once all are read
         self.lights: list = []
         # For move(): the sphere rows and the light of each object seen as itself (not as an instance),
@@ -541,7 +545,7 @@ class SceneExporter:
         distinct, inverse = np.unique(slots, return_inverse=True)
         return np.array([index(int(slot)) for slot in distinct], dtype=np.int64)[inverse.reshape(-1)]
 
-    def add_mesh(self, obj, name: str, matrix: np.ndarray, flags: RayFlags) -> None:
+    def add_mesh(self, obj, name: str, matrix: np.ndarray, tags: ObjectTags) -> None:
         mesh = obj.data
         key = mesh.as_pointer()
         if key not in self.mesh_cache:
@@ -554,18 +558,18 @@ class SceneExporter:
         if spheres.mixed and len({m.name_full for m in _object_materials(obj) if m is not None}) > 1:
             self.warnings.append(f"object {name!r}: several materials on one sphere; the first is used")
         for centre, radius, material in zip(spheres.centres, spheres.radii, self.slot_materials(obj, spheres.slots)):
-            self.add_sphere(matrix, centre, float(radius), int(material), name, flags)
+            self.add_sphere(matrix, centre, float(radius), int(material), name, tags)
 
     def add_sphere(self, matrix: np.ndarray, centre, radius: float, material: int, name: str,
-                   flags: RayFlags) -> None:
-        self.sphere_flags.append(flags)
+                   tags: ObjectTags) -> None:
+        self.sphere_tags.append(tags)
         self.matrices.append(matrix)
         self.local_centres.append(centre)
         self.local_radii.append(radius)
         self.sphere_materials.append(material)
         self.sphere_names.append(name)
 
-    def add_point_cloud(self, obj, name: str, matrix: np.ndarray, flags: RayFlags) -> None:
+    def add_point_cloud(self, obj, name: str, matrix: np.ndarray, tags: ObjectTags) -> None:
         """Every point of a point cloud as a sphere of its radius and the object's first material, as
         Cycles renders it (which ignores a material_index attribute there); points of radius 0 show
         nothing and are dropped."""
@@ -579,7 +583,7 @@ class SceneExporter:
         shown = radii > 0
         material = self.material(_object_material(obj))
         self.placed_points.append((positions[shown] @ matrix[:3, :3].T + matrix[:3, 3], radii[shown] * scale,
-                                   np.full(int(shown.sum()), material, dtype=np.int64), flags))
+                                   np.full(int(shown.sum()), material, dtype=np.int64), tags))
 
     def placed_spheres(self) -> tuple["tracer.Spheres", list]:
         """World-space spheres and the materials they use; spheres under a non-uniform scale or at scale 0
@@ -596,15 +600,15 @@ class SceneExporter:
         world = np.einsum("nij,nj->ni", matrices[:, :3, :3], centres) + matrices[:, :3, 3]
         radii = np.array(self.local_radii, dtype=np.float64) * scales
         materials = np.array(self.sphere_materials, dtype=np.int64)
-        visibility = np.array([flags.visibility for flags in self.sphere_flags], dtype=np.int64)
-        holdout = np.array([flags.holdout for flags in self.sphere_flags], dtype=bool)
-        placed = [(world[keep], radii[keep], materials[keep], visibility[keep], holdout[keep])]
-        placed += [(c, r, m, np.full(len(r), flags.visibility), np.full(len(r), flags.holdout))
-                   for c, r, m, flags in self.placed_points]
+        tags = [np.array([getattr(t, name) for t in self.sphere_tags], dtype=dtype)
+                for name, dtype in (("visibility", np.int64), ("holdout", bool), ("pass_index", np.int64))]
+        placed = [(world[keep], radii[keep], materials[keep], *(column[keep] for column in tags))]
+        placed += [(c, r, m, np.full(len(r), t.visibility), np.full(len(r), t.holdout), np.full(len(r), t.pass_index))
+                   for c, r, m, t in self.placed_points]
         columns = [np.concatenate(column) for column in zip(*placed)]
         used, materials = np.unique(columns[2], return_inverse=True)
         spheres = tracer.Spheres(columns[0], columns[1], materials.reshape(-1),
-                                 *tracer.sphere_flags_or_none(columns[3], columns[4]))
+                                 *tracer.sphere_flags_or_none(*columns[3:]))
         return spheres, [self.materials[i] for i in used]
 
     def add_metaballs(self) -> None:
@@ -629,7 +633,7 @@ class SceneExporter:
             if stiffness > threshold:
                 # An isolated ball's field s (1 - d^2/R^2)^3 equals the threshold at this distance.
                 surface = radius * math.sqrt(1.0 - (threshold / stiffness) ** (1.0 / 3.0))
-                self.add_sphere(member.matrix, centre, surface, material, member.name, member.flags)
+                self.add_sphere(member.matrix, centre, surface, material, member.name, member.tags)
 
     def collect(self, depsgraph) -> None:
         """Read every object instance ``depsgraph`` shows (after :meth:`__init__`: once per exporter)."""
@@ -649,7 +653,7 @@ class SceneExporter:
         elif kind not in ("MESH", "LIGHT"):
             self.not_movable.add(name)
         matrix = _matrix(instance.matrix_world)
-        flags = RayFlags.of(obj, instance.parent) if instance.is_instance else RayFlags.of(obj)
+        tags = ObjectTags.of(obj, instance.parent) if instance.is_instance else ObjectTags.of(obj)
         if kind == "LIGHT":
             light = convert_light(obj.data, matrix, name, self.warnings)
             if light is None:
@@ -659,16 +663,16 @@ class SceneExporter:
                     self.own_light[name] = len(self.lights)
                 self.lights.append(light)
         elif kind == "META":
-            self.metaball_objects.append(MetaballObject.read(obj, name, matrix, flags))
+            self.metaball_objects.append(MetaballObject.read(obj, name, matrix, tags))
         elif kind == "MESH" and original.type == "META":
             self.not_movable.add(name)   # a metaball family's surface: its objects' balls are the spheres
         elif kind == "MESH":
             first = len(self.matrices)
-            self.add_mesh(obj, name, matrix, flags)
+            self.add_mesh(obj, name, matrix, tags)
             if len(self.matrices) > first and not instance.is_instance:
                 self.own_spheres.setdefault(name, []).extend(range(first, len(self.matrices)))
         elif kind == "POINTCLOUD":
-            self.add_point_cloud(obj, name, matrix, flags)
+            self.add_point_cloud(obj, name, matrix, tags)
         else:
             self.leave_out(name, kind.lower().replace("_", " "))
 

@@ -24,6 +24,7 @@ LAYER_PASSES = {
     "use_pass_mist": BlenderPass("Mist", "mist", "Z", "VALUE"),
     "use_pass_normal": BlenderPass("Normal", "normal", "XYZ", "VECTOR"),
     "use_pass_position": BlenderPass("Position", "position", "XYZ", "VECTOR"),
+    "use_pass_object_index": BlenderPass("IndexOB", "object_index", "X", "VALUE"),
     "use_pass_material_index": BlenderPass("IndexMA", "material_index", "X", "VALUE"),
 }
 # The engine's Denoising Data switch (Render Properties > Whitted GL): guides for the Denoise node.

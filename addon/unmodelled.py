@@ -11,10 +11,9 @@ from __future__ import annotations
 from .report import few_names
 
 # Render passes a view layer can ask for that the tracer does not render, by the name the View Layer
-# Properties show (addon/passes.py renders Z, Mist, Normal, Position and Material Index).
-PASSES = {"use_pass_vector": "Vector", "use_pass_uv": "UV", "use_pass_object_index": "Object Index",
-          "use_pass_shadow": "Shadow", "use_pass_ambient_occlusion": "AO", "use_pass_emit": "Emission",
-          "use_pass_environment": "Environment", "use_pass_diffuse_direct": "Diffuse Direct",
+# Properties show (addon/passes.py renders Z, Mist, Normal, Position and the Object and Material Index).
+PASSES = {"use_pass_vector": "Vector", "use_pass_uv": "UV", "use_pass_shadow": "Shadow",
+          "use_pass_ambient_occlusion": "AO", "use_pass_emit": "Emission", "use_pass_environment": "Environment", "use_pass_diffuse_direct": "Diffuse Direct",
           "use_pass_diffuse_color": "Diffuse Color", "use_pass_glossy_direct": "Glossy Direct",
           "use_pass_glossy_color": "Glossy Color", "use_pass_transmission_direct": "Transmission Direct",
           "use_pass_transmission_color": "Transmission Color", "use_pass_cryptomatte_object": "Cryptomatte Object",

@@ -63,6 +63,18 @@ bool light_blocked(vec3 o, vec3 d, float t_max) {
     return occluded(o, d, t_max);
 }
 
+#if AUX_PASS == 4
+uniform isampler2D u_object_index;   // per table sphere, in the table's order
+
+// Surface `id`'s object pass index, for the object_index pass.
+float object_index_of(int id) {
+#if N_LARGE > 0
+    if (id <= -2) return texelFetch(u_large_spheres, ivec2(LARGE_TEXELS * (-2 - id) + 2, 0), 0).y;
+#endif
+    return float(texelFetch(u_object_index, texel(id, SPHERE_TEX_WIDTH), 0).r);
+}
+#endif
+
 // Where a ray met surface `id` (>= 0 or <= -2) at `hit`: the point moved onto the surface, the
 // outward normal, the bound on the point's distance from the surface, the material, and whether camera
 // rays that meet it leave the pixel transparent (HAS_HOLDOUT).

@@ -147,8 +147,8 @@ void camera_ray(vec2 film, vec2 lens_sample, out vec3 origin, out vec3 direction
 #if AUX_PASS
 // ---- render passes: what a camera ray meets first -------------------------------------------------
 // AUX_PASS picks the four channels (tracer/program.py, AUX_PROGRAMS): 1 normal (facing the ray) and
-// depth along the view axis, 2 position and mist, 3 albedo, 4 the material's pass index. The host
-// averages them over the samples as it averages colour (the index: one sample).
+// depth along the view axis, 2 position and mist, 3 albedo, 4 the object's and the material's pass
+// indices. The host averages them over the samples as it averages colour (the indices: one sample).
 uniform vec3 u_mist;   // start, 1 / depth, falloff exponent
 
 vec4 first_hit_pass(vec3 origin, vec3 direction, float t_max) {
@@ -179,7 +179,7 @@ vec4 first_hit_pass(vec3 origin, vec3 direction, float t_max) {
     vec3 albedo = mat.kd * mat.color + (mat.ks + mat.kr) * mat.specular_color + mat.kt * mat.color;
     return vec4(clamp(albedo, 0.0, 1.0), 0.0);
 #else
-    return vec4(material_pass_index(surface.material), 0.0, 0.0, 0.0);
+    return vec4(object_index_of(id), material_pass_index(surface.material), 0.0, 0.0);
 #endif
 }
 #endif

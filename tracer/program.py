@@ -28,7 +28,8 @@ LIGHT_TEXELS = {"point": 2, "spot": 3, "sun": 2, "area": 4}
 MAX_TEXTURE_WIDTH = 4096
 # Texture units (texelFetch) and, on the compute path, image units (imageLoad/imageStore).
 TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
-                 "u_refine_mask": 5, "u_previous": 6, "u_large_spheres": 7, "u_refine_list": 8}
+                 "u_refine_mask": 5, "u_previous": 6, "u_large_spheres": 7, "u_refine_list": 8,
+                 "u_object_index": 9}
 REFINE_LIST_WIDTH = 1024   # texels a row of the compute path's list of pixels to refine
 IMAGE_UNITS = {"COLOR_IMAGE_UNIT": 0, "RAYS_IMAGE_UNIT": 1, "SPHERE_IMAGE_UNIT": 2, "BVH_IMAGE_UNIT": 3}
 LOOP_LIMIT_FLAG = 0x80000000  # set in a pixel's ray count when llvmpipe cut its loops short
@@ -47,7 +48,7 @@ LARGE_TEXELS = 3
 # The render passes' programs (shaders/trace.glsl, AUX_PASS): the passes each fills, in which of its four
 # channels, and how many camera samples it takes (0: the image's).
 AUX_PROGRAMS = {1: ({"normal": (0, 3), "depth": (3, 4)}, 0), 2: ({"position": (0, 3), "mist": (3, 4)}, 0),
-                3: ({"albedo": (0, 3)}, 0), 4: ({"material_index": (0, 1)}, 1)}
+                3: ({"albedo": (0, 3)}, 0), 4: ({"object_index": (0, 1), "material_index": (1, 2)}, 1)}
 # A sphere's flags (VISIBILITY_BITS, HOLDOUT_FLAG) sit above this many bits of its material index.
 MATERIAL_BITS = 24
 HOLDOUT_FLAG = 16
@@ -271,11 +272,12 @@ def pack_spheres(scene: Scene, spec: Specialisation, order: np.ndarray) -> tuple
 
 def pack_large_spheres(scene: Scene, spec: Specialisation, split: SphereSplit) -> np.ndarray:
     """LARGE_TEXELS per large sphere: (anchor, radius), (outward normal there, material index) and
-    (flags, 0, 0, 0)."""
+    (flags, object index, 0, 0)."""
     radii = scene.spheres.radii[split.large, None]
     materials = scene.spheres.materials[split.large, None]
     flags = np.zeros((len(split.large), 4))
     flags[:, 0] = sphere_flags(scene, spec)[split.large]
+    flags[:, 1] = scene.spheres.object_indices()[split.large]
     texels = np.concatenate([np.concatenate([split.anchors, radii], axis=1),
                              np.concatenate([split.normals, materials], axis=1), flags], axis=1)
     return texels.reshape(-1, 4).astype(np.float32)

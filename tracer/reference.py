@@ -348,9 +348,10 @@ class ReferenceRenderer:
             values["albedo"][hit] = np.clip(albedo, 0.0, 1.0)
             if sample == 0:
                 values["material_index"][hit, 0] = m.pass_index[mat]
-                sums["material_index"] = values["material_index"]
+                values["object_index"][hit, 0] = self.scene.spheres.object_indices()[sphere[hit]]
+                sums["material_index"], sums["object_index"] = values["material_index"], values["object_index"]
             for name in PASSES:
-                if name != "material_index":
+                if name not in ("material_index", "object_index"):
                     sums[name] += values[name] / self.settings.spp
         return {name: sums[name] for name in self.settings.passes}
 

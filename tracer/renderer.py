@@ -152,9 +152,10 @@ class Renderer:
         self._bvh_cache = _CachedBVH(digest, bvh, built_cost)
         return bvh, bvh.build_ms
 
-    def scene_textures(self, scene: Scene, spec: program.Specialisation,
-                       split: program.SphereSplit) -> tuple[list[SceneTexture], dict]:
-        """What the program reads, and the stats of the acceleration structure."""
+    def scene_textures(self, scene: Scene, spec: program.Specialisation, split: program.SphereSplit,
+                       object_indices: bool = False) -> tuple[list[SceneTexture], dict]:
+        """What the program reads (``object_indices``: the object_index pass's too), and the stats of the
+        acceleration structure."""
         table = split.table
         bvh, bvh_build_ms = (self._bvh(scene.spheres.centers[table], scene.spheres.radii[table])
                              if spec.accel == "bvh" else (None, 0.0))
@@ -166,6 +167,10 @@ class Renderer:
                          "u_materials", None),
             SceneTexture(program.pack_lights(scene), spec.light_texture_width, "lights", "f4", "u_lights", None),
             SceneTexture(geometry, spec.sphere_texture_width, "spheres", "f4", "u_spheres", "SPHERE_IMAGE_UNIT")]
+        if object_indices:
+            order = table if bvh is None else table[bvh.order]
+            textures.append(SceneTexture(scene.spheres.object_indices()[order].astype(np.int32)[:, None],
+                                         spec.sphere_texture_width, "object indices", "i4", "u_object_index", None))
         if spec.large:
             textures.append(SceneTexture(program.pack_large_spheres(scene, spec, split),
                                          program.LARGE_TEXELS * spec.large,

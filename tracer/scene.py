@@ -31,11 +31,12 @@ MAX_INT = 2 ** 31 - 1   # the GPU's int uniforms (samples per pixel, sizes)
 VISIBILITY_BITS = {"camera": 1, "shadow": 2, "reflection": 4, "transmission": 8}
 VISIBLE_TO_ALL = sum(VISIBILITY_BITS.values())
 # Render passes besides the image (RenderSettings.passes), as Cycles names them, and their channels: the
-# mean over a pixel's camera samples of what its camera ray meets first (material_index: its first
+# mean over a pixel's camera samples of what its camera ray meets first (the index passes: its first
 # sample's). Depth is along the view axis (1e10 where the ray leaves the scene), normal and position are
 # in world space, mist goes from 0 at World.mist_start to 1 past mist_start + mist_depth, albedo is the
 # surface's colour for the compositor's Denoise node.
-PASSES = {"depth": 1, "normal": 3, "position": 3, "mist": 1, "albedo": 3, "material_index": 1}
+PASSES = {"depth": 1, "normal": 3, "position": 3, "mist": 1, "albedo": 3, "object_index": 1, "material_index": 1}
+MAX_PASS_INDEX = 2 ** 24 - 1   # object and material pass indices: exact in float32
 FresnelKind = Literal["dielectric", "conductor", "none"]
 FRESNEL_KINDS: tuple[str, ...] = FresnelKind.__args__
 
@@ -196,8 +197,8 @@ class Material:
         if self.fresnel not in FRESNEL_KINDS:
             raise SceneError(f"{w}.fresnel: unknown {self.fresnel!r}")
         if not isinstance(self.pass_index, (int, np.integer)) or isinstance(self.pass_index, bool) \
-                or not 0 <= self.pass_index < 2 ** 24:
-            raise SceneError(f"{w}.pass_index: an integer from 0 to {2 ** 24 - 1}, got {self.pass_index!r}")
+                or not 0 <= self.pass_index <= MAX_PASS_INDEX:
+            raise SceneError(f"{w}.pass_index: an integer from 0 to {MAX_PASS_INDEX}, got {self.pass_index!r}")
 
 
 @dataclass
@@ -211,6 +212,7 @@ class Spheres:
     materials: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     visibility: np.ndarray | None = None
     holdout: np.ndarray | None = None
+    object_index: np.ndarray | None = None   # (N,) pass indices for the object_index pass (None: all 0)
 
     def __len__(self) -> int:
         return len(self.radii)
@@ -220,6 +222,9 @@ class Spheres:
 
     def holdouts(self) -> np.ndarray:
         return np.zeros(len(self), dtype=bool) if self.holdout is None else self.holdout
+
+    def object_indices(self) -> np.ndarray:
+        return np.zeros(len(self), dtype=np.int64) if self.object_index is None else self.object_index
 
     def validate(self, material_count: int) -> None:
         self.centers = np.asarray(self.centers, dtype=np.float64).reshape(-1, 3)
@@ -243,6 +248,12 @@ class Spheres:
             if self.holdout.shape != (n,):
                 raise SceneError(f"spheres: {n} spheres need {n} holdout flags (or none)")
             self.holdout = self.holdout.astype(bool)
+        if self.object_index is not None:
+            self.object_index = np.asarray(self.object_index)
+            if self.object_index.shape != (n,) or self.object_index.dtype.kind not in "iu" \
+                    or ((self.object_index < 0) | (self.object_index > MAX_PASS_INDEX)).any():
+                raise SceneError(f"spheres: {n} spheres need {n} object indices from 0 to {MAX_PASS_INDEX} (or none)")
+            self.object_index = self.object_index.astype(np.int64)
 
         def first(mask: np.ndarray) -> int:
             return int(np.flatnonzero(mask)[0])
@@ -518,12 +529,28 @@ def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
     for i, material in enumerate(materials):
         if not isinstance(material.name, str):
             raise SceneError(f"materials[{i}].name: expected a string, got {material.name!r}")
-    names = {m.name: i for i, m in enumerate(materials)}
-    centers, radii, indices, visibility, holdout = [], [], [], [], []
-    for i, sphere in enumerate(_list(data, "spheres")):
-        if not isinstance(sphere, dict) or set(sphere) - {"center", "radius", "material", "hidden_from", "holdout"}:
-            raise SceneError(f"spheres[{i}]: expected {{center, radius, material[, hidden_from, holdout]}}, "
-                             f"got {sphere!r}")
+    spheres = _spheres_from(_list(data, "spheres"), {m.name: i for i, m in enumerate(materials)})
+    lights = []
+    for i, light in enumerate(_list(data, "lights")):
+        kind = light.get("type") if isinstance(light, dict) else None
+        if not isinstance(kind, str) or kind not in LIGHT_TYPES:
+            raise SceneError(f"lights[{i}]: unknown type {kind!r} (one of {sorted(LIGHT_TYPES)})")
+        lights.append(_build(LIGHT_TYPES[kind], light, f"lights[{i}] ({kind})"))
+    world = _build(World, data.get("world", {}), "world")
+    settings = _build(RenderSettings, data.get("render", {}), "render")
+    scene = Scene(camera, spheres, materials, lights, world).validate()
+    settings.validate()
+    return scene, settings
+
+
+def _spheres_from(records: list, names: dict[str, int]) -> Spheres:
+    """The JSON's sphere records (materials by index or by name in ``names``) as Spheres."""
+    centers, radii, indices, visibility, holdout, object_index = [], [], [], [], [], []
+    for i, sphere in enumerate(records):
+        if not isinstance(sphere, dict) or set(sphere) - {"center", "radius", "material", "hidden_from", "holdout",
+                                                          "object_index"}:
+            raise SceneError(f"spheres[{i}]: expected {{center, radius, material[, hidden_from, holdout, "
+                             f"object_index]}}, got {sphere!r}")
         material = sphere.get("material", 0)
         if isinstance(material, str):
             if material not in names:
@@ -538,25 +565,22 @@ def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
         holdout.append(sphere.get("holdout", False))
         if not isinstance(holdout[-1], bool):
             raise SceneError(f"spheres[{i}].holdout: expected true or false, got {holdout[-1]!r}")
-    spheres = Spheres(np.array(centers).reshape(-1, 3), np.array(radii, dtype=np.float64),
-                      np.array(indices, dtype=np.int64), *sphere_flags_or_none(visibility, holdout))
-    lights = []
-    for i, light in enumerate(_list(data, "lights")):
-        kind = light.get("type") if isinstance(light, dict) else None
-        if not isinstance(kind, str) or kind not in LIGHT_TYPES:
-            raise SceneError(f"lights[{i}]: unknown type {kind!r} (one of {sorted(LIGHT_TYPES)})")
-        lights.append(_build(LIGHT_TYPES[kind], light, f"lights[{i}] ({kind})"))
-    world = _build(World, data.get("world", {}), "world")
-    settings = _build(RenderSettings, data.get("render", {}), "render")
-    scene = Scene(camera, spheres, materials, lights, world).validate()
-    settings.validate()
-    return scene, settings
+        object_index.append(sphere.get("object_index", 0))
+        if not isinstance(object_index[-1], int) or isinstance(object_index[-1], bool) \
+                or not 0 <= object_index[-1] <= MAX_PASS_INDEX:
+            raise SceneError(f"spheres[{i}].object_index: an integer from 0 to {MAX_PASS_INDEX}, "
+                             f"got {object_index[-1]!r}")
+    return Spheres(np.array(centers).reshape(-1, 3), np.array(radii, dtype=np.float64),
+                   np.array(indices, dtype=np.int64), *sphere_flags_or_none(visibility, holdout, object_index))
 
 
-def sphere_flags_or_none(visibility, holdout) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """Spheres.visibility and .holdout from per-sphere values: None where every sphere has the default."""
+def sphere_flags_or_none(visibility, holdout, object_index) -> tuple:
+    """Spheres.visibility, .holdout and .object_index from per-sphere values: None where every sphere has
+    the default."""
     visibility, holdout = np.asarray(visibility, dtype=np.int64), np.asarray(holdout, dtype=bool)
-    return (None if np.all(visibility == VISIBLE_TO_ALL) else visibility), (holdout if holdout.any() else None)
+    object_index = np.asarray(object_index, dtype=np.int64)
+    return ((None if np.all(visibility == VISIBLE_TO_ALL) else visibility), (holdout if holdout.any() else None),
+            (object_index if object_index.any() else None))
 
 
 def _visibility(hidden_from, where: str) -> int:
@@ -573,6 +597,8 @@ def _sphere_record(spheres: Spheres, i: int) -> dict:
         record["hidden_from"] = hidden
     if spheres.holdouts()[i]:
         record["holdout"] = True
+    if spheres.object_indices()[i]:
+        record["object_index"] = int(spheres.object_indices()[i])
     return record
 
 

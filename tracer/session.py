@@ -97,7 +97,7 @@ class RenderSession:
             raise RenderError("nothing to render: the scene has no spheres")
         split = program.split_spheres(scene)
         spec = program.specialise(scene, settings, renderer.path, split)
-        textures, self.scene_stats = renderer.scene_textures(scene, spec, split)
+        textures, self.scene_stats = renderer.scene_textures(scene, spec, split, "object_index" in settings.passes)
         sent = set()
         with renderer.current():
             if spec != self._spec:

@@ -85,7 +85,7 @@ def check_passes():
     scene.whitted_gl.samples = 1
     layer = scene.view_layers[0]
     layer.use_pass_z = layer.use_pass_mist = layer.use_pass_normal = layer.use_pass_position = True
-    layer.use_pass_material_index = True
+    layer.use_pass_material_index = layer.use_pass_object_index = True
     scene.whitted_gl.denoising_data = True
     bpy.ops.render.render()
     settings = scene.render.image_settings
@@ -99,8 +99,9 @@ def check_passes():
     with open(path, "rb") as exr:
         header = exr.read(65536)
     os.unlink(path)
-    missing = [name for name in ("Depth.Z", "Mist.Z", "Normal.X", "Position.X", "IndexMA.X", "Denoising Albedo.R",
-                                 "Denoising Normal.X") if f"{layer.name}.{name}".encode() not in header]
+    missing = [name for name in ("Depth.Z", "Mist.Z", "Normal.X", "Position.X", "IndexOB.X", "IndexMA.X",
+                                 "Denoising Albedo.R", "Denoising Normal.X")
+               if f"{layer.name}.{name}".encode() not in header]
     print(f"PASSES: missing {missing}")
     return f"passes missing from the multilayer EXR: {missing}" if missing else None
 

@@ -27,8 +27,8 @@ def test_light_linking_is_named():
 def test_motion_blur_and_passes_are_named():
     scene = bu.open_blend("whitted")
     scene.render.use_motion_blur = True
-    scene.view_layers[0].use_pass_vector = scene.view_layers[0].use_pass_object_index = True
+    scene.view_layers[0].use_pass_vector = scene.view_layers[0].use_pass_uv = True
     scene.view_layers[0].use_pass_z = True   # rendered: not named
     text = "\n".join(warnings_of(scene))
     assert "motion blur is not modelled" in text
-    assert "these passes are not rendered and stay empty: Vector, Object Index" in text
+    assert "these passes are not rendered and stay empty: Vector, UV" in text

@@ -177,7 +177,7 @@ def test_a_negative_light_subtracts_its_light_as_the_reference_does(renderer, wh
 
 # ---- render passes ----------------------------------------------------------------------------------------
 
-ALL_PASSES = ["depth", "normal", "position", "mist", "albedo", "material_index"]
+ALL_PASSES = ["depth", "normal", "position", "mist", "albedo", "object_index", "material_index"]
 
 
 @pytest.mark.parametrize("scene_name", ["whitted", "orthographic", "ground_contact"])
@@ -188,6 +188,8 @@ def test_render_passes_match_the_reference(renderer, scenes_dir, scene_name):
     data = json.loads((scenes_dir / f"{scene_name}.json").read_text())
     for i, material in enumerate(data["materials"]):
         material["pass_index"] = i + 1
+    for i, sphere in enumerate(data["spheres"]):
+        sphere["object_index"] = 10 * (i + 1)   # a large ground's too (ground_contact)
     scene, settings = variant(data)
     settings = with_settings(settings, passes=ALL_PASSES)
     gpu = renderer.render(scene, settings)
@@ -199,6 +201,7 @@ def test_render_passes_match_the_reference(renderer, scenes_dir, scene_name):
         error = np.abs(gpu.passes[name] - reference.passes[name]) / (np.abs(reference.passes[name]) + floor)
         assert (error.max(axis=2) > 1e-3).mean() <= 0.01, name
     assert len(np.unique(gpu.passes["material_index"])) >= 2   # two materials, or one and the sky (0)
+    assert {10.0, 20.0} <= set(np.unique(gpu.passes["object_index"]))
 
 
 def test_passes_change_nothing_in_the_image(compute_renderer, whitted):
