@@ -32,6 +32,9 @@ FRAME_TARGET_BYTES = 1 << 30   # the two region-sized sum targets at most; large
 CALL_BUDGET_MS = 100.0
 FIRST_PIECE = 128   # pixels a side the first call of a render takes at most, to learn the cost
 MIN_PIECE = 8       # pieces no narrower than this
+# A piece's first call plans for pixels this many times dearer than the dearest measured so far: a new
+# region of the frame (glass after sky) may cost several times what the calls before it saw.
+UNSEEN_COST_FACTOR = 4.0
 LOOP_LIMIT_FLAG = np.uint32(program.LOOP_LIMIT_FLAG)
 
 
@@ -333,8 +336,9 @@ class RenderSession:
         while done < count:
             if should_cancel is not None and should_cancel():
                 return None
+            unseen = UNSEEN_COST_FACTOR if done == 0 else 1.0
             batch = 1 if self._pixel_sample_ms is None else \
-                batch_within(CALL_BUDGET_MS, self._pixel_sample_ms * pixels, self._last_call_batch)
+                batch_within(CALL_BUDGET_MS, unseen * self._pixel_sample_ms * pixels, self._last_call_batch)
             batch = min(batch, count - done)
             frame.begin_pass(base + done, batch, done + batch, continue_sums=done > 0, base=base)
             start = time.perf_counter()
