@@ -445,6 +445,12 @@ def equal_quality() -> str:
                  table(["renderer", "setting", "sRGB RMSE", "CPU s", "wall s"], rows))
 
 
+def _samples(settings: dict) -> str:
+    """'2 + 8 adaptive samples', or '8 samples'."""
+    extra = settings.get("adaptive_spp", 0)
+    return f"{settings['spp']} + {extra} adaptive samples" if extra else f"{settings['spp']} samples"
+
+
 def readme_speed() -> str:
     paths_summary = load("paths")["summary"]
     scenes = _scenes()
@@ -459,7 +465,7 @@ def readme_speed() -> str:
         [f"Whitted scene, {quality['width']}×{quality['height']}, 2 + 8 adaptive samples (the engine's defaults): "
          f"against Mitsuba 3 / Cycles", f"{engine['cpu_s']:.2f} CPU s",
          f"{_ratio(engine['mitsuba'])} / {_ratio(engine['cycles'])} CPU"],
-        [f"three .blend scenes, 160 px wide, {scenes[0]['engine_defaults']['spp']} spp: Whitted / lights / instances",
+        [f"three .blend scenes, 160 px wide, {_samples(scenes[0]['engine_defaults'])}: Whitted / lights / instances",
          " / ".join(f"{1000 * s['defaults_vs_cycles']['wall_s']:.0f}" for s in scenes) + " ms",
          " / ".join(times(s["defaults_vs_cycles"]["equal_quality_speedup"]["relative_mse"]["wall_s"])
                     for s in scenes) + " (wall)"],

@@ -66,7 +66,8 @@ COMBOS = [dict(spp=s, shadow_samples=k) for s in (1, 2, 4, 8, 16) for k in (1, 2
 TRACER_REPEATS = 3
 TRUTH_VARIANT = "fine meshes, Whitted world"
 PANEL = {"max_depth": "max_depth", "min_contribution": "min_contribution", "samples": "spp",
-         "shadow_samples": "shadow_samples", "specular_model": "specular", "pixel_filter": "pixel_filter"}
+         "shadow_samples": "shadow_samples", "specular_model": "specular", "pixel_filter": "pixel_filter",
+         "adaptive_samples": "adaptive_spp", "adaptive_threshold": "adaptive_threshold"}
 
 
 # ---- errors ---------------------------------------------------------------------------------------
@@ -383,7 +384,8 @@ def measure_scene(name: str, bpy, bu, log) -> dict:
         return {
             "scene": name, "resolution": list(physical.shape[1::-1]), "model_resolution": [model_settings.width, model_settings.height],
             "spheres": len(tracer_scene.spheres),
-            "engine_defaults": {k: getattr(defaults, k) for k in ("spp", "max_depth", "min_contribution", "shadow_samples",
+            "engine_defaults": {k: getattr(defaults, k) for k in ("spp", "adaptive_spp", "adaptive_threshold",
+                                                                  "max_depth", "min_contribution", "shadow_samples",
                                                                   "specular", "pixel_filter", "filter_width")},
             "physical_truth": {"samples": CONVERGED_SAMPLES, "variant": TRUTH_VARIANT, "wall_s": physical_wall, "cache": cache.name},
             "model_truth": {**MODEL_TRUTH, "wall_s": model_truth_s},
