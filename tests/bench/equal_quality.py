@@ -69,7 +69,8 @@ TRACER_SPP = [1, 2, 4, 8, 16]
 TRACER_ADAPTIVE = {"1 + 4 adaptive": dict(spp=1, adaptive_spp=4, adaptive_threshold=0.1),
                    "1 + 8 adaptive": dict(spp=1, adaptive_spp=8, adaptive_threshold=0.2),
                    "2 + 8 adaptive": dict(spp=2, adaptive_spp=8, adaptive_threshold=0.1),
-                   "2 + 16 adaptive": dict(spp=2, adaptive_spp=16, adaptive_threshold=0.1)}
+                   "2 + 16 adaptive": dict(spp=2, adaptive_spp=16, adaptive_threshold=0.1),
+                   "4 + 8 adaptive": dict(spp=4, adaptive_spp=8, adaptive_threshold=0.05)}   # the engine's defaults
 MITSUBA_SPP = [1, 2, 4, 8, 16, 32, 64, 128]
 CYCLES_SAMPLES = [1, 2, 4, 8, 16, 32, 64]
 REPEATS = 3

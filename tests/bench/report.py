@@ -457,12 +457,12 @@ def readme_speed() -> str:
     flake_data = load("cycles_sphereflake")
     q = flake_data["equal_quality"]
     quality = load("equal_quality")
-    engine = quality["equal_quality"]["tracer 2 + 8 adaptive"]
+    engine = quality["equal_quality"]["tracer 4 + 8 adaptive"]
     rows = [
         ["Whitted scene, 640×480, 1 spp, depth 5: compute / fragment path",
          " / ".join(f"{mega(paths_summary[path]['rays'] / (paths_summary[path]['cpu_ms_median'] / 1000))}"
                     for path in ("compute", "fragment")) + " rays per CPU second", ""],
-        [f"Whitted scene, {quality['width']}×{quality['height']}, 2 + 8 adaptive samples (the engine's defaults): "
+        [f"Whitted scene, {quality['width']}×{quality['height']}, 4 + 8 adaptive samples (the engine's defaults): "
          f"against Mitsuba 3 / Cycles", f"{engine['cpu_s']:.2f} CPU s",
          f"{_ratio(engine['mitsuba'])} / {_ratio(engine['cycles'])} CPU"],
         [f"three .blend scenes, 160 px wide, {_samples(scenes[0]['engine_defaults'])}: Whitted / lights / instances",
