@@ -443,9 +443,17 @@ def convert_camera(camera_object, render, width: int, height: int, warnings: lis
     return camera
 
 
+def clip_where_it_cuts(camera_data, camera, width: int, height: int, spheres) -> None:
+    """Give the tracer's ``camera`` the clip range of Blender's ``camera_data`` where that range cuts a
+    sphere the camera sees (F12 and the viewport's camera view alike): a clipping camera costs every camera
+    ray a little, so one that cuts nothing does not clip."""
+    if clip_cuts(camera_data, camera, width, height, spheres):
+        camera.clip_start, camera.clip_end = float(camera_data.clip_start), float(camera_data.clip_end)
+
+
 def clip_cuts(camera_data, camera, width: int, height: int, spheres) -> bool:
     """Whether the camera's clip range (``camera_data``, Blender's) cuts a sphere that the tracer's
-    ``camera`` sees: only then does the export clip (a clipping camera costs every camera ray a little).
+    ``camera`` sees.
     A perspective camera sees no point of a sphere farther than its tangent length sqrt(d² - r²), and its
     near clip rectangle lies within clip start × sqrt(1 + hx² + hy²) of the eye."""
     if len(spheres) == 0:
@@ -720,8 +728,7 @@ def export_scene(depsgraph, camera_object=None, eye: StereoEye | None = None) ->
     if camera_object is None:
         raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
     camera = convert_camera(camera_object, scene.render, width, height, content.warnings, eye)
-    if clip_cuts(camera_object.data, camera, width, height, content.spheres):
-        camera.clip_start, camera.clip_end = float(camera_object.data.clip_start), float(camera_object.data.clip_end)
+    clip_where_it_cuts(camera_object.data, camera, width, height, content.spheres)
     tracer_scene = tracer.Scene(camera=camera, spheres=content.spheres, materials=content.materials,
                                 lights=content.lights, world=content.world).validate()
     unmodelled_warnings = (unmodelled.light_linking(depsgraph.objects)

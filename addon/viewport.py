@@ -154,14 +154,16 @@ class ViewportRender:
 
     def update(self, scene, view: view_math.ViewParameters, camera_object=None) -> None:
         """Hand the session the scene seen from ``view`` (``camera_object``: the scene camera, evaluated,
-        in camera view: its depth of field applies) with the scene's viewport settings."""
+        in camera view: its depth of field and clip range apply) with the scene's viewport settings."""
         camera = view_math.view_camera(view)
-        if view.in_camera and camera_object is not None and camera_object.data.dof.use_dof \
-                and camera.projection == "perspective":
-            forward = camera.basis()[2]
-            camera.aperture_radius, camera.focus_distance = export.depth_of_field(
-                camera_object, camera.position, forward, [])
         settings = viewport_settings(scene, view)
+        if view.in_camera and camera_object is not None:   # as F12 sees it: depth of field, the clip range
+            if camera_object.data.dof.use_dof and camera.projection == "perspective":
+                forward = camera.basis()[2]
+                camera.aperture_radius, camera.focus_distance = export.depth_of_field(
+                    camera_object, camera.position, forward, [])
+            export.clip_where_it_cuts(camera_object.data, camera, settings.width, settings.height,
+                                      self.content.spheres)
         self._transparent = bool(scene.render.film_transparent)
         inputs = (self.content_version, self._transparent, pickle.dumps((vars(camera), vars(settings))))
         if inputs == self._inputs:

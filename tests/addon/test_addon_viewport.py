@@ -119,10 +119,14 @@ def converged(render: viewport.ViewportRender, view: ViewParameters) -> viewport
     return shown[-1]
 
 
-def test_the_converged_camera_view_equals_the_f12_render():
+@pytest.mark.parametrize("clip_end", [None, 9.0])
+def test_the_converged_camera_view_equals_the_f12_render(clip_end):
+    """Also where the camera's clip range cuts spheres (clip end 9 m: the far ones), which both clip."""
     scene = bu.open_blend("whitted")
     bu.set_resolution(scene, 160, 120)
     scene.whitted_gl.viewport_samples = 4
+    if clip_end is not None:
+        scene.camera.data.clip_end = clip_end
     f12 = bu.render(scene_with_samples(scene, 4))
     render = viewport.ViewportRender()
     try:
