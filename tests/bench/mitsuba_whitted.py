@@ -8,10 +8,21 @@ install.
 
 The integrator (WhittedIntegrator, plugin name "whitted_bench") is the tracer's model, as
 tracer/reference.py evaluates it (_trace, _response, _reflectance, _transmission_split), on Mitsuba's
-analytic spheres and point lights (intensity = the tracer's strength x colour, W/sr):
-* at every hit, emission + ambient x ka x C + direct light from every point light: a shadow ray (every
-  sphere blocks, glass too), the diffuse term kd C I cos / (pi d^2) times the dielectric layering
-  1 - ks albedo, and the GGX highlight ks F D G / (4 cos_v) (no highlight on a singular lobe);
+analytic spheres, with the tracer's lights evaluated in the integrator (light_sample, as _light_sampler;
+the Mitsuba scene has no emitters, and no light is visible); power = the tracer's strength x colour:
+* point lights, intensity W/sr, irradiance power / d^2; with a radius, a point drawn uniformly on a disk
+  of that radius facing the shaded point; spot lights the same, times the cone's mask (full angle
+  spot_angle_deg, smoothstep over blend x (1 - cos half angle) in cosine, from the light's centre);
+* sun lights, irradiance power with no falloff, along -direction, or for angle_deg > 0 a direction drawn
+  over a disk of tan(angle / 2) around it; the shadow ray goes to infinity;
+* area lights (one-sided rectangle or disk/ellipse, radiance power, emitting along direction): a point
+  drawn uniformly on it, irradiance power x area x cos_light / d^2 where cos_light = -direction . l > 0;
+* a sized light takes ONE independent sample per light per path from the path's sampler (the tracer
+  takes shadow_samples stratified ones: the same expectation); a light without a size draws nothing;
+* at every hit, emission + ambient x ka x C + direct light from every light: a shadow ray (every sphere
+  blocks, glass too, up to the light sample; none for a light with cast_shadow False), the diffuse term
+  kd C E cos / pi times the dielectric layering 1 - ks albedo, and the GGX highlight E ks F D G / (4 cos_v)
+  (no highlight on a singular lobe);
 * rays that leave the scene see the world background (camera and specular rays alike);
 * the delta lobes, mirror reflection kr F and refraction kt (1 - F) C (total internal reflection: none),
   are followed by sampling ONE of them with probability proportional to its weight (mean over RGB) and
@@ -88,7 +99,7 @@ def import_mitsuba():
 # ---- the scene --------------------------------------------------------------------------------------
 
 def scene_dict(mi, scene, width: int, height: int) -> dict:
-    """The tracer's scene (tracer.Scene: point lights, a pinhole camera) as a Mitsuba scene dictionary."""
+    """The tracer's scene (tracer.Scene: its spheres, a pinhole camera) as a Mitsuba scene dictionary."""
     camera = scene.camera
     if camera.projection != "perspective" or camera.aperture_radius > 0 or camera.shift.any():
         raise ValueError("equal_quality: only a pinhole perspective camera without shift is mapped")
@@ -108,11 +119,8 @@ def scene_dict(mi, scene, width: int, height: int) -> dict:
     }
     for i, (centre, radius) in enumerate(zip(scene.spheres.centers, scene.spheres.radii)):
         data[f"sphere_{i:03d}"] = {"type": "sphere", "center": centre.tolist(), "radius": float(radius)}
-    for i, light in enumerate(scene.lights):
-        if light.type != "point" or light.radius > 0 or not light.cast_shadow:
-            raise ValueError("equal_quality: only shadow-casting point lights without a radius are mapped")
-        data[f"light_{i:02d}"] = {"type": "point", "position": light.position.tolist(),
-                                  "intensity": {"type": "rgb", "value": (light.color * light.strength).tolist()}}
+    # No emitters: the lights (every kind the tracer has) are evaluated by the integrator itself
+    # (WhittedIntegrator.configure, light_sample), as tracer/reference.py samples them; none is visible.
     return data
 
 
@@ -128,7 +136,7 @@ def load(mi, scene, settings):
     table = []
     for i, material_index in enumerate(scene.spheres.materials):
         table.append((mi.ShapePtr(by_id[f"sphere_{i:03d}"]), scene.materials[int(material_index)]))
-    integrator.configure(table, list(mitsuba_scene.emitters()), scene.world.background, scene.world.ambient)
+    integrator.configure(table, list(scene.lights), scene.world.background, scene.world.ambient)
     return mitsuba_scene, integrator
 
 
@@ -144,6 +152,7 @@ def render(mi, mitsuba_scene, integrator, spp: int, seed: int):
 def _register(mi, dr) -> None:
     if getattr(_register, "done", False):
         return
+    import numpy as np
 
     def fresnel_dielectric(cos_i, eta):
         c = dr.abs(cos_i)
@@ -220,6 +229,64 @@ def _register(mi, dr) -> None:
             f = self.reflectance(dr.dot(h, v), self.ior)
             return diffuse * layer + irradiance * f * lobe
 
+    def vec3(v):
+        return mi.Vector3f(*map(float, v))
+
+    def light_sample(light, sampler, si, active):
+        """tracer/reference.py _light_sampler, one sample of one light at the hit points si.p: the unit
+        direction to the sample, the point to send the shadow ray to (None: to infinity), the irradiance on
+        a surface facing it, and where it counts. A sized light draws its sample point from the path's
+        sampler (one independent point per light per path, where the tracer takes shadow_samples stratified
+        ones: the same expectation); a light without a size draws nothing."""
+        power = mi.Color3f(*map(float, light.color * light.strength))
+        if light.type == "sun":
+            to_sun = -np.asarray(light.direction, dtype=np.float64)
+            l = vec3(to_sun)
+            if light.angle_deg > 0:   # directions over a disk of tan(half angle) around the sun's
+                spread = math.tan(math.radians(light.angle_deg) / 2)
+                t = np.cross(to_sun, [1.0, 0.0, 0.0] if abs(to_sun[0]) < 0.9 else [0.0, 1.0, 0.0])
+                t /= np.linalg.norm(t)
+                b = np.cross(to_sun, t)
+                disk = mi.warp.square_to_uniform_disk_concentric(sampler.next_2d(active))
+                l = dr.normalize(l + (spread * disk.x) * vec3(t) + (spread * disk.y) * vec3(b))
+            return l, None, power, mi.Bool(True)
+        position = vec3(light.position)
+        if light.type == "area":   # a one-sided rectangle or disk (ellipse) emitting along its direction
+            sx, sy = map(float, light.size)
+            area = sx * sy * (math.pi / 4 if light.shape == "disk" else 1.0)
+            u = sampler.next_2d(active)
+            if light.shape == "disk":
+                disk = mi.warp.square_to_uniform_disk_concentric(u)
+                lx, ly = 0.5 * disk.x, 0.5 * disk.y
+            else:
+                lx, ly = u.x - 0.5, u.y - 0.5
+            q = mi.Point3f(position + (lx * sx) * vec3(light.axis_u) + (ly * sy) * vec3(light.axis_v()))
+            to_light = q - si.p
+            dist2 = dr.squared_norm(to_light)
+            l = to_light * dr.rsqrt(dist2)
+            cos_light = -dr.dot(l, vec3(light.direction))
+            return l, q, power * (area * cos_light / dist2), cos_light > 0.0
+        # Point and spot lights: a disk of the light's radius facing the shaded point; a spot's cone as a mask.
+        mask, valid = mi.Float(1.0), mi.Bool(True)
+        if light.type == "spot":
+            cos_half = math.cos(math.radians(light.spot_angle_deg) / 2)
+            smooth = light.blend * (1.0 - cos_half)
+            cos_axis = dr.dot(dr.normalize(si.p - position), vec3(light.direction))
+            if smooth > 0:
+                x = dr.clip((cos_axis - cos_half) / smooth, 0.0, 1.0)
+                mask = x * x * (3.0 - 2.0 * x)
+            else:
+                mask = dr.select(cos_axis > cos_half, 1.0, 0.0)
+            valid = mask > 0.0
+        q = mi.Point3f(position)
+        if light.radius > 0:
+            frame = mi.Frame3f(dr.normalize(si.p - position))
+            disk = mi.warp.square_to_uniform_disk_concentric(sampler.next_2d(active))
+            q = mi.Point3f(position + (light.radius * disk.x) * frame.s + (light.radius * disk.y) * frame.t)
+        to_light = q - si.p
+        dist2 = dr.squared_norm(to_light)
+        return to_light * dr.rsqrt(dist2), q, power * (mask / dist2), valid
+
     class WhittedIntegrator(mi.SamplingIntegrator):
         def __init__(self, props):
             super().__init__(props)
@@ -229,7 +296,8 @@ def _register(mi, dr) -> None:
             self.ambient = mi.Color3f(0.0)
 
         def configure(self, table, lights, background, ambient):
-            """table: (ShapePtr, tracer Material) per sphere; lights: the scene's point emitters."""
+            """table: (ShapePtr, tracer Material) per sphere; lights: the tracer's lights (tracer.scene
+            PointLight, SpotLight, SunLight, AreaLight), evaluated by light_sample."""
             self.table, self.lights = table, lights
             self.background = mi.Color3f(*map(float, background))
             self.ambient = mi.Color3f(*map(float, ambient))
@@ -251,12 +319,13 @@ def _register(mi, dr) -> None:
                 v = -d
                 local = m.emission + self.ambient * (m.ka * m.color)
                 for light in self.lights:
-                    ds, irradiance = light.sample_direction(si, mi.Point2f(0.5), hit)   # I / d^2, exact
-                    cos_l = dr.dot(n, ds.d)
-                    facing = hit & (cos_l > 0.0)
-                    blocked = scene.ray_test(si.spawn_ray_to(ds.p), facing)
-                    lit = facing & ~blocked
-                    local += dr.select(lit, m.response(n, v, ds.d, cos_l, irradiance), 0.0)
+                    l, target, irradiance, valid = light_sample(light, sampler, si, hit)
+                    cos_l = dr.dot(n, l)
+                    lit = hit & valid & (cos_l > 0.0)
+                    if light.cast_shadow:   # every sphere blocks, up to the sample point (a sun's: infinity)
+                        shadow = si.spawn_ray(l) if target is None else si.spawn_ray_to(target)
+                        lit &= ~scene.ray_test(shadow, lit)
+                    local += dr.select(lit, m.response(n, v, l, cos_l, irradiance), 0.0)
                 radiance += dr.select(hit, throughput * local, 0.0)
                 if depth == self.max_depth:
                     break
