@@ -70,7 +70,8 @@ TRACER_ADAPTIVE = {"1 + 4 adaptive": dict(spp=1, adaptive_spp=4, adaptive_thresh
                    "1 + 8 adaptive": dict(spp=1, adaptive_spp=8, adaptive_threshold=0.2),
                    "2 + 8 adaptive": dict(spp=2, adaptive_spp=8, adaptive_threshold=0.1),
                    "2 + 16 adaptive": dict(spp=2, adaptive_spp=16, adaptive_threshold=0.1),
-                   "4 + 8 adaptive": dict(spp=4, adaptive_spp=8, adaptive_threshold=0.05)}   # the engine's defaults
+                   "4 + 8 adaptive": dict(spp=4, adaptive_spp=8, adaptive_threshold=0.05)}
+ENGINE_DEFAULTS = "4 + 8 adaptive"   # addon/properties.py's samples, adaptive samples and threshold
 MITSUBA_SPP = [1, 2, 4, 8, 16, 32, 64, 128]
 CYCLES_SAMPLES = [1, 2, 4, 8, 16, 32, 64]
 REPEATS = 3
@@ -251,10 +252,12 @@ def chart(points: list[dict], defaults: dict, targets: dict, path: Path) -> None
     ax.scatter([p["cpu_s"] for p in adaptive], [p["rmse"] for p in adaptive], marker="D", s=28, color="tab:purple",
                zorder=4, label="tracer, adaptive (spp + adaptive samples)")
     for p in adaptive:
-        ax.annotate(p["settings_name"].replace(" adaptive", ""), (p["cpu_s"], p["rmse"]), fontsize=7,
+        label = p["settings_name"].replace(" adaptive", "")
+        ax.annotate(label + (" (engine defaults)" if p["settings_name"] == ENGINE_DEFAULTS else ""),
+                    (p["cpu_s"], p["rmse"]), fontsize=7,
                     color="tab:purple", textcoords="offset points", xytext=(3, -9))
     ax.scatter([defaults["cpu_s"]], [defaults["rmse"]], marker="*", s=160, color="black", zorder=4,
-               label="tracer defaults")
+               label="tracer at the scene file's settings (1 spp)")
     ax.set_xscale("log")
     ax.set_yscale("log")
     for name, value in targets.items():
@@ -451,7 +454,7 @@ def main() -> None:
     result["total_s"] = time.perf_counter() - started
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "equal_quality.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
-    chart(points, default_point, {"tracer defaults": default_point["rmse"], "tracer 2 spp": two["rmse"]},
+    chart(points, default_point, {"tracer, scene file (1 spp)": default_point["rmse"], "tracer 2 spp": two["rmse"]},
           RESULTS / "equal_quality.png")
 
     print(f"truth: Mitsuba {TRUTH_SPP} spp; vs float64 reference at {cw}x{ch}: sRGB RMSE {check['rmse']:.4f}")
