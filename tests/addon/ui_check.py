@@ -419,6 +419,20 @@ class UICheck:
         self.check("toggle", passed, toggles=self.args.toggles, mean_level=level, vs_before_toggles=stats,
                    converged=final["converged"])
 
+    def when_blend_data_editable(self, tries=50):
+        """Wait until operators may edit blend data: once in six runs, after the F12 job had ended and the
+        view had converged, Blender refused them ("can't modify blend data in this state (drawing/rendering)")."""
+        for attempt in range(tries):
+            try:
+                with self.override(area=self.area, region=self.region):
+                    bpy.ops.ed.undo_push(message="probe")
+                return
+            except RuntimeError as error:
+                if "can't modify blend data" not in str(error) or attempt == tries - 1:
+                    raise
+                self.log(f"blend data not editable yet ({attempt + 1})")
+                yield 0.2
+
     def robustness_check(self, first):
         """While the view refines: F12 as a job (its own thread and GL context), undo, a change of engine
         and back, the view closed (its area made an Image Editor) and reopened. After each, the view
@@ -437,6 +451,7 @@ class UICheck:
         results["f12_job"] = yield from self.same_as(first, "after_f12_job")
         results["f12_job"].update(job_seen=job_seen, job_s=job_s)
         results["f12_job"]["passed"] &= job_seen
+        yield from self.when_blend_data_editable()
         with self.override(area=self.area, region=self.region):
             bpy.ops.ed.undo_push(message="before the move")
             obj.location.x += self.args.move_x
