@@ -15,7 +15,7 @@ CHECK_SPP box-filtered samples against the Mitsuba integrator at TRUTH_SPP.
 Measured, in one process, interleaved round by round (a warm-up round, then REPEATS timed rounds):
 * the tracer (tracer.Renderer(): llvmpipe on a machine without a GPU) at the scene's own settings
   ("defaults": the JSON's render section over RenderSettings' defaults, with the box filter and size) and
-  at TRACER_SPP samples per pixel;
+  at TRACER_SPP samples per pixel, and with adaptive samples (TRACER_ADAPTIVE);
 * Mitsuba with the Whitted integrator at MITSUBA_SPP samples (independent sampler; a new seed every run,
   the error is the mean of the timed runs'); its first call compiles the kernel (Dr.Jit caches kernels in
   memory and on disk, ~/.drjit), so the warm-up runs every sample count once;
@@ -31,6 +31,9 @@ Measured, in one process, interleaved round by round (a warm-up round, then REPE
   scatter GGX. The mirror and the glass stay at roughness 0 (delta lobes): at the JSON's 0.05 Cycles would
   trace them as rough lobes, which see no world; their point-light highlights are then missing in Cycles
   (the error budget measures that part). The .blend as it is, for the record, once at its top count.
+Then the tracer through the add-on (measure_addon): the .blend at the engine panel's defaults, F12's path
+(export and render) beside the direct render of the same export, its error against a Mitsuba truth of
+that export (the .blend's own scene).
 Times: CPU seconds of this process (time.process_time: llvmpipe's, Dr.Jit's and Cycles' threads included)
 and wall seconds around the render call (the tracer's Renderer.render, mi.render with the image read back,
 bpy.ops.render.render), the minimum over the timed rounds.
@@ -278,6 +281,53 @@ def chart(points: list[dict], defaults: dict, targets: dict, path: Path) -> None
     plt.close(fig)
 
 
+def measure_addon(bpy, bu, mi, mw, renderer) -> dict:
+    """The tracer through the add-on: blend_scenes/whitted.blend at WIDTH x HEIGHT with a box filter and
+    the engine panel's defaults, F12's path (addon.engine.render_scene: the export, then the render)
+    beside the tracer's direct render of the same export, each timed REPEATS times after a warm-up. The
+    .blend's materials are not whitted.json's, so its error is taken against a Mitsuba truth of the
+    .blend's own export (the same integrator and samples), not the JSON scene's truth."""
+    from addon import engine, export
+
+    bpy.ops.wm.open_mainfile(filepath=str(BLEND))
+    scene = bpy.context.scene
+    bu.set_resolution(scene, WIDTH, HEIGHT)
+    scene.render.engine = "WHITTED_GL"
+    props = scene.whitted_gl
+    for name in ("samples", "adaptive_samples", "adaptive_threshold", "max_depth", "min_contribution",
+                 "shadow_samples", "specular_model", "tile_size"):
+        setattr(props, name, props.bl_rna.properties[name].default)
+    props.pixel_filter = "BOX"
+    scene.render.filter_size = 1.0
+    exported = export.export_scene(bpy.context.evaluated_depsgraph_get())
+    from tracer import with_settings
+    msc, integrator = mw.load(mi, exported.scene, with_settings(exported.settings, min_contribution=0.0))
+    passes = TRUTH_SPP // TRUTH_PASS_SPP
+    truth = sum(mw.render(mi, msc, integrator, TRUTH_PASS_SPP, TRUTH_SEED + k).astype(np.float64)
+                for k in range(passes)) / passes
+    runs = {"addon": [], "direct": []}
+    image = None
+    for repeat in range(1 + REPEATS):
+        wall, cpu = time.perf_counter(), time.process_time()
+        engine.render_scene(bpy.context.evaluated_depsgraph_get())
+        addon_times = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
+        wall, cpu = time.perf_counter(), time.process_time()
+        image = renderer.render(exported.scene, exported.settings).image[..., :3]
+        direct_times = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
+        if repeat:
+            runs["addon"].append(addon_times)
+            runs["direct"].append(direct_times)
+    settings = exported.settings
+    return {"scene": "blend_scenes/whitted.blend (its own materials), box filter, the engine panel's defaults",
+            "settings": {"spp": settings.spp, "adaptive_spp": settings.adaptive_spp,
+                         "adaptive_threshold": settings.adaptive_threshold, "max_depth": settings.max_depth},
+            "rmse_against_its_own_truth": rmse(image, truth),
+            **{f"{path}_{key}": min(run[key] for run in path_runs) for path, path_runs in runs.items()
+               for key in ("cpu_s", "wall_s")},
+            "note": "addon: addon.engine.render_scene (export + render, as F12 without Blender's image "
+                    "writes); direct: Renderer.render of the same export; interleaved, min of the timed runs"}
+
+
 def main() -> None:
     started = time.perf_counter()
     mi, dr, libllvm = mw.import_mitsuba()      # first: Dr.Jit must see DRJIT_LIBLLVM_PATH before it loads
@@ -411,6 +461,10 @@ def main() -> None:
         "note": "sRGB RMSE between tracer renders of scene variants at the same samples (their noise mostly "
                 "cancels): the part of Cycles' floor each cause can explain",
     }
+    cycles_device = f"Cycles CPU, {cycles_scene.render.threads} threads"
+    addon = measure_addon(bpy, bu, mi, mw, renderer)   # opens the .blend again: cycles_scene is gone
+    log(f"add-on: {addon['addon_cpu_s']:.3f} CPU s (direct {addon['direct_cpu_s']:.3f}), "
+        f"RMSE {addon['rmse_against_its_own_truth']:.4f} against its own truth")
     device = renderer.device
     renderer.close()
 
@@ -427,7 +481,7 @@ def main() -> None:
     import moderngl
     result = {
         "note": __doc__, "scene": "whitted", "width": WIDTH, "height": HEIGHT, "device": device,
-        "devices": {"tracer": device, "mitsuba": _mitsuba_device(), "cycles": f"Cycles CPU, {cycles_scene.render.threads} threads"},
+        "devices": {"tracer": device, "mitsuba": _mitsuba_device(), "cycles": cycles_device},
         "blender": bpy.app.version_string,
         "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__, "bpy": bpy.app.version_string,
                      "moderngl": moderngl.__version__, "numpy": np.__version__, "python": platform.python_version(),
@@ -444,9 +498,8 @@ def main() -> None:
         "kernel_cache": "first_wall_s / first_cpu_s: the warm-up call of each point. Mitsuba's compiles its kernel "
                         "unless Dr.Jit's kernel cache (in memory, and on disk in ~/.drjit) holds it; the tracer's "
                         "compiles its GLSL program once per specialisation; Cycles' builds its BVH (persistent data)",
-        "not_measured": "the tracer through the add-on (F12): the .blend's own materials are not whitted.json's, so "
-                        "its error against this truth would measure the scene difference (cycles_error_budget)",
         "points": points,
+        "addon": addon,
         "equal_quality": equal_quality,
         "equal_quality_note": "ratio = the other renderer's time to reach the tracer's error (log-log interpolation "
                               "along its curve) / the tracer's time; > 1: the tracer is faster",

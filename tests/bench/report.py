@@ -440,7 +440,13 @@ def equal_quality() -> str:
                f"RMSE against Mitsuba {data['versions']['mitsuba']} ({truth['variant']}, the Whitted integrator) at "
                f"{truth['spp']} spp, which agrees with the float64 reference to {data['truth_check']['rmse']:.4f}; "
                "CPU and wall seconds, minimum of the interleaved runs.")
-    return block(caption, table(["tracer setting", "its RMSE", "its CPU s", "Mitsuba CPU / tracer CPU",
+    addon = data["addon"]
+    through = (f"Through the add-on (blend_scenes/whitted.blend, its own materials, the engine's defaults, "
+               f"{addon['settings']['spp']} + {addon['settings']['adaptive_spp']} adaptive samples): "
+               f"{addon['addon_cpu_s']:.3f} CPU s for export and render against {addon['direct_cpu_s']:.3f} for "
+               f"the render alone; sRGB RMSE {addon['rmse_against_its_own_truth']:.4f} against a Mitsuba truth of "
+               "the .blend's own export.")
+    return block(caption, through, table(["tracer setting", "its RMSE", "its CPU s", "Mitsuba CPU / tracer CPU",
                                  "Cycles CPU / tracer CPU"], targets),
                  table(["renderer", "setting", "sRGB RMSE", "CPU s", "wall s"], rows))
 
