@@ -63,8 +63,8 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
     ``warn(message)`` hears each export warning before the render starts, ``progress(tile)`` each
     :class:`FinishedTile`, ``finished(pixels, passes)`` the whole region's Combined and render passes in
     Blender's layout (when the view layer asks for passes), and ``should_cancel()`` is asked before each
-    GPU call. Returns the export and the
-    stats: the tracer's, plus ``export_ms``, ``frame``, ``cancelled`` and ``warnings`` (their count).
+    GPU call. Returns the export and the stats: the tracer's, plus ``export_ms``, ``frame``, ``cancelled``
+    and ``warnings`` (their count).
     Raises :class:`RenderFailed` when there is nothing to render or the export or the tracer fails."""
     scene = depsgraph.scene
     start = time.perf_counter()

@@ -616,7 +616,7 @@ class SceneExporter:
         columns = [np.concatenate(column) for column in zip(*placed)]
         used, materials = np.unique(columns[2], return_inverse=True)
         spheres = tracer.Spheres(columns[0], columns[1], materials.reshape(-1),
-                                 *tracer.sphere_flags_or_none(*columns[3:]))
+                                 *tracer.sphere_tags_or_none(*columns[3:]))
         return spheres, [self.materials[i] for i in used]
 
     def add_metaballs(self) -> None:

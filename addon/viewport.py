@@ -12,6 +12,7 @@ uses only the ``gpu`` module, so it is the same on OpenGL, Vulkan and Metal.
 
 from __future__ import annotations
 
+import copy
 import os
 import pickle
 import threading
@@ -119,6 +120,7 @@ class ViewportRender:
         self.content_version = 0    # counts the changes sync() saw; view_draw notes the one it drew
         self.drawn_version = 0
         self._inputs = None         # what the session was last updated with
+        self._clip_key, self._clip = None, (0.0, None)   # see _clip_range
         self._transparent = False
         self._shown, self._shown_at = None, 0.0   # the state of the last frame handed out, and when
 
@@ -162,8 +164,8 @@ class ViewportRender:
                 forward = camera.basis()[2]
                 camera.aperture_radius, camera.focus_distance = export.depth_of_field(
                     camera_object, camera.position, forward, [])
-            export.clip_where_it_cuts(camera_object.data, camera, settings.width, settings.height,
-                                      self.content.spheres)
+            camera.clip_start, camera.clip_end = self._clip_range(camera_object, camera, settings.width,
+                                                                  settings.height)
         self._transparent = bool(scene.render.film_transparent)
         inputs = (self.content_version, self._transparent, pickle.dumps((vars(camera), vars(settings))))
         if inputs == self._inputs:
@@ -175,6 +177,17 @@ class ViewportRender:
         self.session.update(tracer.Scene(camera=camera, spheres=content.spheres, materials=content.materials,
                                          lights=content.lights, world=content.world), settings)
         self._inputs = inputs
+
+    def _clip_range(self, camera_object, camera, width: int, height: int) -> tuple[float, float | None]:
+        """The camera's clip range as F12 exports it (export.clip_where_it_cuts), worked out once per scene
+        version and view: it looks at every sphere, and update() runs at every redraw."""
+        data = camera_object.data
+        key = (self.content_version, pickle.dumps(vars(camera)), data.clip_start, data.clip_end, width, height)
+        if key != self._clip_key:
+            probe = copy.copy(camera)
+            export.clip_where_it_cuts(data, probe, width, height, self.content.spheres)
+            self._clip_key, self._clip = key, (probe.clip_start, probe.clip_end)
+        return self._clip
 
     @property
     def refining(self) -> bool:

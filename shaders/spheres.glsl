@@ -17,15 +17,12 @@ vec4 sphere_at(int i) { return texelFetch(u_spheres, texel(i, SPHERE_TEX_WIDTH),
 
 // A sphere's material index; with HAS_SPHERE_FLAGS its flags (VISIBLE_* and HOLDOUT_FLAG bits) sit
 // above MATERIAL_BITS in the same texel.
+int sphere_material_word(int i) { return texelFetch(u_sphere_material, texel(i, SPHERE_TEX_WIDTH), 0).r; }
 #if HAS_SPHERE_FLAGS
-int sphere_material_at(int i) {
-    return texelFetch(u_sphere_material, texel(i, SPHERE_TEX_WIDTH), 0).r & ((1 << MATERIAL_BITS) - 1);
-}
-uint sphere_flags_at(int i) {
-    return uint(texelFetch(u_sphere_material, texel(i, SPHERE_TEX_WIDTH), 0).r) >> MATERIAL_BITS;
-}
+int sphere_material_at(int i) { return sphere_material_word(i) & ((1 << MATERIAL_BITS) - 1); }
+uint sphere_flags_at(int i) { return uint(sphere_material_word(i)) >> MATERIAL_BITS; }
 #else
-int sphere_material_at(int i) { return texelFetch(u_sphere_material, texel(i, SPHERE_TEX_WIDTH), 0).r; }
+int sphere_material_at(int i) { return sphere_material_word(i); }
 #endif
 
 #if HAS_VISIBILITY

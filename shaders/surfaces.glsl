@@ -6,19 +6,20 @@
 
 #if N_LARGE > 0
 // LARGE_TEXELS per large sphere, in one row: (anchor, radius), (outward normal there, material) and
-// (flags, as the sphere table's, 0, 0, 0).
+// (flags as the sphere table's, object pass index, 0, 0).
 uniform sampler2D u_large_spheres;
 
+vec4 large_texel(int k, int i) { return texelFetch(u_large_spheres, ivec2(LARGE_TEXELS * k + i, 0), 0); }
+
 void large_sphere_at(int k, out vec3 anchor, out vec3 normal, out float radius, out int material) {
-    vec4 a = texelFetch(u_large_spheres, ivec2(LARGE_TEXELS * k, 0), 0);
-    vec4 b = texelFetch(u_large_spheres, ivec2(LARGE_TEXELS * k + 1, 0), 0);
+    vec4 a = large_texel(k, 0), b = large_texel(k, 1);
     anchor = a.xyz;
     radius = a.w;
     normal = b.xyz;
     material = int(b.w);
 }
 
-uint large_sphere_flags(int k) { return uint(texelFetch(u_large_spheres, ivec2(LARGE_TEXELS * k + 2, 0), 0).x); }
+uint large_sphere_flags(int k) { return uint(large_texel(k, 2).x); }
 
 // Whether ray (o, d) meets large sphere k at a t in (0, t_max).
 bool large_hit_in_range(vec3 o, vec3 d, int k, float t_max, out float t) {
@@ -69,7 +70,7 @@ uniform isampler2D u_object_index;   // per table sphere, in the table's order
 // Surface `id`'s object pass index, for the object_index pass.
 float object_index_of(int id) {
 #if N_LARGE > 0
-    if (id <= -2) return texelFetch(u_large_spheres, ivec2(LARGE_TEXELS * (-2 - id) + 2, 0), 0).y;
+    if (id <= -2) return large_texel(-2 - id, 2).y;
 #endif
     return float(texelFetch(u_object_index, texel(id, SPHERE_TEX_WIDTH), 0).r);
 }

@@ -6,11 +6,11 @@ from .renderer import Renderer, release_shared_renderer, shared_renderer
 from .session import RenderSession
 from .scene import (PASSES, VISIBILITY_BITS, VISIBLE_TO_ALL, AreaLight, Camera, Material, PointLight, RenderSettings,
                     Scene, SceneError, Spheres, SpotLight, SunLight, World, load_scene, save_scene, scene_from_dict,
-                    scene_to_dict, sphere_flags_or_none, with_settings)
+                    scene_to_dict, sphere_tags_or_none, with_settings)
 
 __all__ = [
     "AreaLight", "Camera", "Material", "PointLight", "RenderError", "RenderResult", "RenderSettings",
     "RenderSession", "Renderer", "Scene", "SceneError", "Spheres", "SpotLight", "SunLight", "World", "load_scene",
     "release_shared_renderer", "PASSES", "VISIBILITY_BITS", "VISIBLE_TO_ALL",
-    "save_scene", "scene_from_dict", "scene_to_dict", "shared_renderer", "sphere_flags_or_none", "with_settings",
+    "save_scene", "scene_from_dict", "scene_to_dict", "shared_renderer", "sphere_tags_or_none", "with_settings",
 ]

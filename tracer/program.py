@@ -46,9 +46,9 @@ LARGE_SPHERE_RATIO = 100.0
 MAX_LARGE = 8   # ground and sky spheres, not crowds: each costs every ray a test
 LARGE_TEXELS = 3
 # The render passes' programs (shaders/trace.glsl, AUX_PASS): the passes each fills, in which of its four
-# channels, and how many camera samples it takes (0: the image's).
-AUX_PROGRAMS = {1: ({"normal": (0, 3), "depth": (3, 4)}, 0), 2: ({"position": (0, 3), "mist": (3, 4)}, 0),
-                3: ({"albedo": (0, 3)}, 0), 4: ({"object_index": (0, 1), "material_index": (1, 2)}, 1)}
+# channels. A program of FIRST_SAMPLE_PASSES takes one camera sample, the others the image's.
+AUX_PROGRAMS = {1: {"normal": (0, 3), "depth": (3, 4)}, 2: {"position": (0, 3), "mist": (3, 4)},
+                3: {"albedo": (0, 3)}, 4: {"object_index": (0, 1), "material_index": (1, 2)}}
 # A sphere's flags (VISIBILITY_BITS, HOLDOUT_FLAG) sit above this many bits of its material index.
 MATERIAL_BITS = 24
 HOLDOUT_FLAG = 16

@@ -14,7 +14,7 @@ import numpy as np
 
 from . import sampling
 from .frame import RenderResult, differs_from_neighbours, ordered_lights
-from .scene import PASSES, VISIBILITY_BITS, AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
+from .scene import FIRST_SAMPLE_PASSES, PASSES, VISIBILITY_BITS, AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
 
 UNIT_ROUNDOFF = 2.0 ** -53
 REPROJECTION_ERROR = 8.0 * UNIT_ROUNDOFF  # the shader's bound (geometry.glsl), with float64's roundoff
@@ -321,7 +321,7 @@ class ReferenceRenderer:
 
     def _passes(self, px, py, seeds) -> dict:
         """The render passes (scene.PASSES): per pixel, the mean over its camera samples of what the camera
-        ray meets first (the material index: its first sample's)."""
+        ray meets first (FIRST_SAMPLE_PASSES: its first sample's)."""
         camera, world, m = self.scene.camera, self.scene.world, self.m
         _, _, forward = camera.basis()
         sums = {name: np.zeros((len(px), channels)) for name, channels in PASSES.items()}
@@ -346,13 +346,13 @@ class ReferenceRenderer:
             albedo = (m.kd[mat, None] * m.color[mat] + (m.ks[mat] + m.kr[mat])[:, None] * m.specular_color[mat]
                       + m.kt[mat, None] * m.color[mat])
             values["albedo"][hit] = np.clip(albedo, 0.0, 1.0)
-            if sample == 0:
-                values["material_index"][hit, 0] = m.pass_index[mat]
-                values["object_index"][hit, 0] = self.scene.spheres.object_indices()[sphere[hit]]
-                sums["material_index"], sums["object_index"] = values["material_index"], values["object_index"]
+            values["material_index"][hit, 0] = m.pass_index[mat]
+            values["object_index"][hit, 0] = self.scene.spheres.object_indices()[sphere[hit]]
             for name in PASSES:
-                if name not in ("material_index", "object_index"):
+                if name not in FIRST_SAMPLE_PASSES:
                     sums[name] += values[name] / self.settings.spp
+                elif sample == 0:
+                    sums[name] = values[name]
         return {name: sums[name] for name in self.settings.passes}
 
 

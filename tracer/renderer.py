@@ -159,7 +159,8 @@ class Renderer:
         table = split.table
         bvh, bvh_build_ms = (self._bvh(scene.spheres.centers[table], scene.spheres.radii[table])
                              if spec.accel == "bvh" else (None, 0.0))
-        geometry, sphere_materials = program.pack_spheres(scene, spec, table if bvh is None else table[bvh.order])
+        order = table if bvh is None else table[bvh.order]   # the spheres in the table's texel order
+        geometry, sphere_materials = program.pack_spheres(scene, spec, order)
         textures = [
             SceneTexture(sphere_materials, spec.sphere_texture_width, "sphere materials", "i4",
                          "u_sphere_material", None),
@@ -168,7 +169,6 @@ class Renderer:
             SceneTexture(program.pack_lights(scene), spec.light_texture_width, "lights", "f4", "u_lights", None),
             SceneTexture(geometry, spec.sphere_texture_width, "spheres", "f4", "u_spheres", "SPHERE_IMAGE_UNIT")]
         if object_indices:
-            order = table if bvh is None else table[bvh.order]
             textures.append(SceneTexture(scene.spheres.object_indices()[order].astype(np.int32)[:, None],
                                          spec.sphere_texture_width, "object indices", "i4", "u_object_index", None))
         if spec.large:

@@ -36,6 +36,7 @@ VISIBLE_TO_ALL = sum(VISIBILITY_BITS.values())
 # in world space, mist goes from 0 at World.mist_start to 1 past mist_start + mist_depth, albedo is the
 # surface's colour for the compositor's Denoise node.
 PASSES = {"depth": 1, "normal": 3, "position": 3, "mist": 1, "albedo": 3, "object_index": 1, "material_index": 1}
+FIRST_SAMPLE_PASSES = ("object_index", "material_index")   # an average of indices means nothing
 MAX_PASS_INDEX = 2 ** 24 - 1   # object and material pass indices: exact in float32
 FresnelKind = Literal["dielectric", "conductor", "none"]
 FRESNEL_KINDS: tuple[str, ...] = FresnelKind.__args__
@@ -571,10 +572,10 @@ def _spheres_from(records: list, names: dict[str, int]) -> Spheres:
             raise SceneError(f"spheres[{i}].object_index: an integer from 0 to {MAX_PASS_INDEX}, "
                              f"got {object_index[-1]!r}")
     return Spheres(np.array(centers).reshape(-1, 3), np.array(radii, dtype=np.float64),
-                   np.array(indices, dtype=np.int64), *sphere_flags_or_none(visibility, holdout, object_index))
+                   np.array(indices, dtype=np.int64), *sphere_tags_or_none(visibility, holdout, object_index))
 
 
-def sphere_flags_or_none(visibility, holdout, object_index) -> tuple:
+def sphere_tags_or_none(visibility, holdout, object_index) -> tuple:
     """Spheres.visibility, .holdout and .object_index from per-sphere values: None where every sphere has
     the default."""
     visibility, holdout = np.asarray(visibility, dtype=np.int64), np.asarray(holdout, dtype=bool)

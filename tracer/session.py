@@ -23,7 +23,7 @@ import numpy as np
 from . import program
 from .frame import RenderError, RenderResult, differs_from_neighbours, ordered_lights
 from .sampling import filter_table
-from .scene import FLOAT32_MAX, RenderSettings, Scene
+from .scene import FIRST_SAMPLE_PASSES, FLOAT32_MAX, RenderSettings, Scene
 
 Region = tuple[int, int, int, int]
 ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
@@ -271,17 +271,18 @@ class RenderSession:
         settings, wanted, passes = self._settings, set(self._settings.passes), {}
         image = self._spec, self._compiled, self._frame
         try:
-            for aux, (channels, samples) in program.AUX_PROGRAMS.items():
+            for aux, channels in program.AUX_PROGRAMS.items():
                 if not wanted & set(channels):
                     continue
+                samples = 1 if set(channels) <= set(FIRST_SAMPLE_PASSES) else settings.spp
                 self._spec = replace(image[0], aux=aux)
                 self._compiled, _ = self.renderer.program_for(self._spec)
                 self._frame = _TiledFrame(self.renderer.ctx, self._compiled, self._spec.path,
                                           replace(settings, adaptive_spp=0))
                 try:
                     self._bind()
-                    if not self._render_tiles(self._frame.tiles, 0, samples or settings.spp, len(self._frame.tiles),
-                                              None, should_cancel):
+                    if not self._render_tiles(self._frame.tiles, 0, samples, len(self._frame.tiles), None,
+                                              should_cancel):
                         return None
                     self.renderer.check_loop_limit(self._frame)
                     passes.update({name: self._frame.image[..., first:last].copy()

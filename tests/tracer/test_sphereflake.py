@@ -67,7 +67,7 @@ def test_sphereflake_scene_is_balls_as_the_nff_reader_reads_it(scenes_dir):
     assert settings == written_settings
 
 
-# The SPD's reference statistics for balls at size 4, over the spheres alone (../shared/spd/README.md:
+# The SPD's reference statistics for balls at size 4, over the spheres alone (tests/scenes/spd/README.md:
 # 263,169 eye, 175,095 reflection and 954,368 shadow rays with the floor polygon; counted without it).
 SPD_SPHERE_RAYS = 786_744
 
