@@ -1,41 +1,40 @@
-// Brute force: every ray tests every sphere. The loops take BRUTE_FORCE_UNROLL spheres per iteration
-// because llvmpipe stops a shader's loops after 65,535 iterations in all (see trace.glsl,
-// loop_limit_reached).
-#define BRUTE_FORCE_UNROLL 8
-const int BRUTE_FORCE_BLOCKS = N_SPHERES / BRUTE_FORCE_UNROLL;
+// Brute force: every ray tests every sphere, in straight-line code. The host writes the tests out
+// (tracer/program.py, brute_force_steps): EACH_BLOCK_SPHERE(TEST) is TEST(0) ... TEST(7), and
+// EACH_REMAINING_SPHERE(TEST) names the spheres after the blocks one by one. llvmpipe runs the same
+// tests as a loop far slower (the Whitted scene's shadow rays: 2.7x), and a loop also spends the
+// 65,535 iterations llvmpipe allows a shader (see trace.glsl, loop_limit_reached). Scenes past
+// MAX_STRAIGHT_SPHERES (tracer/program.py) loop over blocks of BRUTE_FORCE_BLOCK spheres.
 
 // Nearest hit of the sphere table in (0, t_max) (origins are offset off surfaces, so no epsilon);
 // t_max if none, with hit_index -1.
 float nearest_hit(vec3 o, vec3 d, float t_max, out int hit_index) {
     float best = t_max;
     hit_index = -1;
+    float t;
+#define NEAREST_TEST(i) if (hit_in_range(o, d, base + (i), best, t)) { best = t; hit_index = base + (i); }
     for (int block = 0; block < BRUTE_FORCE_BLOCKS; ++block) {
-        for (int k = 0; k < BRUTE_FORCE_UNROLL; ++k) {  // a constant count: unrolled by the compiler
-            int i = block * BRUTE_FORCE_UNROLL + k;
-            float t;
-            if (hit_in_range(o, d, i, best, t)) { best = t; hit_index = i; }
-        }
+        int base = block * BRUTE_FORCE_BLOCK;
+        EACH_BLOCK_SPHERE(NEAREST_TEST)
     }
-    for (int i = BRUTE_FORCE_BLOCKS * BRUTE_FORCE_UNROLL; i < N_SPHERES; ++i) {
-        float t;
-        if (hit_in_range(o, d, i, best, t)) { best = t; hit_index = i; }
-    }
+    const int base = 0;
+    EACH_REMAINING_SPHERE(NEAREST_TEST)
+#undef NEAREST_TEST
     return best;
 }
 
-// Shadow rays against the sphere table: any hit in (0, t_max) will do.
+// Shadow rays against the sphere table: any hit in (0, t_max) will do. Every test runs (a return
+// after one would be a loop's early exit, no saving where lanes run together).
 bool occluded(vec3 o, vec3 d, float t_max) {
+    bool blocked = false;
+    float t;
+#define SHADOW_TEST(i) blocked = hit_in_range(o, d, base + (i), t_max, t) || blocked;
     for (int block = 0; block < BRUTE_FORCE_BLOCKS; ++block) {
-        bool blocked = false;
-        for (int k = 0; k < BRUTE_FORCE_UNROLL; ++k) {
-            float t;
-            blocked = blocked || hit_in_range(o, d, block * BRUTE_FORCE_UNROLL + k, t_max, t);
-        }
+        int base = block * BRUTE_FORCE_BLOCK;
+        EACH_BLOCK_SPHERE(SHADOW_TEST)
         if (blocked) return true;
     }
-    for (int i = BRUTE_FORCE_BLOCKS * BRUTE_FORCE_UNROLL; i < N_SPHERES; ++i) {
-        float t;
-        if (hit_in_range(o, d, i, t_max, t)) return true;
-    }
-    return false;
+    const int base = 0;
+    EACH_REMAINING_SPHERE(SHADOW_TEST)
+#undef SHADOW_TEST
+    return blocked;
 }

@@ -38,6 +38,10 @@ SPECULAR_MODELS = ("none", "phong", "ggx")
 # `make bench` measures on llvmpipe (tests/bench/results/scaling.json, random scenes); below it the
 # fixed costs of both are within the host's noise.
 BVH_CROSSOVER = 24
+# Brute force writes its sphere tests out in straight-line code (shaders/brute_force.glsl); past this
+# many spheres, in blocks of BRUTE_FORCE_BLOCK inside a loop.
+MAX_STRAIGHT_SPHERES = 32
+BRUTE_FORCE_BLOCK = 8
 # A sphere whose radius is at least LARGE_SPHERE_RATIO times the diagonal of the rest of the scene (the
 # camera, the positioned lights, the other spheres) is large: kept out of the sphere table and
 # intersected in a local frame (shaders/surfaces.glsl). In float32 the table's test knows a point on a
@@ -112,6 +116,7 @@ class Specialisation:
             "SPHERE_TEX_WIDTH": self.sphere_texture_width, "MATERIAL_TEX_WIDTH": self.material_texture_width,
             "LIGHT_TEX_WIDTH": self.light_texture_width,
             **{f"OFFSET_{kind.upper()}": value for kind, value in offsets.items()},
+            **brute_force_steps(self.spheres),
         }
 
     def key(self) -> tuple:
@@ -131,6 +136,16 @@ def _shared_constants() -> dict:
         "BVH_EMPTY_ITEM": f"{bvh.EMPTY_ITEM}u", "BVH_RECORD_TEXELS": bvh.RECORD_TEXELS,
         **IMAGE_UNITS, "LOOP_LIMIT_FLAG": f"{LOOP_LIMIT_FLAG:#x}u", "REFINE_LIST_WIDTH": REFINE_LIST_WIDTH,
     }
+
+
+def brute_force_steps(spheres: int) -> dict:
+    """The brute-force tests as macros: BRUTE_FORCE_BLOCKS loop iterations of EACH_BLOCK_SPHERE (sphere
+    base + 0 ... base + BRUTE_FORCE_BLOCK - 1), then EACH_REMAINING_SPHERE, sphere by sphere."""
+    blocks = 0 if spheres <= MAX_STRAIGHT_SPHERES else spheres // BRUTE_FORCE_BLOCK
+    remaining = range(blocks * BRUTE_FORCE_BLOCK, spheres)
+    return {"BRUTE_FORCE_BLOCK": BRUTE_FORCE_BLOCK, "BRUTE_FORCE_BLOCKS": blocks,
+            "EACH_BLOCK_SPHERE(TEST)": " ".join(f"TEST({k})" for k in range(BRUTE_FORCE_BLOCK)),
+            "EACH_REMAINING_SPHERE(TEST)": " ".join(f"TEST({i})" for i in remaining)}
 
 
 def texture_width(texels: int) -> int:
