@@ -44,14 +44,18 @@ uint ray_visibility(PendingRay ray) {
 // Radiance along a camera ray that ends at camera_t_max; `covered` tells whether it hit anything (a
 // holdout does not count).
 vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uint sample_index, out bool covered) {
+    // Pending rays, the next in stack[0]. A push moves every entry one down and a pop one up, all by
+    // constant indices (tracer/program.py writes the moves out: STACK_PUSH, STACK_POP), so the stack
+    // stays in registers: llvmpipe keeps an array indexed by a variable in memory, lane by lane.
     PendingRay stack[STACK_SIZE];
-    int top = 0;
+    int pending = 1;
     stack[0] = PendingRay(origin, direction, vec3(1.0), 1, 1u);
     vec3 radiance = vec3(0.0);
     covered = false;
-    while (top >= 0) {
-        PendingRay ray = stack[top];
-        --top;
+    while (pending > 0) {
+        PendingRay ray = stack[0];
+        STACK_POP
+        --pending;
         g_rays += 1u;
 #if HAS_VISIBILITY
         g_ray_visibility = ray_visibility(ray);
@@ -96,9 +100,9 @@ vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uin
             vec3 weight = ray.weight * mat.kt * (1.0 - split) * mat.color;
             vec3 refracted = refract(ray.direction, n, 1.0 / eta);  // zero under total internal reflection
             if (worth_tracing(weight) && refracted != vec3(0.0)) {
-                ++top;
-                stack[top] = PendingRay(offset_origin(p, -n, surface.error_bound), normalize(refracted), weight,
-                                        ray.depth + 1, ray.code * 2u + 1u);
+                STACK_PUSH(PendingRay(offset_origin(p, -n, surface.error_bound), normalize(refracted), weight,
+                                      ray.depth + 1, ray.code * 2u + 1u))
+                ++pending;
             }
         }
 #endif
@@ -106,9 +110,8 @@ vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uin
         if (mat.kr > 0.0) {
             vec3 weight = ray.weight * mat.kr * reflectance(mat, cos_i, eta);
             if (worth_tracing(weight)) {
-                ++top;
-                stack[top] = PendingRay(outside, reflect(ray.direction, n), weight, ray.depth + 1,
-                                        ray.code * 2u);
+                STACK_PUSH(PendingRay(outside, reflect(ray.direction, n), weight, ray.depth + 1, ray.code * 2u))
+                ++pending;
             }
         }
 #endif

@@ -112,7 +112,7 @@ class Specialisation:
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
             "IMAGE_LOADS": int(self.path == "compute"),
             # Depth-first with at most two children per hit leaves one pending sibling per level.
-            "STACK_SIZE": self.max_depth if self.refraction else 1,
+            **ray_stack_moves(self.max_depth if self.refraction else 1),
             "SPHERE_TEX_WIDTH": self.sphere_texture_width, "MATERIAL_TEX_WIDTH": self.material_texture_width,
             "LIGHT_TEX_WIDTH": self.light_texture_width,
             **{f"OFFSET_{kind.upper()}": value for kind, value in offsets.items()},
@@ -146,6 +146,15 @@ def brute_force_steps(spheres: int) -> dict:
     return {"BRUTE_FORCE_BLOCK": BRUTE_FORCE_BLOCK, "BRUTE_FORCE_BLOCKS": blocks,
             "EACH_BLOCK_SPHERE(TEST)": " ".join(f"TEST({k})" for k in range(BRUTE_FORCE_BLOCK)),
             "EACH_REMAINING_SPHERE(TEST)": " ".join(f"TEST({i})" for i in remaining)}
+
+
+def ray_stack_moves(size: int) -> dict:
+    """The ray tree's stack (shaders/trace.glsl) of ``size`` entries, next ray first, and its push and pop
+    written out as moves between constant indices."""
+    return {"STACK_SIZE": size,
+            "STACK_PUSH(RAY)": "".join(f"stack[{k}] = stack[{k - 1}]; " for k in range(size - 1, 0, -1))
+            + "stack[0] = RAY;",
+            "STACK_POP": " ".join(f"stack[{k}] = stack[{k + 1}];" for k in range(size - 1))}
 
 
 def texture_width(texels: int) -> int:
