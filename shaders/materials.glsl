@@ -1,6 +1,13 @@
 // Materials (MATERIAL_TEXELS texels each, see tracer/program.py, pack_materials) and Fresnel.
 
+// The compute path reads them with image loads, as spheres.glsl reads the sphere table.
 uniform sampler2D u_materials;
+#if IMAGE_LOADS
+layout(rgba32f, binding = MATERIAL_IMAGE_UNIT) uniform readonly image2D u_material_image;
+vec4 material_texel(int i) { return imageLoad(u_material_image, texel(i, MATERIAL_TEX_WIDTH)); }
+#else
+vec4 material_texel(int i) { return texelFetch(u_materials, texel(i, MATERIAL_TEX_WIDTH), 0); }
+#endif
 
 struct Material {
     vec3 color; float ka;
@@ -12,16 +19,16 @@ struct Material {
 
 Material material_at(int m) {
     int base = m * MATERIAL_TEXELS;
-    vec4 t0 = texelFetch(u_materials, texel(base, MATERIAL_TEX_WIDTH), 0);
-    vec4 t1 = texelFetch(u_materials, texel(base + 1, MATERIAL_TEX_WIDTH), 0);
-    vec4 t2 = texelFetch(u_materials, texel(base + 2, MATERIAL_TEX_WIDTH), 0);
-    vec4 t3 = texelFetch(u_materials, texel(base + 3, MATERIAL_TEX_WIDTH), 0);
-    vec4 t4 = texelFetch(u_materials, texel(base + 4, MATERIAL_TEX_WIDTH), 0);
+    vec4 t0 = material_texel(base);
+    vec4 t1 = material_texel(base + 1);
+    vec4 t2 = material_texel(base + 2);
+    vec4 t3 = material_texel(base + 3);
+    vec4 t4 = material_texel(base + 4);
     return Material(t0.rgb, t0.a, t1.rgb, t1.a, t2.rgb, t2.a, t3.x, t3.y, t3.z, t3.w, t4.x, int(t4.y));
 }
 
 #if AUX_PASS
-float material_pass_index(int m) { return texelFetch(u_materials, texel(m * MATERIAL_TEXELS + 4, MATERIAL_TEX_WIDTH), 0).z; }
+float material_pass_index(int m) { return material_texel(m * MATERIAL_TEXELS + 4).z; }
 #endif
 
 // Exact unpolarised Fresnel reflectance; eta = n_transmitted / n_incident. 1 under total reflection.

@@ -17,7 +17,12 @@ vec4 sphere_at(int i) { return texelFetch(u_spheres, texel(i, SPHERE_TEX_WIDTH),
 
 // A sphere's material index; with HAS_SPHERE_FLAGS its flags (VISIBLE_* and HOLDOUT_FLAG bits) sit
 // above MATERIAL_BITS in the same texel.
+#if IMAGE_LOADS
+layout(r32i, binding = SPHERE_MATERIAL_IMAGE_UNIT) uniform readonly iimage2D u_sphere_material_image;
+int sphere_material_word(int i) { return imageLoad(u_sphere_material_image, texel(i, SPHERE_TEX_WIDTH)).r; }
+#else
 int sphere_material_word(int i) { return texelFetch(u_sphere_material, texel(i, SPHERE_TEX_WIDTH), 0).r; }
+#endif
 #if HAS_SPHERE_FLAGS
 int sphere_material_at(int i) { return sphere_material_word(i) & ((1 << MATERIAL_BITS) - 1); }
 uint sphere_flags_at(int i) { return uint(sphere_material_word(i)) >> MATERIAL_BITS; }

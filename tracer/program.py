@@ -31,7 +31,8 @@ TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_li
                  "u_refine_mask": 5, "u_previous": 6, "u_large_spheres": 7, "u_refine_list": 8,
                  "u_object_index": 9}
 REFINE_LIST_WIDTH = 1024   # texels a row of the compute path's list of pixels to refine
-IMAGE_UNITS = {"COLOR_IMAGE_UNIT": 0, "RAYS_IMAGE_UNIT": 1, "SPHERE_IMAGE_UNIT": 2, "BVH_IMAGE_UNIT": 3}
+IMAGE_UNITS = {"COLOR_IMAGE_UNIT": 0, "RAYS_IMAGE_UNIT": 1, "SPHERE_IMAGE_UNIT": 2, "BVH_IMAGE_UNIT": 3,
+               "MATERIAL_IMAGE_UNIT": 4, "LIGHT_IMAGE_UNIT": 5, "SPHERE_MATERIAL_IMAGE_UNIT": 6}
 LOOP_LIMIT_FLAG = 0x80000000  # set in a pixel's ray count when llvmpipe cut its loops short
 SPECULAR_MODELS = ("none", "phong", "ggx")
 # From this many spheres on, 'auto' traverses a BVH instead of testing every sphere: the crossover

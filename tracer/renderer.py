@@ -163,10 +163,11 @@ class Renderer:
         geometry, sphere_materials = program.pack_spheres(scene, spec, order)
         textures = [
             SceneTexture(sphere_materials, spec.sphere_texture_width, "sphere materials", "i4",
-                         "u_sphere_material", None),
+                         "u_sphere_material", "SPHERE_MATERIAL_IMAGE_UNIT"),
             SceneTexture(program.pack_materials(scene), spec.material_texture_width, "materials", "f4",
-                         "u_materials", None),
-            SceneTexture(program.pack_lights(scene), spec.light_texture_width, "lights", "f4", "u_lights", None),
+                         "u_materials", "MATERIAL_IMAGE_UNIT"),
+            SceneTexture(program.pack_lights(scene), spec.light_texture_width, "lights", "f4", "u_lights",
+                         "LIGHT_IMAGE_UNIT"),
             SceneTexture(geometry, spec.sphere_texture_width, "spheres", "f4", "u_spheres", "SPHERE_IMAGE_UNIT")]
         if object_indices:
             textures.append(SceneTexture(scene.spheres.object_indices()[order].astype(np.int32)[:, None],
