@@ -28,46 +28,62 @@ uniform int u_sentinel_iterations;  // 2; a uniform so that the compiler cannot 
 
 // ---- the ray tree, without recursion --------------------------------------------------------------
 
-struct PendingRay { vec3 origin; vec3 direction; vec3 weight; int depth; uint code; };
+// A ray of the tree. Its code is 1 for the camera ray, then a child's code is its parent's times 2,
+// plus 1 for a refraction: the ray's depth is the code's bit length, so rays of the deepest level
+// have codes from DEEPEST_CODE on.
+struct PendingRay { vec3 origin; vec3 direction; vec3 weight; uint code; };
+const uint CAMERA_CODE = 1u;
+const uint DEEPEST_CODE = 1u << (MAX_DEPTH - 1);
 
 bool worth_tracing(vec3 weight) {
     float w = max3(weight);
     return w > 0.0 && w >= u_min_contribution;
 }
 
-// The VISIBLE_* kind of a ray of the tree: code 1 is the camera ray, then a child's code is its
-// parent's times 2, plus 1 for a refraction.
+// The VISIBLE_* kind of a ray of the tree.
 uint ray_visibility(PendingRay ray) {
-    return ray.depth == 1 ? VISIBLE_CAMERA : ((ray.code & 1u) != 0u ? VISIBLE_TRANSMISSION : VISIBLE_REFLECTION);
+    return ray.code == CAMERA_CODE ? VISIBLE_CAMERA : ((ray.code & 1u) != 0u ? VISIBLE_TRANSMISSION : VISIBLE_REFLECTION);
 }
 
 // Radiance along a camera ray that ends at camera_t_max; `covered` tells whether it hit anything (a
 // holdout does not count).
 vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uint sample_index, out bool covered) {
-    // Pending rays, the next in stack[0]. A push moves every entry one down and a pop one up, all by
-    // constant indices (tracer/program.py writes the moves out: STACK_PUSH, STACK_POP), so the stack
-    // stays in registers: llvmpipe keeps an array indexed by a variable in memory, lane by lane.
+    // Depth first: the ray in hand is the camera ray, then each reflection; refracted rays wait on a
+    // stack, the latest in stack[0], and are taken up when the ray in hand has ended. A push moves every
+    // entry one down and a pop one up, by constant indices (tracer/program.py writes the moves out:
+    // STACK_PUSH, STACK_POP), so the stack stays in registers: llvmpipe keeps an array indexed by a
+    // variable in memory, lane by lane. Each entry costs every iteration, waiting or not.
+    PendingRay ray = PendingRay(origin, direction, vec3(1.0), CAMERA_CODE);
+    bool holding = true;
+#if HAS_REFRACTION
     PendingRay stack[STACK_SIZE];
-    int pending = 1;
-    stack[0] = PendingRay(origin, direction, vec3(1.0), 1, 1u);
+    int pending = 0;
+#else
+    const int pending = 0;
+#endif
     vec3 radiance = vec3(0.0);
     covered = false;
-    while (pending > 0) {
-        PendingRay ray = stack[0];
-        STACK_POP
-        --pending;
+    while (holding || pending > 0) {
+#if HAS_REFRACTION
+        if (!holding) {
+            ray = stack[0];
+            STACK_POP
+            --pending;
+        }
+#endif
+        holding = false;
         g_rays += 1u;
 #if HAS_VISIBILITY
         g_ray_visibility = ray_visibility(ray);
 #endif
         int id;
-        float t = nearest_surface(ray.origin, ray.direction, ray.depth == 1 ? camera_t_max : NO_HIT, id);
+        float t = nearest_surface(ray.origin, ray.direction, ray.code == CAMERA_CODE ? camera_t_max : NO_HIT, id);
         if (id == -1) {
             radiance += ray.weight * u_background;
             continue;
         }
         Surface surface = surface_at(id, ray.origin + t * ray.direction);
-        if (ray.depth == 1) {
+        if (ray.code == CAMERA_CODE) {
             if (surface.holdout) continue;   // a camera ray's holdout: the pixel is transparent and black
             covered = true;
         }
@@ -92,7 +108,7 @@ vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uin
         radiance += ray.weight * local;
 
 #if HAS_REFLECTION || HAS_REFRACTION
-        if (ray.depth >= MAX_DEPTH) continue;
+        if (ray.code >= DEEPEST_CODE) continue;
 #endif
 #if HAS_REFRACTION
         if (mat.kt > 0.0) {
@@ -101,7 +117,7 @@ vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uin
             vec3 refracted = refract(ray.direction, n, 1.0 / eta);  // zero under total internal reflection
             if (worth_tracing(weight) && refracted != vec3(0.0)) {
                 STACK_PUSH(PendingRay(offset_origin(p, -n, surface.error_bound), normalize(refracted), weight,
-                                      ray.depth + 1, ray.code * 2u + 1u))
+                                      ray.code * 2u + 1u))
                 ++pending;
             }
         }
@@ -110,8 +126,8 @@ vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uin
         if (mat.kr > 0.0) {
             vec3 weight = ray.weight * mat.kr * reflectance(mat, cos_i, eta);
             if (worth_tracing(weight)) {
-                STACK_PUSH(PendingRay(outside, reflect(ray.direction, n), weight, ray.depth + 1, ray.code * 2u))
-                ++pending;
+                ray = PendingRay(outside, reflect(ray.direction, n), weight, ray.code * 2u);
+                holding = true;
             }
         }
 #endif

@@ -112,8 +112,8 @@ class Specialisation:
             "AUX_PASS": self.aux,
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
             "IMAGE_LOADS": int(self.path == "compute"),
-            # Depth-first with at most two children per hit leaves one pending sibling per level.
-            **ray_stack_moves(self.max_depth if self.refraction else 1),
+            # Depth first, a refracted ray waits at each level but the last (shaders/trace.glsl).
+            **ray_stack_moves(max(self.max_depth - 1, 1) if self.refraction else 0),
             "SPHERE_TEX_WIDTH": self.sphere_texture_width, "MATERIAL_TEX_WIDTH": self.material_texture_width,
             "LIGHT_TEX_WIDTH": self.light_texture_width,
             **{f"OFFSET_{kind.upper()}": value for kind, value in offsets.items()},
@@ -150,8 +150,8 @@ def brute_force_steps(spheres: int) -> dict:
 
 
 def ray_stack_moves(size: int) -> dict:
-    """The ray tree's stack (shaders/trace.glsl) of ``size`` entries, next ray first, and its push and pop
-    written out as moves between constant indices."""
+    """The ray tree's stack of refracted rays (shaders/trace.glsl): ``size`` entries, the latest first,
+    and its push and pop written out as moves between constant indices."""
     return {"STACK_SIZE": size,
             "STACK_PUSH(RAY)": "".join(f"stack[{k}] = stack[{k - 1}]; " for k in range(size - 1, 0, -1))
             + "stack[0] = RAY;",
