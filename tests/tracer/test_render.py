@@ -165,10 +165,10 @@ def test_specialisation_carries_only_what_the_scene_uses(scenes_dir):
     spec = specialise(scene, settings, "compute", split_spheres(scene))
     assert (spec.point, spec.spot, spec.sun, spec.area) == (1, 0, 0, 0)
     assert not (spec.refraction or spec.reflection or spec.soft_point or spec.emission or spec.ambient)
-    assert "#define HAS_REFRACTION 0" in spec.defines() and "#define STACK_SIZE 1" in spec.defines()
+    assert "#define HAS_REFRACTION 0" in spec.defines() and "#define STACK_SIZE 0" in spec.defines()
     scene, settings = load(scenes_dir, "whitted")
     spec = specialise(scene, settings, "compute", split_spheres(scene))
-    assert spec.refraction and spec.reflection and "#define STACK_SIZE 5" in spec.defines()
+    assert spec.refraction and spec.reflection and "#define STACK_SIZE 4" in spec.defines()   # max_depth - 1
     assert not specialise(scene, with_settings(settings, max_depth=1), "compute", split_spheres(scene)).refraction
 
 
