@@ -1,6 +1,6 @@
 // Brute force: every ray tests every sphere, in straight-line code. The host writes the tests out
-// (tracer/program.py, brute_force_steps): EACH_BLOCK_SPHERE(TEST) is TEST(0) ... TEST(7), and
-// EACH_REMAINING_SPHERE(TEST) names the spheres after the blocks one by one. llvmpipe runs the same
+// (tracer/program.py, brute_force_steps): EACH_BLOCK_SPHERE(STEP) is STEP(0) ... STEP(7), and
+// EACH_REMAINING_SPHERE(STEP) names the spheres after the blocks one by one. llvmpipe runs the same
 // tests as a loop far slower (the Whitted scene's shadow rays: 2.7x), and a loop also spends the
 // 65,535 iterations llvmpipe allows a shader (see trace.glsl, loop_limit_reached). Scenes past
 // MAX_STRAIGHT_SPHERES (tracer/program.py) loop over blocks of BRUTE_FORCE_BLOCK spheres.

@@ -8,9 +8,17 @@ uniform ivec2 u_target_origin;    // the region pixel at texel (0, 0) of the tar
 uniform int u_spp;                // samples in this pass, numbered from u_first_sample
 uniform int u_first_sample;
 uniform bool u_continue;          // add this pass's samples to the sums of the earlier ones
-uniform sampler2D u_previous;     // region-sized: those sums
-uniform bool u_refine_only;       // second pass of adaptive sampling: only pixels marked in the mask
+#if IMAGE_LOADS
+layout(rgba32f, binding = PREVIOUS_IMAGE_UNIT) uniform readonly image2D u_previous_image;   // region-sized: those sums
+vec4 previous_sums(ivec2 at) { return imageLoad(u_previous_image, at); }
+#else
+uniform sampler2D u_previous;
+vec4 previous_sums(ivec2 at) { return texelFetch(u_previous, at, 0); }
+// The second pass of adaptive sampling renders only the pixels marked in the mask (the compute path
+// dispatches a list of them instead, compute.glsl).
+uniform bool u_refine_only;
 uniform usampler2D u_refine_mask; // region-sized, non-zero where neighbouring pixels differed
+#endif
 uniform float u_min_contribution;
 uniform vec3 u_background;
 uniform vec3 u_ambient;
@@ -218,14 +226,16 @@ uint loop_limit_reached() {
 // split of the samples into passes gives the same image bit for bit. `rays` returns the rays traced.
 vec4 render_pixel(ivec2 pixel, out uint rays) {
     g_rays = 0u;
+#if !IMAGE_LOADS
     if (u_refine_only && texelFetch(u_refine_mask, pixel - u_region_origin, 0).r == 0u) {
         rays = 0u;
         return vec4(0.0);
     }
+#endif
     uint seed = pixel_seed_of(pixel);
     uint film_scramble = hash_pair(seed, 0u);
     uint lens_scramble = hash_pair(seed, 1u);
-    vec4 previous = u_continue ? texelFetch(u_previous, pixel - u_region_origin - u_target_origin, 0) : vec4(0.0);
+    vec4 previous = u_continue ? previous_sums(pixel - u_region_origin - u_target_origin) : vec4(0.0);
     vec3 sum = previous.rgb;
     float coverage = previous.a;
     for (int pass_sample = 0; pass_sample < u_spp; ++pass_sample) {

@@ -32,7 +32,8 @@ TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_li
                  "u_object_index": 9}
 REFINE_LIST_WIDTH = 1024   # texels a row of the compute path's list of pixels to refine
 IMAGE_UNITS = {"COLOR_IMAGE_UNIT": 0, "RAYS_IMAGE_UNIT": 1, "SPHERE_IMAGE_UNIT": 2, "BVH_IMAGE_UNIT": 3,
-               "MATERIAL_IMAGE_UNIT": 4, "LIGHT_IMAGE_UNIT": 5, "SPHERE_MATERIAL_IMAGE_UNIT": 6}
+               "MATERIAL_IMAGE_UNIT": 4, "LIGHT_IMAGE_UNIT": 5, "SPHERE_MATERIAL_IMAGE_UNIT": 6,
+               "PREVIOUS_IMAGE_UNIT": 7}
 LOOP_LIMIT_FLAG = 0x80000000  # set in a pixel's ray count when llvmpipe cut its loops short
 SPECULAR_MODELS = ("none", "phong", "ggx")
 # From this many spheres on, 'auto' traverses a BVH instead of testing every sphere: the crossover
@@ -145,8 +146,8 @@ def brute_force_steps(spheres: int) -> dict:
     blocks = 0 if spheres <= MAX_STRAIGHT_SPHERES else spheres // BRUTE_FORCE_BLOCK
     remaining = range(blocks * BRUTE_FORCE_BLOCK, spheres)
     return {"BRUTE_FORCE_BLOCK": BRUTE_FORCE_BLOCK, "BRUTE_FORCE_BLOCKS": blocks,
-            "EACH_BLOCK_SPHERE(TEST)": " ".join(f"TEST({k})" for k in range(BRUTE_FORCE_BLOCK)),
-            "EACH_REMAINING_SPHERE(TEST)": " ".join(f"TEST({i})" for i in remaining)}
+            "EACH_BLOCK_SPHERE(STEP)": " ".join(f"STEP({k})" for k in range(BRUTE_FORCE_BLOCK)),
+            "EACH_REMAINING_SPHERE(STEP)": " ".join(f"STEP({i})" for i in remaining)}
 
 
 def ray_stack_moves(size: int) -> dict:

@@ -500,8 +500,9 @@ class _TiledFrame:
         self.sums = [own(ctx.texture((width, height), 4, dtype="f4")) for _ in range(2)]
         self.framebuffers = [own(ctx.framebuffer(color_attachments=[sums, ray_counts])) for sums in self.sums]
         self.ray_counts = ray_counts
-        # The refine mask of the second pass (a placeholder texel when there is none).
-        self.mask = own(ctx.texture((width, height) if adaptive else (1, 1), 1, dtype="u1"))
+        # The fragment path's refine mask for the second pass (a placeholder texel when there is none).
+        masked = adaptive and not self.compact_refine
+        self.mask = own(ctx.texture((width, height) if masked else (1, 1), 1, dtype="u1"))
         self.vao = own(ctx.vertex_array(self.compiled, [])) if self.path == "fragment" else None
 
     def release(self) -> None:
@@ -521,6 +522,7 @@ class _TiledFrame:
         """Write the next tiles into sum target ``index``; the other one holds the earlier sums."""
         self.sums[1 - index].use(program.TEXTURE_UNITS["u_previous"])
         if self.path == "compute":
+            self.sums[1 - index].bind_to_image(program.IMAGE_UNITS["PREVIOUS_IMAGE_UNIT"], read=True, write=False)
             self.sums[index].bind_to_image(program.IMAGE_UNITS["COLOR_IMAGE_UNIT"], read=False, write=True)
         else:
             self.framebuffers[index].use()
@@ -622,8 +624,9 @@ class _TiledFrame:
         """Mark the pixels that differ from a neighbour, for the second pass; the tiles holding any."""
         self.marked = differs_from_neighbours(self.image, threshold)
         self.first_pass = self.image.copy()
-        self.mask.write(np.ascontiguousarray(self.marked, dtype=np.uint8).tobytes())
-        self.compiled["u_refine_only"].value = True
+        if not self.compact_refine:   # the compute path lists the pixels instead (dispatch)
+            self.mask.write(np.ascontiguousarray(self.marked, dtype=np.uint8).tobytes())
+            self.compiled["u_refine_only"].value = True
         return [(x, y, w, h) for x, y, w, h in self.tiles if self.marked[y:y + h, x:x + w].any()]
 
     def blank_unrendered(self) -> None:

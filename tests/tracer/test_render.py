@@ -247,24 +247,16 @@ def test_adaptive_sampling_matches_the_reference(compute_renderer, scenes_dir):
 
 
 @pytest.mark.parametrize("name", ["whitted", "area_light", "glass_tir"])
-def test_the_refine_pass_over_a_list_of_pixels_equals_the_tile_shaped_one(compute_renderer, fragment_renderer,
-                                                                       scenes_dir, name, monkeypatch):
-    """The compute path's refine pass dispatches only the marked pixels (their list); the fragment path
-    and a tile-shaped compute dispatch run every pixel of the tile and skip the unmarked ones. All three
-    give the same image bit for bit and trace the same rays."""
-    from tracer import session
+def test_the_refine_pass_over_a_list_of_pixels_equals_the_masked_one(compute_renderer, fragment_renderer,
+                                                                    scenes_dir, name):
+    """The compute path's refine pass dispatches only the marked pixels (their list) and has no mask;
+    the fragment path runs every pixel of the tile and skips the unmarked ones. Both give the same image
+    bit for bit and trace the same rays."""
     scene, settings = load(scenes_dir, name, width=80, height=60, spp=2, shadow_samples=2, adaptive_spp=5,
                            tile_size=32)
     listed = compute_renderer.render(scene, settings)
     fragment = fragment_renderer.render(scene, settings)
-    create = session._TiledFrame._create
-
-    def tile_shaped(frame, width, height, adaptive):
-        create(frame, width, height, adaptive)
-        frame.compact_refine = False
-
-    monkeypatch.setattr(session._TiledFrame, "_create", tile_shaped)
-    dense = compute_renderer.render(scene, settings)
-    np.testing.assert_array_equal(listed.image, dense.image)
     np.testing.assert_array_equal(listed.image, fragment.image)
-    assert listed.stats["rays"] == dense.stats["rays"] == fragment.stats["rays"]
+    assert listed.stats["rays"] == fragment.stats["rays"]
+    spec = specialise(scene, settings, "compute", split_spheres(scene))
+    assert "u_refine_mask" not in compute_renderer.program_for(spec)[0]
