@@ -5,13 +5,24 @@
 // 65,535 iterations llvmpipe allows a shader (see trace.glsl, loop_limit_reached). Scenes past
 // MAX_STRAIGHT_SPHERES (tracer/program.py) loop over blocks of BRUTE_FORCE_BLOCK spheres.
 
+#if BRUTE_FORCE_BLOCKS == 0 && N_SPHERES > 0
+// A few spheres: the tests read them by constant indices from a uniform copy of the table, which
+// llvmpipe loads once for all lanes (an image load gathers lane by lane; measured: 5% of the Whitted
+// frame). The image stays for surface_at.
+uniform vec4 u_sphere_table[N_SPHERES];
+#define TABLE_SPHERE(i) u_sphere_table[i]
+#else
+#define TABLE_SPHERE(i) sphere_at(i)
+#endif
+
 // Nearest hit of the sphere table in (0, t_max) (origins are offset off surfaces, so no epsilon);
 // t_max if none, with hit_index -1.
 float nearest_hit(vec3 o, vec3 d, float t_max, out int hit_index) {
     float best = t_max;
     hit_index = -1;
     float t;
-#define NEAREST_TEST(i) if (hit_in_range(o, d, base + (i), best, t)) { best = t; hit_index = base + (i); }
+#define NEAREST_TEST(i) \
+    if (sphere_hit_in_range(o, d, base + (i), TABLE_SPHERE(base + (i)), best, t)) { best = t; hit_index = base + (i); }
     for (int block = 0; block < BRUTE_FORCE_BLOCKS; ++block) {
         int base = block * BRUTE_FORCE_BLOCK;
         EACH_BLOCK_SPHERE(NEAREST_TEST)
@@ -27,7 +38,7 @@ float nearest_hit(vec3 o, vec3 d, float t_max, out int hit_index) {
 bool occluded(vec3 o, vec3 d, float t_max) {
     bool blocked = false;
     float t;
-#define SHADOW_TEST(i) blocked = hit_in_range(o, d, base + (i), t_max, t) || blocked;
+#define SHADOW_TEST(i) blocked = sphere_hit_in_range(o, d, base + (i), TABLE_SPHERE(base + (i)), t_max, t) || blocked;
     for (int block = 0; block < BRUTE_FORCE_BLOCKS; ++block) {
         int base = block * BRUTE_FORCE_BLOCK;
         EACH_BLOCK_SPHERE(SHADOW_TEST)

@@ -36,13 +36,18 @@ int sphere_material_at(int i) { return sphere_material_word(i); }
 uint g_ray_visibility;
 #endif
 
-// Whether ray (o, d) meets sphere i at a t in (0, t_max): origins are offset off surfaces, so no epsilon.
-bool hit_in_range(vec3 o, vec3 d, int i, float t_max, out float t) {
+// Whether ray (o, d) meets sphere i, whose texel is `sphere`, at a t in (0, t_max): origins are offset
+// off surfaces, so no epsilon.
+bool sphere_hit_in_range(vec3 o, vec3 d, int i, vec4 sphere, float t_max, out float t) {
 #if HAS_VISIBILITY
     if ((sphere_flags_at(i) & g_ray_visibility) == 0u) return false;
 #endif
     float t0, t1;
-    if (!intersect_sphere(o, d, sphere_at(i), t0, t1)) return false;
+    if (!intersect_sphere(o, d, sphere, t0, t1)) return false;
     t = t0 > 0.0 ? t0 : t1;
     return t > 0.0 && t < t_max;
+}
+
+bool hit_in_range(vec3 o, vec3 d, int i, float t_max, out float t) {
+    return sphere_hit_in_range(o, d, i, sphere_at(i), t_max, t);
 }

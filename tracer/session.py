@@ -154,6 +154,8 @@ class RenderSession:
             texture.use(program.TEXTURE_UNITS[data.sampler])
             if data.image_unit is not None and path == "compute":
                 texture.bind_to_image(program.IMAGE_UNITS[data.image_unit], read=True, write=False)
+            if data.sampler == "u_spheres" and "u_sphere_table" in self._compiled:   # brute force's copy
+                self._compiled["u_sphere_table"].write(np.ascontiguousarray(data.texels, dtype=np.float32).tobytes())
         _set_uniforms(self._compiled, self._scene, self._settings)
         self._frame.bind()
 
