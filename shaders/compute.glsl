@@ -10,25 +10,26 @@ uniform ivec2 u_tile_size;
 uniform int u_refine_count;
 uniform isampler2D u_refine_list;
 
+// render_pixel has one call site: llvmpipe runs both sides of a branch, so a second one would run the
+// whole tracer twice (measured: 22% of the Whitted frame).
 void main() {
+    ivec2 region_pixel;
+    bool inside;
     if (u_refine_count > 0) {
         int index = int(gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x + gl_GlobalInvocationID.x);
-        if (index >= u_refine_count) return;
-        ivec2 listed = texelFetch(u_refine_list, ivec2(index % REFINE_LIST_WIDTH, index / REFINE_LIST_WIDTH), 0).xy;
-        uint listed_rays;
-        vec4 listed_color = render_pixel(u_region_origin + listed, listed_rays);
-        imageStore(u_color_out, listed - u_target_origin, listed_color);
-        imageStore(u_rays_out, listed - u_target_origin, uvec4(listed_rays));
-        return;
+        inside = index < u_refine_count;
+        region_pixel = texelFetch(u_refine_list, ivec2(index % REFINE_LIST_WIDTH, index / REFINE_LIST_WIDTH), 0).xy;
+    } else {
+        // llvmpipe runs eight consecutive invocations as one SIMD vector: give each vector a 4x2 block of
+        // pixels rather than a row of 8, so that its rays stay closer together.
+        // The bit shuffle below assumes the 8x8 group declared above.
+        uvec2 id = gl_LocalInvocationID.xy;
+        uvec2 in_group = uvec2((id.x & 3u) | ((id.y & 1u) << 2), (id.x >> 2) | ((id.y >> 1) << 1));
+        ivec2 local = ivec2(gl_WorkGroupID.xy * gl_WorkGroupSize.xy + in_group);
+        inside = all(lessThan(local, u_tile_size));
+        region_pixel = u_tile_origin + local;
     }
-    // llvmpipe runs eight consecutive invocations as one SIMD vector: give each vector a 4x2 block of
-    // pixels rather than a row of 8, so that its rays stay closer together.
-    // The bit shuffle below assumes the 8x8 group declared above.
-    uvec2 id = gl_LocalInvocationID.xy;
-    uvec2 in_group = uvec2((id.x & 3u) | ((id.y & 1u) << 2), (id.x >> 2) | ((id.y >> 1) << 1));
-    ivec2 local = ivec2(gl_WorkGroupID.xy * gl_WorkGroupSize.xy + in_group);
-    if (any(greaterThanEqual(local, u_tile_size))) return;
-    ivec2 region_pixel = u_tile_origin + local;
+    if (!inside) return;
     uint rays;
     vec4 color = render_pixel(u_region_origin + region_pixel, rays);
     imageStore(u_color_out, region_pixel - u_target_origin, color);
