@@ -1,14 +1,13 @@
-// Brute force: every ray tests every sphere, in straight-line code. The host writes the tests out
-// (tracer/program.py, brute_force_steps): EACH_BLOCK_SPHERE(STEP) is STEP(0) ... STEP(7), and
-// EACH_REMAINING_SPHERE(STEP) names the spheres after the blocks one by one. llvmpipe runs the same
-// tests as a loop far slower (the Whitted scene's shadow rays: 2.7x), and a loop also spends the
-// 65,535 iterations llvmpipe allows a shader (see trace.glsl, loop_limit_reached). Scenes past
-// MAX_STRAIGHT_SPHERES (tracer/program.py) loop over blocks of BRUTE_FORCE_BLOCK spheres.
+// Brute force: every ray tests every sphere, in blocks of BRUTE_FORCE_BLOCK written out in straight-line
+// code (tracer/program.py, brute_force_steps): EACH_BLOCK_SPHERE(STEP) is STEP(0) ... STEP(7), and
+// EACH_REMAINING_SPHERE(STEP) names the spheres after the blocks one by one. llvmpipe runs a loop of
+// one test an iteration far slower (the Whitted scene's shadow rays: 2.7x), and every iteration spends
+// one of the 65,535 llvmpipe allows a shader (see trace.glsl, loop_limit_reached).
 
 #if BRUTE_FORCE_BLOCKS == 0 && N_SPHERES > 0
-// A few spheres: the tests read them by constant indices from a uniform copy of the table, which
-// llvmpipe loads once for all lanes (an image load gathers lane by lane; measured: 5% of the Whitted
-// frame). The image stays for surface_at.
+// Fewer spheres than a block: the tests read them by constant indices from a uniform copy of the
+// table, which llvmpipe loads once for all lanes (an image load gathers lane by lane; measured: 5% of
+// the Whitted frame). The image stays for surface_at.
 uniform vec4 u_sphere_table[N_SPHERES];
 #define TABLE_SPHERE(i) u_sphere_table[i]
 #else

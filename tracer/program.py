@@ -40,9 +40,8 @@ SPECULAR_MODELS = ("none", "phong", "ggx")
 # `make bench` measures on llvmpipe (tests/bench/results/scaling.json, random scenes); below it the
 # fixed costs of both are within the host's noise.
 BVH_CROSSOVER = 24
-# Brute force writes its sphere tests out in straight-line code (shaders/brute_force.glsl); past this
-# many spheres, in blocks of BRUTE_FORCE_BLOCK inside a loop.
-MAX_STRAIGHT_SPHERES = 32
+# Brute force tests spheres in blocks of this many, written out in straight-line code inside a loop over
+# the blocks (shaders/brute_force.glsl); longer straight runs measured slower (16 and 32 spheres).
 BRUTE_FORCE_BLOCK = 8
 # A sphere whose radius is at least LARGE_SPHERE_RATIO times the diagonal of the rest of the scene (the
 # camera, the positioned lights, the other spheres) is large: kept out of the sphere table and
@@ -143,7 +142,7 @@ def _shared_constants() -> dict:
 def brute_force_steps(spheres: int) -> dict:
     """The brute-force tests as macros: BRUTE_FORCE_BLOCKS loop iterations of EACH_BLOCK_SPHERE (sphere
     base + 0 ... base + BRUTE_FORCE_BLOCK - 1), then EACH_REMAINING_SPHERE, sphere by sphere."""
-    blocks = 0 if spheres <= MAX_STRAIGHT_SPHERES else spheres // BRUTE_FORCE_BLOCK
+    blocks = spheres // BRUTE_FORCE_BLOCK
     remaining = range(blocks * BRUTE_FORCE_BLOCK, spheres)
     return {"BRUTE_FORCE_BLOCK": BRUTE_FORCE_BLOCK, "BRUTE_FORCE_BLOCKS": blocks,
             "EACH_BLOCK_SPHERE(STEP)": " ".join(f"STEP({k})" for k in range(BRUTE_FORCE_BLOCK)),
