@@ -14,14 +14,14 @@ class WhittedGLSceneSettings(bpy.types.PropertyGroup):
         precision=4, step=0.01)
     samples: IntProperty(
         name="Samples", description="Camera samples per pixel (anti-aliasing, depth of field)",
-        default=4, min=1, max=65536)
+        default=2, min=1, max=65536)
     viewport_samples: IntProperty(
         name="Viewport Samples", description="Samples per pixel the 3D view's Rendered mode refines to "
         "(0: keep refining)", default=16, min=0, max=65536)
     adaptive_samples: IntProperty(
         name="Adaptive Samples", description="Extra camera samples for pixels that differ from a "
         "neighbour after the first Samples (Whitted's adaptive supersampling; 0: off)",
-        default=8, min=0, max=65536)
+        default=16, min=0, max=65536)
     adaptive_threshold: FloatProperty(
         name="Adaptive Threshold", description="Contrast |a - b| / (a + b) with a neighbouring pixel that "
         "earns a pixel the adaptive samples", default=0.05, min=0.0, max=1.0, precision=3, step=0.5)

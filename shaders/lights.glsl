@@ -2,15 +2,8 @@
 // samples each type takes, and direct_light, which sums them all. Lights are numbered point, spot, sun,
 // area, as tracer/frame.py orders them: the number selects the light's sample scramble.
 
-uniform sampler2D u_lights;   // the compute path reads it with image loads, as spheres.glsl reads the sphere table
+SCENE_TEXELS(light_texel, u_lights, u_light_image, LIGHT_IMAGE_UNIT, LIGHT_TEX_WIDTH)
 uniform int u_shadow_samples;
-
-#if IMAGE_LOADS
-layout(rgba32f, binding = LIGHT_IMAGE_UNIT) uniform readonly image2D u_light_image;
-vec4 light_texel(int index) { return imageLoad(u_light_image, texel(index, LIGHT_TEX_WIDTH)); }
-#else
-vec4 light_texel(int index) { return texelFetch(u_lights, texel(index, LIGHT_TEX_WIDTH), 0); }
-#endif
 
 // Light `ordinal` (the numbering above) is about to be sampled: whether it casts shadows.
 #if HAS_SHADOWLESS

@@ -1,13 +1,6 @@
 // Materials (MATERIAL_TEXELS texels each, see tracer/program.py, pack_materials) and Fresnel.
 
-// The compute path reads them with image loads, as spheres.glsl reads the sphere table.
-uniform sampler2D u_materials;
-#if IMAGE_LOADS
-layout(rgba32f, binding = MATERIAL_IMAGE_UNIT) uniform readonly image2D u_material_image;
-vec4 material_texel(int i) { return imageLoad(u_material_image, texel(i, MATERIAL_TEX_WIDTH)); }
-#else
-vec4 material_texel(int i) { return texelFetch(u_materials, texel(i, MATERIAL_TEX_WIDTH), 0); }
-#endif
+SCENE_TEXELS(material_texel, u_materials, u_material_image, MATERIAL_IMAGE_UNIT, MATERIAL_TEX_WIDTH)
 
 struct Material {
     vec3 color; float ka;

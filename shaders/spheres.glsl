@@ -3,17 +3,8 @@
 
 uniform isampler2D u_sphere_material;
 
-// Per sphere: centre.xyz, radius. The compute path reads spheres and BVH nodes with image loads:
-// llvmpipe gathers them across a SIMD vector, where it loads a storage buffer one lane and one
-// component at a time behind a bounds-check branch each. GL 3.3 (the fragment path) has only texel
-// fetches.
-#if IMAGE_LOADS
-layout(rgba32f, binding = SPHERE_IMAGE_UNIT) uniform readonly image2D u_sphere_image;
-vec4 sphere_at(int i) { return imageLoad(u_sphere_image, texel(i, SPHERE_TEX_WIDTH)); }
-#else
-uniform sampler2D u_spheres;
-vec4 sphere_at(int i) { return texelFetch(u_spheres, texel(i, SPHERE_TEX_WIDTH), 0); }
-#endif
+// Per sphere: centre.xyz, radius.
+SCENE_TEXELS(sphere_at, u_spheres, u_sphere_image, SPHERE_IMAGE_UNIT, SPHERE_TEX_WIDTH)
 
 // A sphere's material index; with HAS_SPHERE_FLAGS its flags (VISIBLE_* and HOLDOUT_FLAG bits) sit
 // above MATERIAL_BITS in the same texel.

@@ -14,9 +14,9 @@ vec4 previous_sums(ivec2 at) { return imageLoad(u_previous_image, at); }
 #else
 uniform sampler2D u_previous;
 vec4 previous_sums(ivec2 at) { return texelFetch(u_previous, at, 0); }
-// The second pass of adaptive sampling renders only the pixels marked in the mask (the compute path
-// dispatches a list of them instead, compute.glsl).
-uniform bool u_refine_only;
+#endif
+#if !REFINE_BY_LIST
+uniform bool u_refine_only;       // second pass of adaptive sampling: only pixels marked in the mask
 uniform usampler2D u_refine_mask; // region-sized, non-zero where neighbouring pixels differed
 #endif
 uniform float u_min_contribution;
@@ -226,7 +226,7 @@ uint loop_limit_reached() {
 // split of the samples into passes gives the same image bit for bit. `rays` returns the rays traced.
 vec4 render_pixel(ivec2 pixel, out uint rays) {
     g_rays = 0u;
-#if !IMAGE_LOADS
+#if !REFINE_BY_LIST
     if (u_refine_only && texelFetch(u_refine_mask, pixel - u_region_origin, 0).r == 0u) {
         rays = 0u;
         return vec4(0.0);

@@ -112,6 +112,9 @@ class Specialisation:
             "AUX_PASS": self.aux,
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
             "IMAGE_LOADS": int(self.path == "compute"),
+            # Adaptive sampling's refine pass dispatches a list of the marked pixels (compute.glsl);
+            # the fragment path reads a mask.
+            "REFINE_BY_LIST": int(self.path == "compute"),
             # Depth first, a refracted ray waits at each level but the last (shaders/trace.glsl).
             **ray_stack_moves(max(self.max_depth - 1, 1) if self.refraction else 0),
             "SPHERE_TEX_WIDTH": self.sphere_texture_width, "MATERIAL_TEX_WIDTH": self.material_texture_width,

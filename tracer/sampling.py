@@ -84,19 +84,28 @@ def blackman_harris(x: np.ndarray, width: float) -> np.ndarray:
     return 0.35875 - 0.48829 * np.cos(phase) + 0.14128 * np.cos(2 * phase) - 0.01168 * np.cos(3 * phase)
 
 
-def filter_table(kind: str, width: float) -> np.ndarray:
-    """Inverse CDF of the separable 1D pixel filter: u in [0, 1] -> offset from the pixel centre in
-    pixels, tabulated at FILTER_TABLE_SIZE points. Filtering by importance sampling (as Cycles does),
-    every sample then carries the same weight. Blackman-Harris is given twice the width, as in Cycles,
-    so ``width`` means the same as Blender's ``filter_size``."""
-    u = np.linspace(0.0, 1.0, FILTER_TABLE_SIZE)
+def filter_cdf(kind: str, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """The CDF of the separable 1D pixel filter, tabulated: offsets from the pixel centre in pixels, and
+    the filter's integral up to each. Blackman-Harris is given twice the width, as in Cycles, so
+    ``width`` means the same as Blender's ``filter_size``."""
     if kind == "box":
-        return (u - 0.5) * width
+        return np.array([-width / 2, width / 2]), np.array([0.0, 1.0])
     support = 2.0 * width
     x = np.linspace(-support / 2, support / 2, 4097)
     density = blackman_harris(x, support)
     cdf = np.concatenate([[0.0], np.cumsum((density[1:] + density[:-1]) * 0.5 * np.diff(x))])
-    return np.interp(u, cdf / cdf[-1], x)
+    return x, cdf / cdf[-1]
+
+
+def filter_table(kind: str, width: float) -> np.ndarray:
+    """Inverse CDF of the separable 1D pixel filter: u in [0, 1] -> offset from the pixel centre in
+    pixels, tabulated at FILTER_TABLE_SIZE points. Filtering by importance sampling (as Cycles does),
+    every sample then carries the same weight."""
+    u = np.linspace(0.0, 1.0, FILTER_TABLE_SIZE)
+    if kind == "box":
+        return (u - 0.5) * width
+    x, cdf = filter_cdf(kind, width)
+    return np.interp(u, cdf, x)
 
 
 def filter_offset(table: np.ndarray, u: np.ndarray) -> np.ndarray:

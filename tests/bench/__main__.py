@@ -15,8 +15,8 @@ import sys
 
 from tests.bench import report
 
-BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "cycles_sphereflake", "viewport", "calls",
-              "equal_quality"]
+BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "defaults", "cycles_sphereflake", "viewport",
+              "calls", "equal_quality"]
 
 
 def record_run(name: str) -> None:

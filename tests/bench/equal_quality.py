@@ -72,9 +72,9 @@ TRACER_SPP = [1, 2, 4, 8, 16]
 TRACER_ADAPTIVE = {"1 + 4 adaptive": dict(spp=1, adaptive_spp=4, adaptive_threshold=0.1),
                    "1 + 8 adaptive": dict(spp=1, adaptive_spp=8, adaptive_threshold=0.2),
                    "2 + 8 adaptive": dict(spp=2, adaptive_spp=8, adaptive_threshold=0.1),
-                   "2 + 16 adaptive": dict(spp=2, adaptive_spp=16, adaptive_threshold=0.1),
+                   "2 + 16 adaptive": dict(spp=2, adaptive_spp=16, adaptive_threshold=0.05),
                    "4 + 8 adaptive": dict(spp=4, adaptive_spp=8, adaptive_threshold=0.05)}
-ENGINE_DEFAULTS = "4 + 8 adaptive"   # addon/properties.py's samples, adaptive samples and threshold
+ENGINE_DEFAULTS = "2 + 16 adaptive"   # addon/properties.py's samples, adaptive samples and threshold
 MITSUBA_SPP = [1, 2, 4, 8, 16, 32, 64, 128]
 CYCLES_SAMPLES = [1, 2, 4, 8, 16, 32, 64]
 REPEATS = 3
@@ -499,6 +499,7 @@ def main() -> None:
                         "unless Dr.Jit's kernel cache (in memory, and on disk in ~/.drjit) holds it; the tracer's "
                         "compiles its GLSL program once per specialisation; Cycles' builds its BVH (persistent data)",
         "points": points,
+        "engine_defaults": ENGINE_DEFAULTS,
         "addon": addon,
         "equal_quality": equal_quality,
         "equal_quality_note": "ratio = the other renderer's time to reach the tracer's error (log-log interpolation "

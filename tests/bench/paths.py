@@ -33,6 +33,7 @@ def main() -> None:
             "cpu_ms_median": statistics.median(s["cpu_ms"] for s in stats),
             "rays": stats[0]["rays"],
             "rays_per_s_median": statistics.median(s["rays_per_s"] for s in stats),
+            "rays_per_cpu_s_median": statistics.median(s["rays"] / (s["cpu_ms"] / 1000.0) for s in stats),
         }
     summary["fragment_over_compute_wall"] = (summary["fragment"]["render_ms_median"]
                                              / summary["compute"]["render_ms_median"])
@@ -40,9 +41,10 @@ def main() -> None:
     (RESULTS / "paths.json").write_text(json.dumps({"scene": "whitted", "width": 640, "height": 480, "spp": 1,
                                                     "repeats": REPEATS, "device": runs["compute"][0]["device"],
                                                     "summary": summary, "runs": runs}, indent=1) + "\n")
-    print(f"{'path':10} {'render ms':>10} {'cpu ms':>10} {'Mrays/s':>10}")
+    print(f"{'path':10} {'render ms':>10} {'cpu ms':>10} {'Mrays/s':>10} {'Mrays/CPU s':>12}")
     for path in runs:
         s = summary[path]
-        print(f"{path:10} {s['render_ms_median']:10.1f} {s['cpu_ms_median']:10.1f} {s['rays_per_s_median'] / 1e6:10.2f}")
+        print(f"{path:10} {s['render_ms_median']:10.1f} {s['cpu_ms_median']:10.1f} {s['rays_per_s_median'] / 1e6:10.2f}"
+              f" {s['rays_per_cpu_s_median'] / 1e6:12.2f}")
     print(f"fragment / compute wall time: {summary['fragment_over_compute_wall']:.2f}")
 

@@ -110,11 +110,23 @@ def mega(x: float) -> str:
 def paths() -> str:
     data = load("paths")
     rows = [[path, f"{s['render_ms_median']:.0f}", f"{s['cpu_ms_median']:.0f}", f"{s['rays']:,}",
-             mega(s["rays_per_s_median"])] for path, s in data["summary"].items() if isinstance(s, dict)]
+             mega(s["rays_per_s_median"]), mega(s["rays_per_cpu_s_median"])]
+            for path, s in data["summary"].items() if isinstance(s, dict)]
     caption = (measured("paths") + f" {data['scene'].capitalize()} scene, {data['width']}×{data['height']}, "
                f"{data['spp']} spp, medians of {data['repeats']} interleaved runs; fragment / compute wall "
                f"time {data['summary']['fragment_over_compute_wall']:.2f}.")
-    return block(caption, table(["path", "wall ms", "CPU ms", "rays", "rays/s"], rows))
+    return block(caption, table(["path", "wall ms", "CPU ms", "rays", "rays/s", "rays/CPU s"], rows))
+
+
+def against() -> str:
+    data = load("against")
+    rows = [[c["case"], f"{c['rays']:,}", f"{c['baseline_cpu_ms']:.0f}", f"{c['current_cpu_ms']:.0f}",
+             times(c["speedup_cpu"]), mega(c["rays_per_cpu_s"])] for c in data["cases"]]
+    caption = (measured("against") + f" Commit {data['current']} against {data['baseline']}: fresh processes "
+               f"alternated {data['rounds']} times, each the minimum CPU time of {data['repeats']} renders "
+               "after a warm-up; both trace the same rays.")
+    return block(caption, table(["case", "rays", f"CPU ms at {data['baseline']}", "CPU ms now", "speed-up",
+                                 "rays/CPU s now"], rows))
 
 
 # ---- stability ------------------------------------------------------------------------------------------
@@ -223,6 +235,11 @@ def _scenes() -> list[dict]:
     return load("speed_vs_accuracy")["scenes"]
 
 
+def _speedup(entry: dict, time_key: str) -> str:
+    """An equal-quality speed-up, or its bound where Cycles' curve does not reach the tracer's error."""
+    return ("≥ " if entry.get("lower_bound") else "") + times(entry[time_key])
+
+
 def sva_defaults() -> str:
     rows = []
     for s in _scenes():
@@ -231,16 +248,33 @@ def sva_defaults() -> str:
         rows.append([SCENE_NAMES[s["scene"]], f"{s['resolution'][0]}×{s['resolution'][1]}", s["spheres"],
                      sci(d["error"]), sci(d["flip"]), f"{1000 * d['wall_s']:.0f} / {1000 * d['cpu_s']:.0f}",
                      sci(d["cycles_16"]["error"]), f"{d['cycles_16']['wall_s']:.2f}",
-                     f"{times(mse['wall_s'])} / {times(mse['cpu_s'])}",
-                     f"{times(flip['wall_s'])} / {times(flip['cpu_s'])}"])
+                     f"{_speedup(mse, 'wall_s')} / {_speedup(mse, 'cpu_s')}",
+                     f"{_speedup(flip, 'wall_s')} / {_speedup(flip, 'cpu_s')}"])
     defaults = _scenes()[0]["engine_defaults"]
+    check = load("speed_vs_accuracy")["truth_check"]
     caption = (measured("speed_vs_accuracy") + " Engine defaults: " + ", ".join(
         f"{k.replace('_', ' ')} {v:g}" if isinstance(v, float) else f"{k.replace('_', ' ')} {v}"
-        for k, v in defaults.items()) + ".")
+        for k, v in defaults.items()) + f". Errors against the Mitsuba truth, which agrees with the float64 "
+        f"reference to {check['srgb_rmse']:.4f} sRGB RMSE ({check['scene']}, {check['size'][0]}×{check['size'][1]}, "
+        f"roughness ≥ {check['roughness_at_least']:g}).")
     return block(caption, table(["scene", "size", "spheres", "tracer rel. MSE", "tracer FLIP",
                                  "tracer ms wall / CPU", "Cycles 16 spp rel. MSE", "Cycles 16 spp s wall",
                                  "equal-quality speed-up by rel. MSE, wall / CPU",
                                  "by FLIP, wall / CPU"], rows))
+
+
+def defaults() -> str:
+    data = load("defaults")
+    scenes = data["scenes"]
+    rows = []
+    for label in scenes[0]["candidates"]:
+        name = f"**{label}** (the engine's defaults)" if label == data["engine_defaults"] else label
+        rows.append([name] + [f"{sci(s['candidates'][label]['relative_mse'])}, "
+                              f"{1000 * s['candidates'][label]['cpu_s']:.0f} ms" for s in scenes])
+    caption = (measured("defaults") + f" Relative MSE against the tracer's own {data['truth_spp']} samples, "
+               f"minimum CPU time of {data['repeats']} round-robin renders; "
+               f"{scenes[0]['size'][0]} px wide, one shadow sample.")
+    return block(caption, table(["setting"] + [SCENE_NAMES[s["scene"]] for s in scenes], rows))
 
 
 def sva_cycles() -> str:
@@ -291,8 +325,8 @@ def sva_budget() -> str:
         rows.append([cause] + [signed(b["causes_delta_relative_mse"][cause]) for b in budgets])
     converged = budgets[0]["converged_tracer"]
     caption = (measured("speed_vs_accuracy") + " Converged tracer: " + ", ".join(
-        f"{k.replace('_', ' ')} {v:g}" for k, v in converged.items()) + "; relative MSE against the "
-        "physical truth, and the change each cause makes when it alone is put back.")
+        f"{k.replace('_', ' ')} {v:g}" for k, v in converged.items()) + "; relative MSE against "
+        "converged Cycles, and the change each cause makes when it alone is put back.")
     return block(caption, table(["cause"] + [SCENE_NAMES[s["scene"]] for s in scenes], rows))
 
 
@@ -415,7 +449,10 @@ def readme_accuracy() -> str:
          f"{sci(at_1e6['tracer']['max_relative_error_t'])} / {sci(at_1e6['geometric']['max_relative_error_t'])}"],
         ["shadow acne + light leaks at a contact, scales 1e-3 to 1e5: error-bounded offset / fixed epsilon",
          f"{faults['error_bounded']:,} / {faults['fixed_epsilon']:,}"],
-        ["relative MSE against converged Cycles at the engine defaults (Whitted, lights, instances)", errors],
+        ["relative MSE against the analytic truth (Mitsuba) at the engine defaults (Whitted, lights, instances)",
+         errors],
+        ["… and of converged Cycles (4096 samples, fine meshes)",
+         ", ".join(sci(s["converged_cycles_vs_physical_truth"]["error"]) for s in _scenes())],
     ]
     return block(measured("fuzz", "stability_intersection", "stability_offsets", "speed_vs_accuracy"),
                  table(["accuracy", "measured"], rows))
@@ -463,17 +500,17 @@ def readme_speed() -> str:
     flake_data = load("cycles_sphereflake")
     q = flake_data["equal_quality"]
     quality = load("equal_quality")
-    engine = quality["equal_quality"]["tracer 4 + 8 adaptive"]
+    engine = quality["equal_quality"][f"tracer {quality['engine_defaults']}"]
     rows = [
         ["Whitted scene, 640×480, 1 spp, depth 5: compute / fragment path",
          " / ".join(f"{mega(paths_summary[path]['rays'] / (paths_summary[path]['cpu_ms_median'] / 1000))}"
                     for path in ("compute", "fragment")) + " rays per CPU second", ""],
-        [f"Whitted scene, {quality['width']}×{quality['height']}, 4 + 8 adaptive samples (the engine's defaults): "
+        [f"Whitted scene, {quality['width']}×{quality['height']}, {quality['engine_defaults']} samples (the engine's defaults): "
          f"against Mitsuba 3 / Cycles", f"{engine['cpu_s']:.2f} CPU s",
          f"{_ratio(engine['mitsuba'])} / {_ratio(engine['cycles'])} CPU"],
         [f"three .blend scenes, 160 px wide, {_samples(scenes[0]['engine_defaults'])}: Whitted / lights / instances",
          " / ".join(f"{1000 * s['defaults_vs_cycles']['wall_s']:.0f}" for s in scenes) + " ms",
-         " / ".join(times(s["defaults_vs_cycles"]["equal_quality_speedup"]["relative_mse"]["wall_s"])
+         " / ".join(_speedup(s["defaults_vs_cycles"]["equal_quality_speedup"]["relative_mse"], "wall_s")
                     for s in scenes) + " (wall)"],
         [f"sphereflake, {flake_data['spheres']:,} spheres, {flake_data['size'][0]}×{flake_data['size'][1]}, "
          f"{flake_data['engine_settings']['samples']} spp, through Blender",
@@ -485,10 +522,10 @@ def readme_speed() -> str:
 
 
 TABLES = {
-    "paths": paths, "stability-intersection": intersection, "stability-offsets": offsets, "stability-ground": ground,
+    "paths": paths, "against": against, "stability-intersection": intersection, "stability-offsets": offsets, "stability-ground": ground,
     "fuzz": fuzz,
     "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
-    "speed-budget": sva_budget, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
+    "speed-budget": sva_budget, "defaults": defaults, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
     "viewport": viewport, "calls": calls, "equal-quality": equal_quality, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,
 }
 

@@ -7,10 +7,17 @@ diffuse bounces, glossy and transmission bounces = the engine's max depth - 1, c
 denoising, no adaptive sampling, the world lighting no surface (diffuse visibility off in the .blend).
 Renders are small (160 px wide) because the machine is shared.
 
-Physical truth: Cycles at CONVERGED_SAMPLES on the same scene as the tracer sees it, rendered once and
-cached in tests/bench/results/speed_vs_accuracy_<scene>_cycles.npz (delete it to re-render; the .blend as it is,
-also at CONVERGED_SAMPLES, in ..._<scene>_blend_cycles.npz). Two things
-of the .blend's are changed in memory for it (the error budget measures both):
+Physical truth: Mitsuba 3 on the analytic spheres of the tracer's export, with the Whitted integrator of
+tests/bench/mitsuba_whitted.py (the equal-quality benchmark's; it agrees with the float64 reference to
+noise), at TRUTH_SPP samples per subpixel: box-filtered at SUPERSAMPLE x SUPERSAMPLE subpixels a pixel over
+an image plane MARGIN pixels wider on every side, then filtered with the engine's pixel filter
+(Blackman-Harris 1.5 px, separable, as the tracer and Cycles importance-sample it), which Mitsuba lacks.
+Cycles on meshes is no truth for glass (its tessellation, and its refraction through point-cloud spheres).
+Converged Cycles: CONVERGED_SAMPLES on the same scene as the tracer sees it, rendered once and cached in
+tests/bench/results/speed_vs_accuracy_<scene>_cycles.npz (delete it to re-render; the .blend as it is,
+also at CONVERGED_SAMPLES, in ..._<scene>_blend_cycles.npz): the reference of the error budget, which
+explains the converged tracer's difference from Cycles. Two things of the .blend's are changed in memory
+for it (the budget measures both):
 * the spheres: the .blend holds 32x16 UV spheres (96x48 for the ground, whose top is then a cone of 2 m
   over 65 m), which the tracer replaces by exact spheres; Cycles gets fine meshes (192x96, and a 512x600
   polar cap of 0.2 rad for ground spheres), within 1e-4 of a radius.
@@ -33,7 +40,7 @@ the speed ratios are of neighbouring runs.
 Equal-quality speed-up: Cycles' time to reach the tracer's error (log-log interpolation along its curve)
 over the tracer's time.
 Error budget (per scene, Cycles variants at BUDGET_SAMPLES): the converged tracer (64 spp, 16 shadow
-samples, no threshold) against the physical truth, and the change of that error with one cause switched
+samples, no threshold) against converged Cycles, and the change of that error with one cause switched
 back on or off at a time (see budget()).
 """
 
@@ -48,6 +55,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from tests.bench import mitsuba_whitted as mw
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = Path(__file__).parent / "results"
@@ -64,7 +73,11 @@ SWEEPS = {"max_depth": [1, 2, 3, 5, 8, 12], "min_contribution": [0.0, 0.001, 0.0
           "spp": [1, 2, 4, 8, 16, 32, 64], "shadow_samples": [1, 2, 4, 16, 64], "specular": ["phong", "ggx"]}
 COMBOS = [dict(spp=s, shadow_samples=k) for s in (1, 2, 4, 8, 16) for k in (1, 2, 4) if s * k <= 32]
 TRACER_REPEATS = 3
-TRUTH_VARIANT = "fine meshes, Whitted world"
+TRUTH_VARIANT = "fine meshes, Whitted world"   # converged Cycles' scene
+SUPERSAMPLE = 4          # Mitsuba subpixels a side per pixel
+MARGIN = 2               # pixels of image plane beyond each border: the filter reaches 1.5 px out
+TRUTH_SPP, TRUTH_PASS_SPP, TRUTH_SEED = 256, 64, 2_000_000
+CHECK_SIZE, CHECK_ROUGHNESS, CHECK_SPP = (48, 36), 0.4, 256
 PANEL = {"max_depth": "max_depth", "min_contribution": "min_contribution", "samples": "spp",
          "shadow_samples": "shadow_samples", "specular_model": "specular", "pixel_filter": "pixel_filter",
          "adaptive_samples": "adaptive_spp", "adaptive_threshold": "adaptive_threshold"}
@@ -100,6 +113,62 @@ def errors(image, physical=None, model=None) -> dict:
     if model is not None:
         out.update(error_model=relative_mse(image, model), flip_model=mean_flip(image, model))
     return out
+
+
+# ---- the analytic truth ---------------------------------------------------------------------------
+
+def _widened(scene, width: int, height: int):
+    """The scene with its camera's image plane MARGIN pixels wider on every side."""
+    from tracer.scene import Camera
+    camera = scene.camera
+    horizontal = camera.fov_axis == "horizontal" or (camera.fov_axis == "auto" and width >= height)
+    pixels = width if horizontal else height
+    half = math.tan(math.radians(camera.fov_deg) / 2) * (pixels + 2 * MARGIN) / pixels
+    wide = copy.deepcopy(scene)
+    wide.camera = Camera(**{**camera.__dict__, "fov_deg": math.degrees(2 * math.atan(half)),
+                            "fov_axis": "horizontal" if horizontal else "vertical"})
+    return wide
+
+
+def _filter_weights(pixels: int, kind: str, width: float) -> np.ndarray:
+    """(pixels, (pixels + 2 MARGIN) SUPERSAMPLE): each pixel's share of every subpixel column, the pixel
+    filter integrated over the subpixel (exact for radiance constant across a subpixel)."""
+    from tracer.sampling import filter_cdf
+    x, cdf = filter_cdf(kind, width)
+    edges = np.arange((pixels + 2 * MARGIN) * SUPERSAMPLE + 1) / SUPERSAMPLE - MARGIN
+    below = np.interp(edges[None, :] - (np.arange(pixels)[:, None] + 0.5), x, cdf, left=0.0, right=1.0)
+    return np.diff(below, axis=1)
+
+
+def analytic_truth(mi, scene, settings) -> np.ndarray:
+    """Mitsuba's Whitted render of `scene` (see the module's note): (height, width, 3) linear RGB."""
+    from tracer import with_settings
+    wide_w, wide_h = ((n + 2 * MARGIN) * SUPERSAMPLE for n in (settings.width, settings.height))
+    msc, integrator = mw.load(mi, _widened(scene, settings.width, settings.height),
+                              with_settings(settings, width=wide_w, height=wide_h, min_contribution=0.0))
+    passes = TRUTH_SPP // TRUTH_PASS_SPP
+    subpixels = sum(mw.render(mi, msc, integrator, TRUTH_PASS_SPP, TRUTH_SEED + k).astype(np.float64)
+                    for k in range(passes)) / passes
+    rows = _filter_weights(settings.height, settings.pixel_filter, settings.filter_width)
+    columns = _filter_weights(settings.width, settings.pixel_filter, settings.filter_width)
+    return np.einsum("yi,ijc,xj->yxc", rows, subpixels, columns)
+
+
+def check_truth(mi) -> dict:
+    """The truth's filtering checked against the float64 reference at the engine's pixel filter:
+    tests/scenes/whitted.json at CHECK_SIZE with every roughness at least CHECK_ROUGHNESS (a sharp
+    highlight of a point light is a few pixels that no sample count converges), sRGB RMSE."""
+    from tests.bench.equal_quality import rmse
+    from tracer import load_scene, with_settings
+    from tracer.reference import render_reference
+    scene, settings = load_scene(ROOT / "tests" / "scenes" / "whitted.json")
+    for material in scene.materials:
+        material.roughness = max(material.roughness, CHECK_ROUGHNESS)
+    settings = with_settings(settings, width=CHECK_SIZE[0], height=CHECK_SIZE[1], specular="ggx",
+                             pixel_filter="blackman-harris", filter_width=1.5, min_contribution=0.0)
+    reference = render_reference(scene, with_settings(settings, spp=CHECK_SPP)).image
+    return {"scene": "whitted.json", "size": list(CHECK_SIZE), "roughness_at_least": CHECK_ROUGHNESS,
+            "reference_spp": CHECK_SPP, "srgb_rmse": rmse(analytic_truth(mi, scene, settings), reference)}
 
 
 # ---- Blender side ---------------------------------------------------------------------------------
@@ -261,10 +330,14 @@ def _cycles_time_for(error: float, curve: list[dict], key: str, time_key: str = 
 
 
 def _speedup(point: dict, curve: list[dict], key: str) -> dict:
+    """Cycles' time to the point's error over the point's. Where the point's error is below Cycles' whole
+    curve, Cycles' most samples over the point's time: a lower bound (`lower_bound`)."""
+    below = point[key] < min(p[key] for p in curve)
     out = {}
     for time_key in ("wall_s", "cpu_s"):
-        t = _cycles_time_for(point[key], curve, key, time_key)
+        t = max(p[time_key] for p in curve) if below else _cycles_time_for(point[key], curve, key, time_key)
         out[time_key] = t / point[time_key] if t else None
+    out["lower_bound"] = below
     return out
 
 
@@ -296,7 +369,7 @@ def _timed_tracer(renderer, scene, settings_list):
     return images, times
 
 
-def measure_scene(name: str, bpy, bu, log) -> dict:
+def measure_scene(name: str, bpy, bu, mi, log) -> dict:
     from tracer import Renderer, with_settings
     from tracer.reference import SINGULAR_ALPHA2, render_reference
 
@@ -323,13 +396,17 @@ def measure_scene(name: str, bpy, bu, log) -> dict:
         cached = np.load(cache) if cache.exists() else None
         if (cached is not None and cached["image"].shape[1] == WIDTH and "variant" in cached
                 and str(cached["variant"]) == TRUTH_VARIANT and int(cached["samples"]) == CONVERGED_SAMPLES):
-            physical, physical_wall = cached["image"], float(cached["wall_s"])
+            converged_cycles, converged_wall = cached["image"], float(cached["wall_s"])
         else:
             log(f"  {name}: converged Cycles, {CONVERGED_SAMPLES} samples")
-            physical, physical_wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
-            np.savez_compressed(cache, image=physical.astype(np.float32), wall_s=physical_wall,
+            converged_cycles, converged_wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
+            np.savez_compressed(cache, image=converged_cycles.astype(np.float32), wall_s=converged_wall,
                                 samples=CONVERGED_SAMPLES, variant=TRUTH_VARIANT, blender=bpy.app.version_string)
         truth_budget, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
+        start = time.perf_counter()
+        physical = analytic_truth(mi, tracer_scene, defaults)
+        physical_wall = time.perf_counter() - start
+        log(f"  {name}: Mitsuba truth {physical_wall:.1f} s")
 
         # Model truth, small.
         model_settings = with_settings(defaults, width=MODEL_WIDTH, height=round(MODEL_WIDTH * defaults.height / defaults.width))
@@ -370,8 +447,8 @@ def measure_scene(name: str, bpy, bu, log) -> dict:
                                   "cpu_s": statistics.median(r[2] for r in runs), **errors(runs[0][0], physical=physical)})
         log(f"  {name}: Cycles curve done")
 
-        budget_result = budget(name, bpy, bu, scene, renderer, tracer_scene, defaults, physical, truth_budget, as_blend,
-                               fine_full_world, images[0], tints, SINGULAR_ALPHA2)
+        budget_result = budget(name, bpy, bu, scene, renderer, tracer_scene, defaults, converged_cycles, truth_budget,
+                               as_blend, fine_full_world, images[0], tints, SINGULAR_ALPHA2)
 
         fronts = {key: _pareto(tracer_points, key) for key in ("error", "flip")}
         fronts.update({key: _pareto(tracer_points, key, "model_wall_s") for key in ("error_model", "flip_model")})
@@ -387,7 +464,14 @@ def measure_scene(name: str, bpy, bu, log) -> dict:
             "engine_defaults": {k: getattr(defaults, k) for k in ("spp", "adaptive_spp", "adaptive_threshold",
                                                                   "max_depth", "min_contribution", "shadow_samples",
                                                                   "specular", "pixel_filter", "filter_width")},
-            "physical_truth": {"samples": CONVERGED_SAMPLES, "variant": TRUTH_VARIANT, "wall_s": physical_wall, "cache": cache.name},
+            "physical_truth": {"renderer": "mitsuba", "variant": mw.VARIANT,
+                               "integrator": "whitted_bench (tests/bench/mitsuba_whitted.py)",
+                               "spp_per_subpixel": TRUTH_SPP, "supersample": SUPERSAMPLE, "margin_px": MARGIN,
+                               "pixel_filter": [defaults.pixel_filter, defaults.filter_width], "wall_s": physical_wall},
+            "converged_cycles": {"samples": CONVERGED_SAMPLES, "variant": TRUTH_VARIANT, "wall_s": converged_wall,
+                                 "cache": cache.name},
+            "converged_cycles_vs_physical_truth": {"error": relative_mse(converged_cycles, physical),
+                                                   "flip": mean_flip(converged_cycles, physical)},
             "model_truth": {**MODEL_TRUTH, "wall_s": model_truth_s},
             "cycles": cycles_points, "tracer": tracer_points, "pareto_front": fronts, "paired_runs": paired,
             "error_budget": budget_result,
@@ -406,16 +490,17 @@ def measure_scene(name: str, bpy, bu, log) -> dict:
                      "error": tracer_points[i]["error"], "wall_s": tracer_points[i]["wall_s"],
                      **{f"speedup_{t}": v for t, v in _speedup(tracer_points[i], cycles_points, "error").items()}}
                     for i in fronts["error"]],
-                "equal_quality_note": "Cycles' time to the tracer's error / the tracer's time (None: the tracer's "
-                                      "error is outside Cycles' 1..1024-sample range, no crossing)",
+                "equal_quality_note": "Cycles' time to the tracer's error / the tracer's time; lower_bound: the "
+                                      "tracer's error is below Cycles' whole 1..1024-sample curve (Cycles' 1024 "
+                                      "samples' time over the tracer's); None: above it",
             },
         }
 
 
 def budget(name, bpy, bu, scene, renderer, tracer_scene, defaults, physical, truth_budget, as_blend,
            fine_full_world, defaults_image, tints, singular_alpha2) -> dict:
-    """The bias of the converged tracer against the physical truth, and what each cause adds or removes,
-    one at a time. Cycles variants at BUDGET_SAMPLES (their noise: `cycles_noise`)."""
+    """The bias of the converged tracer against converged Cycles (`physical` here), and what each cause
+    adds or removes, one at a time. Cycles variants at BUDGET_SAMPLES (their noise: `cycles_noise`)."""
     from tracer import with_settings
     converged_settings = with_settings(defaults, **CONVERGED_TRACER)
     converged = renderer.render(tracer_scene, converged_settings).image
@@ -474,7 +559,7 @@ def chart(results: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = [("error", "wall_s", "relative MSE vs converged Cycles"), ("flip", "wall_s", "mean FLIP vs converged Cycles"),
+    rows = [("error", "wall_s", "relative MSE vs Mitsuba truth"), ("flip", "wall_s", "mean FLIP vs Mitsuba truth"),
             ("error_model", "model_wall_s", "relative MSE vs float64 reference"),
             ("flip_model", "model_wall_s", "mean FLIP vs float64 reference")]
     fig, axes = plt.subplots(len(rows), len(results), figsize=(5.2 * len(results), 3.6 * len(rows)), squeeze=False)
@@ -511,14 +596,18 @@ def chart(results: list[dict], path: Path) -> None:
 
 
 def main() -> None:
+    mi, _, _ = mw.import_mitsuba()      # first: Dr.Jit must see DRJIT_LIBLLVM_PATH before it loads
     RESULTS.mkdir(parents=True, exist_ok=True)
     bpy, bu = _blender()
 
     def log(message):
         print(message, flush=True)
-    results = [measure_scene(name, bpy, bu, log) for name in SCENES]
+    truth_check = check_truth(mi)
+    log(f"truth check: sRGB RMSE {truth_check['srgb_rmse']:.4f} against the float64 reference")
+    results = [measure_scene(name, bpy, bu, mi, log) for name in SCENES]
     (RESULTS / "speed_vs_accuracy.json").write_text(json.dumps({
-        "note": __doc__, "blender": bpy.app.version_string, "scenes": results}, indent=1, default=float) + "\n")
+        "note": __doc__, "blender": bpy.app.version_string, "truth_check": truth_check, "scenes": results},
+        indent=1, default=float) + "\n")
     chart(results, RESULTS / "speed_vs_accuracy.png")
     for r in results:
         d = r["defaults_vs_cycles"]
