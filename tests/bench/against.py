@@ -82,8 +82,8 @@ def main() -> None:
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(baseline)], capture_output=True)
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-    changed = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],
-                             capture_output=True, text=True).stdout.strip()
+    changed = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", "tracer", "shaders", "addon"],
+                             capture_output=True, text=True).stdout.strip()   # the renderer's code, not results
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "against.json").write_text(json.dumps(
         {"baseline": commit, "current": head.stdout.strip() + (" with uncommitted changes" if changed else ""),
