@@ -19,7 +19,7 @@ from tests.bench.__main__ import record_run
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = Path(__file__).parent / "results"
-ROUNDS, REPEATS = 3, 5
+ROUNDS, REPEATS = 5, 5
 # name, scene (a test scene or a sphereflake level), settings over the scene's own
 CASES = [
     ("Whitted 640×480, 1 spp (per-ray throughput)", "whitted", {"width": 640, "height": 480, "spp": 1}),
