@@ -115,8 +115,9 @@ class Specialisation:
             # Adaptive sampling's refine pass dispatches a list of the marked pixels (compute.glsl);
             # the fragment path reads a mask.
             "REFINE_BY_LIST": int(self.path == "compute"),
-            # Depth first, a refracted ray waits at each level but the last (shaders/trace.glsl).
-            **ray_stack_moves(max(self.max_depth - 1, 1) if self.refraction else 0),
+            # Depth first, a refracted ray waits at each level but the last (shaders/trace.glsl); refraction
+            # needs a depth of 2 at least.
+            **ray_stack_moves(self.max_depth - 1 if self.refraction else 0),
             "SPHERE_TEX_WIDTH": self.sphere_texture_width, "MATERIAL_TEX_WIDTH": self.material_texture_width,
             "LIGHT_TEX_WIDTH": self.light_texture_width,
             **{f"OFFSET_{kind.upper()}": value for kind, value in offsets.items()},
