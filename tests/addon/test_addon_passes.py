@@ -34,7 +34,7 @@ def test_the_view_layer_asks_for_the_tracer_passes():
 
 
 def test_a_render_fills_every_pass_under_cycles_names():
-    scene = passes_scene()
+    passes_scene()
     written = {}
 
     class Recording(engine.WhittedGLRenderEngine):

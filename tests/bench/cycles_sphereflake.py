@@ -40,11 +40,12 @@ import json
 import os
 import platform
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from tests.bench import speed_vs_accuracy as sva
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = Path(__file__).parent / "results"
@@ -55,23 +56,6 @@ CONVERGED_SAMPLES = 1024
 CYCLES_SAMPLES = [1, 2, 4, 8, 16, 32, 64]
 TRACER_SAMPLES = [1, 4, 16, 64]  # the sweep for the chart; 4 is the engine's setting in the .blend
 REPEATS = 5                      # Cycles ladder repeats; the tracer runs once before each Cycles render
-
-
-def relative_mse(image: np.ndarray, reference: np.ndarray) -> float:
-    a = np.asarray(image, dtype=np.float64)[..., :3]
-    b = np.asarray(reference, dtype=np.float64)[..., :3]
-    return float(np.mean((a - b) ** 2 / (b * b + 0.01)))
-
-
-def _blender():
-    sys.path.insert(0, str(ROOT / "tests" / "addon"))
-    import bpy
-
-    import blender_util
-    from addon import register
-    if not hasattr(bpy.types.Scene, "whitted_gl"):
-        register()
-    return bpy, blender_util
 
 
 def _timed(bpy, bu, scene) -> tuple[np.ndarray, float, float]:
@@ -95,7 +79,7 @@ def _log_interp(x: float, xs: list[float], ys: list[float]) -> float:
 
 
 def measure() -> dict:
-    bpy, bu = _blender()
+    bpy, bu = sva._blender()
     from addon import engine
     from tracer import shared_renderer
     from tracer.sphereflake import sphereflake
@@ -176,7 +160,7 @@ def measure() -> dict:
         wall = statistics.median(r[0] for r in runs)
         cycles_points.append({"samples": samples, "op_wall_s": wall,
                               "op_cpu_s": statistics.median(r[1] for r in runs),
-                              "error": relative_mse(cycles_images[samples], converged),
+                              "error": sva.relative_mse(cycles_images[samples], converged),
                               "camera_samples_per_s": pixels * samples / wall, "repeats": len(runs),
                               "op_wall_s_runs": [r[0] for r in runs]})
     n = np.array(CYCLES_SAMPLES, dtype=np.float64)
@@ -198,7 +182,7 @@ def measure() -> dict:
 
     # ---- equal quality -----------------------------------------------------------------------------
     for p in tracer_points:
-        p["error"] = relative_mse(tracer_images[p["samples"]], converged)
+        p["error"] = sva.relative_mse(tracer_images[p["samples"]], converged)
     at_engine = next(p for p in tracer_points if p["samples"] == engine_samples)
     errors = [p["error"] for p in cycles_points]
     equal_n = _crossing(at_engine["error"], CYCLES_SAMPLES, errors)

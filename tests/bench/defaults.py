@@ -1,7 +1,7 @@
 """Benchmark: the engine's sample settings (addon/properties.py) against their neighbours, side by side.
 
-The three committed .blend scenes at WIDTH px through the add-on's export, the engine panel's defaults
-otherwise (one shadow sample). Each candidate's relative MSE is taken against the tracer's own TRUTH_SPP
+The three committed .blend scenes at speed_vs_accuracy's WIDTH px through the add-on's export, the engine
+panel's defaults otherwise (one shadow sample). Each candidate's relative MSE is taken against the tracer's own TRUTH_SPP
 uniform samples (4 shadow samples), so it measures sampling error alone, and its time is the minimum CPU
 time of REPEATS renders after a warm-up, the candidates round-robin. Writes results/defaults.json and
 prints a short table.
@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from tests.bench.speed_vs_accuracy import SCENES, WIDTH, relative_mse
+from tests.bench import speed_vs_accuracy as sva
 
 RESULTS = Path(__file__).parent / "results"
 TRUTH_SPP, REPEATS = 512, 3
@@ -32,23 +32,14 @@ CANDIDATES = {
 
 
 def main() -> None:
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "addon"))
-    import blender_util as bu
-    import bpy
-
-    from addon import export
     from tracer import Renderer, with_settings
 
+    bpy, bu = sva._blender()
     results = []
     with Renderer("compute") as renderer:
-        for name in SCENES:
-            scene = bu.open_blend(name)
-            bu.set_resolution(scene, WIDTH, round(WIDTH * scene.render.resolution_y / scene.render.resolution_x))
-            props = scene.whitted_gl   # the engine panel's defaults, whatever the .blend stores
-            for prop in ("samples", "adaptive_samples", "adaptive_threshold", "max_depth", "min_contribution",
-                         "shadow_samples", "specular_model", "pixel_filter"):
-                setattr(props, prop, props.bl_rna.properties[prop].default)
-            exported = export.export_scene(bpy.context.evaluated_depsgraph_get())
+        for name in sva.SCENES:
+            sva._open(bpy, bu, name)   # at sva.WIDTH, the engine panel's defaults
+            exported = sva._export(bpy)
             base = exported.settings
             engine = {k: getattr(base, k) for k in CANDIDATES[ENGINE_DEFAULTS]}
             if not all(math.isclose(engine[k], v, rel_tol=1e-6) for k, v in CANDIDATES[ENGINE_DEFAULTS].items()):
@@ -64,7 +55,7 @@ def main() -> None:
                     renderer.render(exported.scene, s)
                     cpu[label].append(time.process_time() - start)
             row = {"scene": name, "size": [base.width, base.height], "candidates": {
-                label: {"relative_mse": relative_mse(images[label], truth), "cpu_s": min(cpu[label]),
+                label: {"relative_mse": sva.relative_mse(images[label], truth), "cpu_s": min(cpu[label]),
                         "cpu_s_runs": cpu[label]} for label in settings}}
             results.append(row)
             print(f"{name:10} " + " | ".join(f"{label}: {c['relative_mse']:.5f} @ {1000 * c['cpu_s']:.0f} ms"

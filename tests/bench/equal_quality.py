@@ -47,16 +47,15 @@ from __future__ import annotations
 
 import copy
 import json
-import math
 import platform
 import statistics
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 from tests.bench import mitsuba_whitted as mw
+from tests.bench import speed_vs_accuracy as sva
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = Path(__file__).parent / "results"
@@ -110,17 +109,6 @@ def worst_pixels(image: np.ndarray, truth: np.ndarray, count: int = 5) -> dict:
 
 # ---- Cycles -------------------------------------------------------------------------------------------
 
-def _blender():
-    sys.path.insert(0, str(ROOT / "tests" / "addon"))
-    import bpy
-
-    import blender_util
-    from addon import register
-    if not hasattr(bpy.types.Scene, "whitted_gl"):
-        register()
-    return bpy, blender_util
-
-
 def _principled(tree, base, roughness, ior, level, metallic=0.0, transmission=0.0):
     node = tree.nodes.new("ShaderNodeBsdfPrincipled")
     node.distribution = "GGX"
@@ -162,7 +150,7 @@ def cycles_materials(bpy, tracer_scene) -> dict:
     return chosen
 
 
-def open_cycles(bpy, bu, sva, max_depth: int, tracer_scene=None):
+def open_cycles(bpy, bu, max_depth: int, tracer_scene=None):
     """The .blend set up for Cycles (with the JSON's materials when tracer_scene is given), the description
     of the materials chosen, and the add-on's export of the .blend (before the spheres are refined)."""
     bpy.ops.wm.open_mainfile(filepath=str(BLEND))
@@ -192,11 +180,10 @@ def render_cycles(bpy, bu, scene, samples: int):
 def time_for(error: float, curve: list[dict], key: str) -> dict:
     """The time (key) along `curve` (points by increasing samples) to reach `error`, log-log interpolated
     between the first pair that brackets it; outside the curve, the bound its end gives."""
-    for a, b in zip(curve, curve[1:]):
-        if a["rmse"] >= error >= b["rmse"]:
-            f = (math.log(error) - math.log(a["rmse"])) / (math.log(b["rmse"]) - math.log(a["rmse"]))
-            return {"time": math.exp(math.log(a[key]) + f * (math.log(b[key]) - math.log(a[key]))),
-                    "between": [a["spp"], b["spp"]]}
+    reached = sva.time_to_error(error, curve, "rmse", key)
+    if reached is not None:
+        time, i = reached
+        return {"time": time, "between": [curve[i]["spp"], curve[i + 1]["spp"]]}
     if error > curve[0]["rmse"]:
         return {"time": None, "at_most": curve[0][key],
                 "note": f"error above the curve's first point ({curve[0]['spp']} spp): reached in less time"}
@@ -293,18 +280,14 @@ def measure_addon(bpy, bu, mi, mw, renderer) -> dict:
     scene = bpy.context.scene
     bu.set_resolution(scene, WIDTH, HEIGHT)
     scene.render.engine = "WHITTED_GL"
-    props = scene.whitted_gl
-    for name in ("samples", "adaptive_samples", "adaptive_threshold", "max_depth", "min_contribution",
-                 "shadow_samples", "specular_model", "tile_size"):
-        setattr(props, name, props.bl_rna.properties[name].default)
+    props = sva.engine_defaults(scene, ("samples", "adaptive_samples", "adaptive_threshold", "max_depth",
+                                        "min_contribution", "shadow_samples", "specular_model", "tile_size"))
     props.pixel_filter = "BOX"
     scene.render.filter_size = 1.0
     exported = export.export_scene(bpy.context.evaluated_depsgraph_get())
     from tracer import with_settings
     msc, integrator = mw.load(mi, exported.scene, with_settings(exported.settings, min_contribution=0.0))
-    passes = TRUTH_SPP // TRUTH_PASS_SPP
-    truth = sum(mw.render(mi, msc, integrator, TRUTH_PASS_SPP, TRUTH_SEED + k).astype(np.float64)
-                for k in range(passes)) / passes
+    truth = mw.render_mean(mi, msc, integrator, TRUTH_SPP, TRUTH_PASS_SPP, TRUTH_SEED)
     runs = {"addon": [], "direct": []}
     image = None
     for repeat in range(1 + REPEATS):
@@ -345,15 +328,13 @@ def main() -> None:
     msc, integrator = mw.load(mi, scene, truth_settings)
     t0 = time.perf_counter()
     passes = TRUTH_SPP // TRUTH_PASS_SPP
-    truth = sum(mw.render(mi, msc, integrator, TRUTH_PASS_SPP, TRUTH_SEED + k).astype(np.float64)
-                for k in range(passes)) / passes
+    truth = mw.render_mean(mi, msc, integrator, TRUTH_SPP, TRUTH_PASS_SPP, TRUTH_SEED)
     truth_wall = time.perf_counter() - t0
     log(f"truth: Mitsuba {TRUTH_SPP} spp in {truth_wall:.1f} s")
     cw, ch = CHECK_SIZE
     check_settings = with_settings(truth_settings, width=cw, height=ch, spp=CHECK_SPP)
     small_scene, small_integrator = mw.load(mi, scene, check_settings)
-    small_truth = sum(mw.render(mi, small_scene, small_integrator, TRUTH_PASS_SPP, TRUTH_SEED + k).astype(np.float64)
-                      for k in range(passes)) / passes
+    small_truth = mw.render_mean(mi, small_scene, small_integrator, TRUTH_SPP, TRUTH_PASS_SPP, TRUTH_SEED)
     t0 = time.perf_counter()
     reference = render_reference(scene, check_settings).image[..., :3]
     reference_wall = time.perf_counter() - t0
@@ -367,14 +348,12 @@ def main() -> None:
     log(f"truth check at {cw}x{ch}: sRGB RMSE {check['rmse']:.4f} against the float64 reference")
     del small_scene, small_integrator
 
-    # Cycles and the tracer, set up (imports after Dr.Jit's LLVM is loaded).
-    sys.path.insert(0, str(ROOT / "tests" / "addon"))
-    from tests.bench import speed_vs_accuracy as sva
-    bpy, bu = _blender()
-    blend_scene, _, exported = open_cycles(bpy, bu, sva, defaults.max_depth)
+    # Cycles and the tracer, set up (bpy after Dr.Jit's LLVM is loaded).
+    bpy, bu = sva._blender()
+    blend_scene, _, exported = open_cycles(bpy, bu, defaults.max_depth)
     as_is, as_is_wall, _ = render_cycles(bpy, bu, blend_scene, CYCLES_SAMPLES[-1])
     blend_tracer_scene = exported.scene   # the .blend's scene in the tracer's model (fitted analytic spheres)
-    cycles_scene, cycles_chosen, _ = open_cycles(bpy, bu, sva, defaults.max_depth, scene)
+    cycles_scene, cycles_chosen, _ = open_cycles(bpy, bu, defaults.max_depth, scene)
     log(f"Cycles set up (the .blend as is, {CYCLES_SAMPLES[-1]} samples: {as_is_wall:.1f} s)")
 
     renderer = Renderer()

@@ -147,6 +147,13 @@ def render(mi, mitsuba_scene, integrator, spp: int, seed: int):
     return np.array(image)[..., :3]
 
 
+def render_mean(mi, mitsuba_scene, integrator, spp: int, pass_spp: int, seed: int):
+    """`spp` samples as renders of `pass_spp` each, seeded seed, seed + 1, ...: their float64 mean."""
+    passes = spp // pass_spp
+    return sum(render(mi, mitsuba_scene, integrator, pass_spp, seed + k).astype("float64")
+               for k in range(passes)) / passes
+
+
 # ---- the integrator -----------------------------------------------------------------------------------
 
 def _register(mi, dr) -> None:

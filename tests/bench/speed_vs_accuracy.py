@@ -146,9 +146,7 @@ def analytic_truth(mi, scene, settings) -> np.ndarray:
     wide_w, wide_h = ((n + 2 * MARGIN) * SUPERSAMPLE for n in (settings.width, settings.height))
     msc, integrator = mw.load(mi, _widened(scene, settings.width, settings.height),
                               with_settings(settings, width=wide_w, height=wide_h, min_contribution=0.0))
-    passes = TRUTH_SPP // TRUTH_PASS_SPP
-    subpixels = sum(mw.render(mi, msc, integrator, TRUTH_PASS_SPP, TRUTH_SEED + k).astype(np.float64)
-                    for k in range(passes)) / passes
+    subpixels = mw.render_mean(mi, msc, integrator, TRUTH_SPP, TRUTH_PASS_SPP, TRUTH_SEED)
     rows = _filter_weights(settings.height, settings.pixel_filter, settings.filter_width)
     columns = _filter_weights(settings.width, settings.pixel_filter, settings.filter_width)
     return np.einsum("yi,ijc,xj->yxc", rows, subpixels, columns)
@@ -189,10 +187,16 @@ def _open(bpy, bu, name: str):
     scene = bpy.context.scene
     height = round(WIDTH * scene.render.resolution_y / scene.render.resolution_x)
     bu.set_resolution(scene, WIDTH, height)
-    props = scene.whitted_gl  # the engine panel's defaults, whatever the .blend stores
-    for prop in PANEL:
-        setattr(props, prop, props.bl_rna.properties[prop].default)
+    engine_defaults(scene, PANEL)
     return scene
+
+
+def engine_defaults(scene, names):
+    """The engine panel's defaults for the settings `names`, whatever the .blend stores; the settings."""
+    props = scene.whitted_gl
+    for name in names:
+        setattr(props, name, props.bl_rna.properties[name].default)
+    return props
 
 
 def _uv_sphere(radius: float, segments: int, rings: int, theta_max: float = math.pi):
@@ -320,12 +324,14 @@ def _pareto(points: list[dict], key: str, time_key: str = "wall_s") -> list[int]
     return front
 
 
-def _cycles_time_for(error: float, curve: list[dict], key: str, time_key: str = "wall_s") -> float | None:
-    """Cycles' time to reach `error`, interpolated log-log along its curve (None if out of its range)."""
-    for a, b in zip(curve, curve[1:]):
+def time_to_error(error: float, curve: list[dict], key: str, time_key: str) -> tuple[float, int] | None:
+    """The time (`time_key`) along `curve` (points by increasing samples) to reach `error` (`key`), log-log
+    interpolated between the first pair that brackets it, and the index of that pair's first point; None
+    outside the curve."""
+    for i, (a, b) in enumerate(zip(curve, curve[1:])):
         if a[key] >= error >= b[key]:
-            f = (np.log(error) - np.log(a[key])) / (np.log(b[key]) - np.log(a[key]))
-            return float(np.exp(np.log(a[time_key]) + f * (np.log(b[time_key]) - np.log(a[time_key]))))
+            f = (math.log(error) - math.log(a[key])) / (math.log(b[key]) - math.log(a[key]))
+            return math.exp(math.log(a[time_key]) + f * (math.log(b[time_key]) - math.log(a[time_key]))), i
     return None
 
 
@@ -335,7 +341,8 @@ def _speedup(point: dict, curve: list[dict], key: str) -> dict:
     below = point[key] < min(p[key] for p in curve)
     out = {}
     for time_key in ("wall_s", "cpu_s"):
-        t = max(p[time_key] for p in curve) if below else _cycles_time_for(point[key], curve, key, time_key)
+        reached = time_to_error(point[key], curve, key, time_key)
+        t = max(p[time_key] for p in curve) if below else (reached[0] if reached else None)
         out[time_key] = t / point[time_key] if t else None
     out["lower_bound"] = below
     return out
