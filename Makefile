@@ -11,7 +11,7 @@ BENCH_STAMP := $(BENCH_VENV)/.installed
 LIBLLVM19 := dist/libllvm19/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1
 export PYTHONPATH := $(CURDIR)
 
-.PHONY: test render bench addon test-blender clean
+.PHONY: test test-versions render bench addon test-blender clean
 
 $(STAMP): requirements.lock pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -21,6 +21,11 @@ $(STAMP): requirements.lock pyproject.toml
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# The add-on's tests and the batch render on bpy 4.2.23, 4.5.18, 5.0.1 and 5.3.1 (Python 3.13, found on PATH
+# or through pyenv), each in a venv of its own (.venv-bpy-*); the table goes to docs/blender.md.
+test-versions: $(STAMP)
+	$(PY) -m tests.versions
 
 render: $(STAMP)
 	mkdir -p renders
@@ -40,7 +45,7 @@ bench: $(BENCH_STAMP) $(LIBLLVM19)
 	$(BENCH_PY) -m tests.bench
 
 clean:
-	rm -rf $(VENV) $(BENCH_VENV) renders dist
+	rm -rf $(VENV) $(BENCH_VENV) .venv-bpy-* renders dist
 
 # The Blender extension zips (one per platform) in dist/, wheels cached in dist/wheels.
 addon: $(STAMP)

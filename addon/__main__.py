@@ -40,10 +40,23 @@ def main(argv=None) -> int:
 
     import bpy
 
-    from . import engine, register
+    from . import register, unregister
 
-    if not hasattr(bpy.types.Scene, "whitted_gl"):
+    registered_here = not hasattr(bpy.types.Scene, "whitted_gl")
+    if registered_here:
         register()   # before loading, so that the file's engine and settings are known
+    try:
+        return _render(args, output, file_format)
+    finally:
+        if registered_here:   # bpy 4.2 crashes and 4.5 hangs at exit while classes are registered
+            unregister()
+
+
+def _render(args, output: Path, file_format: str) -> int:
+    import bpy
+
+    from . import engine
+
     try:
         bpy.ops.wm.open_mainfile(filepath=str(Path(args.blend).resolve()))
     except RuntimeError as error:   # not a .blend file, or one this Blender cannot read

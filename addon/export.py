@@ -257,6 +257,23 @@ def light_power(light) -> float:
     return float(light.energy) * 2.0 ** float(getattr(light, "exposure", 0.0))
 
 
+def light_node_emission(light, name: str, warnings: list) -> np.ndarray:
+    """What the light's node tree multiplies its colour by, as Cycles renders it: an Emission node on the
+    Light Output with its inputs unlinked gives colour x strength (Blender 5.1 gives every light such a
+    tree, white at strength 1, which is the plain light). Any other tree is warned about and 1 is used."""
+    if not material_mapping.uses_nodes(light):
+        return np.ones(3)
+    output = material_mapping.output_node(light.node_tree, "light")
+    node = material_mapping.surface_node(output)
+    emission = node is not None and node.bl_idname == "ShaderNodeEmission"
+    if emission and not any(node.inputs[s].is_linked for s in ("Color", "Strength")):
+        return (np.array(node.inputs["Color"].default_value[:3], dtype=np.float64)
+                * float(node.inputs["Strength"].default_value))
+    warnings.append(f"light {name!r}: light node trees other than one Emission node are not modelled; "
+                    f"colour and power used")
+    return np.ones(3)
+
+
 def light_left_out(light, matrix: np.ndarray, name: str) -> str | None:
     """Why the Blender light ``light`` under ``matrix`` is left out, as a warning in Blender's terms, or
     None. Cycles renders no light from a spot or area light with a zero scale or size, nor from a sun
@@ -291,14 +308,12 @@ def _light_of_its_type(light, matrix: np.ndarray, name: str, warnings: list):
     position = matrix[:3, 3].copy()
     z_axis = matrix[:3, 2]      # lights shine along their local -Z (0 for a point light flattened along Z)
     direction = -z_axis / (np.linalg.norm(z_axis) or 1.0)
-    colour = light_colour(light)
+    colour = light_colour(light) * light_node_emission(light, name, warnings)
     power = light_power(light)
     for attribute, label in (("diffuse_factor", "diffuse"), ("specular_factor", "specular")):
         value = getattr(light, attribute, 1.0)
         if abs(value - 1.0) > 1e-6:
             warnings.append(f"light {name!r}: {label} factor {value:g} is not modelled (1 used)")
-    if getattr(light, "use_nodes", False) and light.node_tree is not None:
-        warnings.append(f"light {name!r}: light node trees are not modelled; colour and power used")
     if light.type == "POINT":
         return tracer.PointLight(position=position, color=colour, strength=power / (4 * math.pi),
                                  radius=float(light.shadow_soft_size))

@@ -65,6 +65,17 @@ def _follow(socket, seen=None):
     return None, None
 
 
+OUTPUT_NODES = {"material": "ShaderNodeOutputMaterial", "world": "ShaderNodeOutputWorld",
+                "light": "ShaderNodeOutputLight"}
+
+
+def surface_node(output):
+    """The node feeding an output node's Surface (None without an output or a link)."""
+    if output is None:
+        return None
+    return _follow(output.inputs.get("Surface"))[0]
+
+
 def output_node(node_tree, kind: str = "material"):
     """The active output node for this engine (Cycles' rules), or None."""
     try:
@@ -73,7 +84,7 @@ def output_node(node_tree, kind: str = "material"):
         node = None
     if node is not None:
         return node
-    idname = "ShaderNodeOutputMaterial" if kind == "material" else "ShaderNodeOutputWorld"
+    idname = OUTPUT_NODES[kind]
     outputs = [n for n in node_tree.nodes if n.bl_idname == idname]
     active = [n for n in outputs if getattr(n, "is_active_output", False)]
     return (active or outputs or [None])[0]
@@ -283,11 +294,18 @@ def _viewport(material) -> Material:
                     ior=1.5)
 
 
-def _uses_nodes(datablock) -> bool:
-    """Whether a material's or world's node tree is what renders it."""
-    if datablock.node_tree is None:
+# From these versions on, a material's or world's (5.0) and a light's (5.1) node tree always renders it:
+# their use_nodes is deprecated.
+NODES_ALWAYS_USED = {"material": (5, 0, 0), "world": (5, 0, 0), "light": (5, 1, 0)}
+
+
+def uses_nodes(datablock) -> bool:
+    """Whether a material's, world's or light's node tree is what renders it."""
+    if getattr(datablock, "node_tree", None) is None:
         return False
-    if bpy.app.version >= (5, 0, 0):  # use_nodes is deprecated there: node trees are always used
+    kind = "light" if isinstance(datablock, bpy.types.Light) else \
+        "world" if isinstance(datablock, bpy.types.World) else "material"
+    if bpy.app.version >= NODES_ALWAYS_USED[kind]:
         return True
     return bool(datablock.use_nodes)
 
@@ -305,14 +323,13 @@ def _convert(material, warnings: list[str]) -> Material:
     if material is None:
         return default_material()
     name = material.name
-    if not _uses_nodes(material):
+    if not uses_nodes(material):
         return _viewport(material)
     output = output_node(material.node_tree, "material")
     if output is None:
         warnings.append(f"material {name!r}: no active Material Output node; viewport display colour used")
         return _viewport(material)
-    surface = output.inputs.get("Surface")
-    node, _ = _follow(surface)
+    node = surface_node(output)
     if node is None:
         warnings.append(f"material {name!r}: nothing connected to the Material Output's Surface; rendered black")
     result = _shader(node, name, warnings)
@@ -340,12 +357,9 @@ def world_background(world, warnings: list[str]) -> np.ndarray:
     World Output; the world colour without nodes; black without a world."""
     if world is None:
         return np.zeros(3)
-    if not _uses_nodes(world):
+    if not uses_nodes(world):
         return np.array(world.color[:3], dtype=np.float64)
-    output = output_node(world.node_tree, "world")
-    node = None
-    if output is not None:
-        node, _ = _follow(output.inputs.get("Surface"))
+    node = surface_node(output_node(world.node_tree, "world"))
     if node is None:
         return np.zeros(3)
     if node.bl_idname != "ShaderNodeBackground":

@@ -3,8 +3,9 @@
     PYTHONPATH=. .venv/bin/python blend_scenes/build.py [NAME ...]
     blender -b --python blend_scenes/build.py -- [NAME ...]     # with the extension installed
 
-The committed files are saved by bpy 5.0.1, and Blender 4.x cannot read 5.0 files. For 4.2-4.5, rebuild
-them with that Blender (the second form), as `make test-blender` does for Debian's 4.3.2.
+The committed files are saved by bpy 4.2.23, the oldest supported release, since Blender reads older files
+and not newer ones (4.x cannot read the 5.0 file format): rebuild them with
+`PYTHONPATH=. .venv-bpy-4.2.23/bin/python blend_scenes/build.py` (`make test-versions` makes that venv).
 
 Every scene is described here as plain data (``SCENES``): the tests in tests/addon read the same
 descriptions as the reference that the add-on's export must reproduce from the saved .blend files.
@@ -378,9 +379,6 @@ def build(name: str, path: Path) -> None:
     import bpy
     spec = SCENES[name]
     bpy.ops.wm.read_homefile(use_empty=True)  # keeps the preferences: enabled add-ons stay
-    if not hasattr(bpy.types.Scene, "whitted_gl"):   # not installed as an extension: the checkout's
-        import addon
-        addon.register()
     setup_scene(spec)
     materials = {key: make_material(key, value) for key, value in spec["materials"].items()}
     if "instance_spheres" in spec:
@@ -415,9 +413,18 @@ def build(name: str, path: Path) -> None:
 
 
 def main(argv) -> None:
+    import bpy
     names = argv or list(SCENES)
-    for name in names:
-        build(name, HERE / f"{name}.blend")
+    registered_here = not hasattr(bpy.types.Scene, "whitted_gl")
+    if registered_here:   # not installed as an extension: the checkout's
+        import addon
+        addon.register()
+    try:
+        for name in names:
+            build(name, HERE / f"{name}.blend")
+    finally:
+        if registered_here:   # bpy 4.2 crashes and 4.5 hangs at exit while classes are registered
+            addon.unregister()
 
 
 if __name__ == "__main__":

@@ -27,14 +27,12 @@ WORK="$CHROOT$INSIDE"
 rm -rf "$WORK"
 mkdir -p "$WORK/user"
 cp "$ZIP" "$WORK/whitted_gl.zip"
-cp "$ROOT/blend_scenes/build.py" "$WORK/"
+cp "$ROOT/blend_scenes/whitted.blend" "$WORK/"   # saved by 4.2 LTS: 4.3 reads it
 cp "$ROOT/tests/addon/chroot_check.py" "$ROOT/tests/addon/panel_listing.py" "$WORK/"
 
 source "$ROOT/tests/addon/chroot_env.sh"
 run blender --version | head -1
 run blender -b --command extension install-file -r user_default -e "$INSIDE/whitted_gl.zip"
-# Blender 4.3 cannot read the 5.0 .blend files: build the Whitted scene with this Blender.
-run blender -b --python-exit-code 1 --python "$INSIDE/build.py" -- whitted
 # The batch command from docs/blender.md (the file's resolution, 640x480).
 run blender -b "$INSIDE/whitted.blend" --engine WHITTED_GL --render-output //out_ --render-frame 1
 test -s "$WORK/out_0001.png" || { echo "FAIL: no out_0001.png"; exit 1; }

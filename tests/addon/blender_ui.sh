@@ -13,8 +13,8 @@
 # and the viewport region; Cycles renders all of it), DISPLAY_NUM (99).
 #
 # Results: dist/ui_check/ENGINE/ (results.json, captures, f12.png, logs). Exit 1 when a check failed.
-# blender_chroot.sh calls it with BLENDER_UI_READY=1 (extension installed, whitted.blend built); run alone,
-# it installs the newest dist/whitted_gl-*-linux_x64.zip and builds whitted.blend itself.
+# blender_chroot.sh calls it with BLENDER_UI_READY=1 (extension installed, whitted.blend copied); run alone,
+# it installs the newest dist/whitted_gl-*-linux_x64.zip and copies whitted.blend itself.
 set -euo pipefail
 INSIDE=/tmp/whitted-gl            # the work folder as the chroot sees it
 ENGINE="${ENGINE:-WHITTED_GL}" TIMEOUT="${TIMEOUT:-300}"
@@ -119,9 +119,8 @@ if [ -z "${BLENDER_UI_READY:-}" ]; then   # alone: install the newest zip, build
     rm -rf "$WORK/user"
     mkdir -p "$WORK/user"
     cp "$ZIP" "$WORK/whitted_gl.zip"
-    cp "$ROOT/blend_scenes/build.py" "$WORK/"
+    cp "$ROOT/blend_scenes/whitted.blend" "$WORK/"
     run blender -b --command extension install-file -r user_default -e "$INSIDE/whitted_gl.zip" >/dev/null
-    run blender -b --python-exit-code 1 --python "$INSIDE/build.py" -- whitted >/dev/null
 fi
 cp "$ROOT"/tests/addon/{ui_check.py,ui_compare.py,blender_ui.sh} "$WORK/"
 OUT="$INSIDE/ui_$ENGINE"

@@ -8,6 +8,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import bpy
 from mathutils import Vector
@@ -22,6 +23,12 @@ def ensure_registered() -> None:
     if not hasattr(bpy.types.Scene, "whitted_gl"):
         import addon
         addon.register()
+
+
+def ensure_unregistered() -> None:
+    if hasattr(bpy.types.Scene, "whitted_gl"):
+        import addon
+        addon.unregister()
 
 
 def open_blend(name: str):
@@ -63,6 +70,15 @@ def diffuse_material(name="diffuse", colour=(0.8, 0.8, 0.8)):
     shader.inputs["Color"].default_value = (*colour, 1.0)
     shader.inputs["Roughness"].default_value = 0.0
     return material
+
+
+def light_emission_node(light):
+    """The Emission node of a light's node tree: Blender's default tree (5.1 gives every light one;
+    before, use_nodes makes it)."""
+    if bpy.app.version < (5, 1, 0):
+        light.use_nodes = True
+    (emission,) = [node for node in light.node_tree.nodes if node.bl_idname == "ShaderNodeEmission"]
+    return emission
 
 
 def black_world(scene):
@@ -155,6 +171,15 @@ def add_bmesh_object(scene, name, build, location=(0.0, 0.0, 0.0), material=None
     obj.location = location
     scene.collection.objects.link(obj)
     return obj
+
+
+# Blender 4.2 and 4.3 cannot make a point cloud object with points from Python (Object > Convert has no
+# Point Cloud target, and PointCloud.points cannot grow); there point clouds come from geometry nodes, which
+# test_geometry_nodes_mesh_to_points_are_spheres covers on every version.
+POINT_CLOUD_OBJECTS = "POINTCLOUD" in bpy.ops.object.convert.get_rna_type().properties["target"].enum_items
+needs_point_cloud_objects = pytest.mark.skipif(
+    not POINT_CLOUD_OBJECTS, reason=f"Blender {bpy.app.version_string} cannot make a point cloud object from "
+                                    f"Python (Object > Convert has no Point Cloud); geometry-nodes clouds are tested")
 
 
 def add_point_cloud(scene, name, positions, radii=None, material=None):

@@ -14,3 +14,10 @@ import blender_util  # noqa: E402
 def _registered():
     blender_util.ensure_registered()
     yield
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _unregistered_at_exit():
+    """bpy 4.2 crashes and 4.5 deadlocks at exit while classes are registered: the session unregisters."""
+    yield
+    blender_util.ensure_unregistered()

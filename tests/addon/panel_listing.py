@@ -23,11 +23,16 @@ EXPECTED_5_0 = {
 
 
 EXPECTED_4_3 = {**EXPECTED_5_0, "view_layer": ["VIEWLAYER_PT_layer", "WHITTED_GL_VIEWLAYER_PT_passes"]}   # (Debian's 4.3.2)
+# 4.3 added the Animation panels.
+EXPECTED_4_2 = {tab: [panel for panel in panels if not panel.endswith("_animation")]
+                for tab, panels in EXPECTED_4_3.items()}
 
 
 def expected_panels() -> dict:
     """The expected panels for this Blender."""
-    return EXPECTED_5_0 if bpy.app.version >= (5, 0, 0) else EXPECTED_4_3
+    if bpy.app.version >= (5, 0, 0):
+        return EXPECTED_5_0
+    return EXPECTED_4_3 if bpy.app.version >= (4, 3, 0) else EXPECTED_4_2
 
 
 def panels_for(engine: str) -> list:

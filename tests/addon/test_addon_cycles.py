@@ -80,3 +80,20 @@ def test_brightness_matches_cycles(kind, shape, scale):
             c, o = cycles[y, x, :3].mean(), ours[y, x, :3].mean()
             if c > 0.05:
                 assert abs(o / c - 1.0) < 0.06, (kind, shape, o, c)
+
+
+def test_a_light_node_emission_of_other_colour_and_strength_matches_cycles():
+    """An unlinked Emission on the Light Output scales the light's colour by its colour x strength, in
+    Cycles and here; per channel, so that a wrong colour cannot hide in a right mean."""
+    scene = lit_scene("POINT")
+    light = bpy.data.lights["Light"]
+    emission = bu.light_emission_node(light)
+    emission.inputs["Color"].default_value = (0.4, 0.9, 1.0, 1.0)
+    emission.inputs["Strength"].default_value = 2.5
+    bu.use_cycles_whitted(scene, max_depth=1, samples=CYCLES_SAMPLES)
+    cycles = bu.render(scene)
+    scene.render.engine = "WHITTED_GL"
+    scene.whitted_gl.samples = 16
+    ours = bu.render(scene)
+    ratios = ours[..., :3].mean(axis=(0, 1)) / cycles[..., :3].mean(axis=(0, 1))
+    np.testing.assert_allclose(ratios, 1.0, atol=TOLERANCE)

@@ -47,6 +47,16 @@ def expected_rows(spec):
     return sorted(rows, key=lambda row: (round(row[3], 4), round(row[0], 4), round(row[1], 4), round(row[2], 4)))
 
 
+def test_every_committed_blend_file_is_described_and_saved_by_the_oldest_supported_blender():
+    """Blender reads older files, not newer ones (4.x cannot read 5.0's format): the committed scenes are
+    saved by 4.2 LTS, so that every supported version opens them (make test-versions opens each in each)."""
+    files = sorted(path.stem for path in bu.BLEND_SCENES.glob("*.blend"))
+    assert files == sorted(SCENES)
+    for name in files:
+        bu.open_blend(name)
+        assert tuple(bpy.data.version[:2]) == (4, 2), f"{name}.blend was saved by Blender {bpy.data.version}"
+
+
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_spheres_of_every_blend_scene(name):
     bu.open_blend(name)
@@ -322,7 +332,9 @@ def test_light_colour_temperature_exposure_and_scaled_area():
     light.shape = "RECTANGLE"
     light.size, light.size_y = 1.0, 0.5
     light.energy = 100.0
-    light.exposure = 1.0
+    exposure = 1.0 if hasattr(light, "exposure") else 0.0   # Blender 4.4 added a light's exposure
+    if exposure:
+        light.exposure = exposure
     light.color = (1.0, 0.5, 0.25)
     obj = bpy.data.objects.new("Area", light)
     obj.scale = (2.0, 3.0, 1.0)
@@ -330,7 +342,7 @@ def test_light_colour_temperature_exposure_and_scaled_area():
     scene.collection.objects.link(obj)
     (area,) = exported().scene.lights
     np.testing.assert_allclose(area.size, (2.0, 1.5), rtol=1e-6)
-    assert area.strength == pytest.approx(200.0 / (math.pi * 3.0), rel=1e-6)
+    assert area.strength == pytest.approx(100.0 * 2.0 ** exposure / (math.pi * 3.0), rel=1e-6)
     np.testing.assert_allclose(area.color, (1.0, 0.5, 0.25), rtol=1e-6)
     np.testing.assert_allclose(area.direction, (0, 0, -1), atol=1e-6)
 

@@ -236,6 +236,7 @@ def test_realized_instances_are_spheres_with_their_own_materials():
 
 # ---- point clouds --------------------------------------------------------------------------------
 
+@bu.needs_point_cloud_objects
 def test_every_point_of_a_point_cloud_object_is_a_sphere_of_its_radius():
     """200,000 points read as one batch (1,000,000 export in about 0.3 s); points of radius 0 show
     nothing in Cycles and are dropped."""
@@ -256,6 +257,7 @@ def test_every_point_of_a_point_cloud_object_is_a_sphere_of_its_radius():
     assert [m.name for m in result.scene.materials] == ["dust"]
 
 
+@bu.needs_point_cloud_objects
 def test_a_point_cloud_takes_its_first_material_and_cycles_default_radius():
     """As Cycles renders it: a material_index attribute changes nothing (measured in Cycles 5.0.1: both
     points red), and points without a radius attribute are 0.01 in radius."""
@@ -267,6 +269,7 @@ def test_a_point_cloud_takes_its_first_material_and_cycles_default_radius():
     assert_spheres(exported(), [(0, 0, 0, 0.01, "red"), (1, 0, 0, 0.01, "red")], tolerance=1e-8)
 
 
+@bu.needs_point_cloud_objects
 def test_an_empty_or_stretched_point_cloud():
     scene = camera_scene()
     scene.collection.objects.link(bpy.data.objects.new("Empty cloud", bpy.data.pointclouds.new("Empty cloud")))

@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = Path(__file__).parent / "results"
 MEASURED = RESULTS / "measured.json"
-DOCUMENTS = [ROOT / "README.md", ROOT / "docs" / "benchmarks.md"]
+DOCUMENTS = [ROOT / "README.md", ROOT / "docs" / "benchmarks.md", ROOT / "docs" / "blender.md"]
 MARKER = re.compile(r"(<!-- table:([\w-]+) -->\n)(.*?)(<!-- /table -->)", re.S)
 # Result files written by a benchmark of another name.
 BENCHMARK_OF = {"stability_intersection": "stability", "stability_offsets": "stability",
@@ -521,12 +521,25 @@ def readme_speed() -> str:
                  table(["speed", "tracer", "faster at equal error"], rows))
 
 
+def versions() -> str:
+    """make test-versions (tests/versions.py): the add-on's tests and the batch render on each bpy release."""
+    data = load("versions")
+    rows = [[f"{r['bpy']} (Python {r['python']})", r["passed"], r["failed"] + r["errors"], r["skipped"],
+             f"{r['tests_s']:.0f}" if r["tests_exit"] is not None else "hung",
+             "exit 0" if r["render_exit"] == 0 else f"exit {r['render_exit']}", f"{r['render_s']:.2f}",
+             len(r["render_warnings"] or [])] for r in data["versions"]]
+    return block(f"Measured {data['date']} on {data['cpus']} CPUs ({data['machine']}), `make test-versions`.",
+                 table(["bpy", "tests passed", "failed", "skipped", "tests s", "`python -m addon whitted.blend`",
+                        "render s (wall, with start-up)", "render warnings"], rows))
+
+
 TABLES = {
     "paths": paths, "against": against, "stability-intersection": intersection, "stability-offsets": offsets, "stability-ground": ground,
     "fuzz": fuzz,
     "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
     "speed-budget": sva_budget, "defaults": defaults, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
     "viewport": viewport, "calls": calls, "equal-quality": equal_quality, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,
+    "versions": versions,
 }
 
 
