@@ -18,7 +18,7 @@ bl_info = {  # for Blender's legacy add-on loader; extensions use blender_manife
 
 # The add-on's modules, each after those it imports: Blender's Reload Scripts re-executes this file
 # only, so it re-executes them here in this order (``register`` below imports them on first use).
-SUBMODULES = ("tracer_link", "report", "materials", "unmodelled", "passes", "export", "pixels", "view", "viewport", "engine", "properties", "ui")
+SUBMODULES = ("tracer_link", "report", "materials", "unmodelled", "passes", "preview", "export", "pixels", "view", "viewport", "engine", "properties", "ui")
 
 
 def _reload_submodules() -> None:

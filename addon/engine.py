@@ -56,7 +56,8 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
                  should_cancel: Callable[[], bool] | None = None,
                  warn: Callable[[str], None] | None = None,
                  eye: export.StereoEye | None = None,
-                 finished: Callable[[np.ndarray, dict], None] | None = None) -> tuple[export.Export, dict]:
+                 finished: Callable[[np.ndarray, dict], None] | None = None,
+                 preview: bool = False) -> tuple[export.Export, dict]:
     """Export what ``depsgraph`` (evaluated) shows through ``camera_object`` (evaluated; default: the
     scene's camera), or through one ``eye`` of it, and render it with the shared renderer.
 
@@ -69,7 +70,7 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
     scene = depsgraph.scene
     start = time.perf_counter()
     try:
-        exported = export.export_scene(depsgraph, camera_object, eye)
+        exported = export.export_scene(depsgraph, camera_object, eye, preview)
     except tracer.SceneError as error:
         raise RenderFailed(f"cannot export the scene: {error}") from error
     export_ms = (time.perf_counter() - start) * 1000.0
@@ -165,9 +166,12 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
                                                finished=lambda image, passes: self.write_passes(image, passes,
                                                                                                 layer, view),
                                                should_cancel=self.cancel_requested,
-                                               warn=None if self.is_preview else self.warn)
+                                               warn=None if self.is_preview else self.warn,
+                                               preview=self.is_preview)
             except RenderFailed as error:
-                if not self.is_preview:   # a preview of what the tracer cannot show stays empty, quietly
+                if self.is_preview:   # previews have no report: the console says why one is empty
+                    print(f"Whitted GL: preview: {error}")
+                else:
                     self.fail(str(error))
                 return
             except Exception as error:  # a bug: still say so in the render's status, never a blank frame

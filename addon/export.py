@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import materials as material_mapping, passes as render_passes, unmodelled
+from . import materials as material_mapping, passes as render_passes, preview, unmodelled
 from .report import left_out_message, left_out_summary, one_line_per_kind
 from .tracer_link import tracer
 
@@ -521,7 +521,8 @@ class SceneExporter:
     :meth:`collect` reads every object instance, :meth:`move` only the objects that moved. It keeps no
     Blender data (a depsgraph lives for one call): just names and what was read from them."""
 
-    def __init__(self):
+    def __init__(self, preview_camera: np.ndarray | None = None):
+        self.preview_camera = preview_camera   # a preview's camera position: stand-ins for other shapes
         self.warnings: list[str] = []
         self.left_out: dict[str, str] = {}
         self.materials: list = []
@@ -575,13 +576,31 @@ class SceneExporter:
             self.mesh_cache[key] = mesh_spheres(mesh)
         spheres = self.mesh_cache[key]
         if isinstance(spheres, str):
-            if spheres:  # an empty mesh (e.g. an instancer's own geometry) has nothing to leave out
-                self.leave_out(name, spheres)
+            if spheres and not self.add_stand_in(obj, name, matrix, tags):
+                self.leave_out(name, spheres)   # an empty mesh (an instancer's own geometry) shows nothing
             return
         if spheres.mixed and len({m.name_full for m in _object_materials(obj) if m is not None}) > 1:
             self.warnings.append(f"object {name!r}: several materials on one sphere; the first is used")
         for centre, radius, material in zip(spheres.centres, spheres.radii, self.slot_materials(obj, spheres.slots)):
             self.add_sphere(matrix, centre, float(radius), int(material), name, tags)
+
+    def add_stand_in(self, obj, name: str, matrix: np.ndarray, tags: ObjectTags) -> bool:
+        """In a preview only: a floor plane as the floor sphere, any other shape as its bounding sphere
+        (preview.py). False where there is no preview or no stand-in."""
+        if self.preview_camera is None:
+            return False
+        material = _object_material(obj)
+        floor = None
+        if obj.type == "MESH":
+            co = _read(obj.data.attributes["position"].data, "vector", np.float32, 3).astype(np.float64)
+            floor = preview.floor_sphere(co @ matrix[:3, :3].T + matrix[:3, 3], self.preview_camera)
+        if floor is not None:
+            tags = ObjectTags(preview.floor_tags(material), tags.holdout, tags.pass_index)
+        sphere = floor or preview.bounding_sphere(obj, matrix)
+        if sphere is None:
+            return False
+        self.add_sphere(np.eye(4), sphere[0], sphere[1], self.material(material), name, tags)
+        return True
 
     def add_sphere(self, matrix: np.ndarray, centre, radius: float, material: int, name: str,
                    tags: ObjectTags) -> None:
@@ -696,7 +715,7 @@ class SceneExporter:
                 self.own_spheres.setdefault(name, []).extend(range(first, len(self.matrices)))
         elif kind == "POINTCLOUD":
             self.add_point_cloud(obj, name, matrix, tags)
-        else:
+        elif not self.add_stand_in(obj, name, matrix, tags):
             self.leave_out(name, kind.lower().replace("_", " "))
 
     def move(self, depsgraph, names) -> bool:
@@ -730,18 +749,19 @@ class SceneExporter:
                             left_out_summary(self.left_out))
 
 
-def export_scene(depsgraph, camera_object=None, eye: StereoEye | None = None) -> Export:
+def export_scene(depsgraph, camera_object=None, eye: StereoEye | None = None, preview: bool = False) -> Export:
     """Export what ``depsgraph`` (evaluated, e.g. the render's) shows through ``camera_object``
-    (default: the scene's camera, evaluated), or through one ``eye`` of it in a stereo render."""
+    (default: the scene's camera, evaluated), or through one ``eye`` of it in a stereo render; a
+    ``preview`` (Blender's preview scene) with stand-ins for what is not a sphere (preview.py)."""
     scene = depsgraph.scene
     if camera_object is None and scene.camera is not None:
         camera_object = scene.camera.evaluated_get(depsgraph)
-    exporter = SceneExporter()
+    if camera_object is None:
+        raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
+    exporter = SceneExporter(_matrix(camera_object.matrix_world)[:3, 3] if preview else None)
     exporter.collect(depsgraph)
     content = exporter.content(scene)
     width, height = frame_size(scene.render)
-    if camera_object is None:
-        raise tracer.SceneError("the scene has no camera (set Scene > Camera)")
     camera = convert_camera(camera_object, scene.render, width, height, content.warnings, eye)
     clip_where_it_cuts(camera_object.data, camera, width, height, content.spheres)
     tracer_scene = tracer.Scene(camera=camera, spheres=content.spheres, materials=content.materials,

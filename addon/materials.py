@@ -90,6 +90,12 @@ def output_node(node_tree, kind: str = "material"):
     return (active or outputs or [None])[0]
 
 
+def _is_plain_checker(node) -> bool:
+    """A Checker Texture with both colours unlinked: seen from afar (and in the preview's floor) its mean."""
+    return (node is not None and node.bl_idname == "ShaderNodeTexChecker"
+            and not node.inputs["Color1"].is_linked and not node.inputs["Color2"].is_linked)
+
+
 class _Reader:
     """Reads unlinked input values of one node, warning about linked ones."""
 
@@ -107,10 +113,17 @@ class _Reader:
         socket = self.socket(*names)
         if socket is None:
             return default
-        if socket.is_linked:
-            self.warnings.append(f"{self.where}: input '{socket.name}' of '{self.node.name}' is linked "
-                                 f"(texture or node); its default value is used")
         value = socket.default_value
+        if socket.is_linked:
+            checker = _follow(socket)[0]
+            if _is_plain_checker(checker) and hasattr(value, "__len__"):
+                self.warnings.append(f"{self.where}: input '{socket.name}' of '{self.node.name}' is a Checker "
+                                     f"Texture; the mean of its two colours is used")
+                value = [(a + b) / 2.0 for a, b in zip(checker.inputs["Color1"].default_value,
+                                                      checker.inputs["Color2"].default_value)]
+            else:
+                self.warnings.append(f"{self.where}: input '{socket.name}' of '{self.node.name}' is linked "
+                                     f"(texture or node); its default value is used")
         if hasattr(value, "__len__"):
             return [float(v) for v in value]
         return float(value)

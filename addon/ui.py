@@ -189,14 +189,21 @@ class WHITTED_GL_MATERIAL_PT_context(EnginePanel, bpy.types.Panel):
             layout.template_ID(context.space_data, "pin_id")
 
 
-class WHITTED_GL_MATERIAL_PT_preview(EnginePanel, bpy.types.Panel):
+class PreviewPanel(EnginePanel):
+    """The tab's material or world in Blender's preview scene, rendered by this engine (addon/preview.py)."""
     bl_label = "Preview"
-    bl_context = "material"
     bl_options = {"DEFAULT_CLOSED"}
-    needs = "material"
 
     def draw(self, context):
-        self.layout.template_preview(context.material)
+        self.layout.template_preview(getattr(context, self.needs))
+
+
+class WHITTED_GL_MATERIAL_PT_preview(PreviewPanel, bpy.types.Panel):
+    bl_context = needs = "material"
+
+
+class WHITTED_GL_WORLD_PT_preview(PreviewPanel, bpy.types.Panel):
+    bl_context = needs = "world"
 
 
 class SurfacePanel(EnginePanel):
@@ -226,7 +233,7 @@ class WHITTED_GL_WORLD_PT_surface(SurfacePanel, bpy.types.Panel):
 ENGINE_PANELS = (WHITTED_GL_PT_settings, WHITTED_GL_PT_film, WHITTED_GL_LIGHT_PT_light,
                  WHITTED_GL_OBJECT_PT_ray_visibility, WHITTED_GL_VIEWLAYER_PT_passes, WHITTED_GL_CAMERA_PT_dof,
                  WHITTED_GL_MATERIAL_PT_context, WHITTED_GL_MATERIAL_PT_preview, WHITTED_GL_MATERIAL_PT_surface,
-                 WHITTED_GL_WORLD_PT_surface)
+                 WHITTED_GL_WORLD_PT_preview, WHITTED_GL_WORLD_PT_surface)
 _opened: list = []
 
 

@@ -11,7 +11,7 @@ EXPECTED_5_0 = {
     "output": ["RENDER_PT_format", "RENDER_PT_frame_range", "RENDER_PT_output", "RENDER_PT_post_processing",
                "RENDER_PT_stamp", "RENDER_PT_stereoscopy"],
     "view_layer": ["VIEWLAYER_PT_context_layer", "VIEWLAYER_PT_layer", "WHITTED_GL_VIEWLAYER_PT_passes"],
-    "world": ["WHITTED_GL_WORLD_PT_surface", "WORLD_PT_animation", "WORLD_PT_context_world", "WORLD_PT_custom_props"],
+    "world": ["WHITTED_GL_WORLD_PT_preview", "WHITTED_GL_WORLD_PT_surface", "WORLD_PT_animation", "WORLD_PT_context_world", "WORLD_PT_custom_props"],
     "material": ["MATERIAL_PT_animation", "MATERIAL_PT_custom_props", "WHITTED_GL_MATERIAL_PT_context",
                  "WHITTED_GL_MATERIAL_PT_preview", "WHITTED_GL_MATERIAL_PT_surface"],
     "camera": ["DATA_PT_camera", "DATA_PT_camera_animation", "DATA_PT_camera_background_image",
