@@ -57,6 +57,11 @@ if [ "${1:-}" = "--inside" ]; then
                     "$(tr '\n' ' ' <"$out/window.geometry")"
             fi
         fi
+        if [ -e "$out/click.request" ]; then   # a left click where the script asks ("x y")
+            read -r cx cy <"$out/click.request"
+            xdotool mousemove "$cx" "$cy" click 1
+            rm "$out/click.request"
+        fi
         for request in "$out"/capture_*.request; do
             base="${request%.request}"
             [ -e "$request" ] && [ ! -e "$base.ppm" ] || continue

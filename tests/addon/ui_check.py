@@ -24,6 +24,7 @@ broke off.
 import argparse
 import json
 import os
+import shutil
 import sys
 import time
 import traceback
@@ -58,6 +59,7 @@ def parse_args():
     parser.add_argument("--change-threshold", type=int, default=24, help="levels: a pixel that changed")
     parser.add_argument("--toggles", type=int, default=20)
     parser.add_argument("--toggle-delay", type=float, default=0.3)
+    parser.add_argument("--previews-only", action="store_true", help="check the material tab's previews only")
     args = parser.parse_args(argv)
     # Cycles' viewport and F12 draw different noise (16 samples: mean 4.5, p99 41 measured). Whitted GL's
     # converged viewport takes F12's samples through a camera rebuilt from the view's matrices: measured
@@ -142,6 +144,10 @@ class UICheck:
     def steps(self):
         yield from self.open_scene()
         yield from self.setup_view()
+        if self.args.previews_only:   # UI_ARGS=--previews-only: the material tab's previews alone
+            results = yield from self.material_preview()
+            self.check("material_preview", results.pop("passed"), **results)
+            return
         first = yield from self.converged_capture("viewport")
         yield from self.f12_check(first)
         moved = yield from self.move_check(first)
@@ -284,12 +290,13 @@ class UICheck:
     # ---- captures -----------------------------------------------------------------------------------
     MARGIN = 4   # pixels of screen around the camera frame in each capture, for the alignment search
 
-    def capture(self, label):
-        """Ask the driver for a screenshot. Returns a dict: name, rect (the camera frame on the X screen:
-        x, y, width, height), screen (the frame grown by MARGIN) and frame (uint8 arrays, top row first)."""
+    def capture(self, label, rect=None):
+        """Ask the driver for a screenshot. Returns a dict: name, rect (default the camera frame, on the X
+        screen: x, y, width, height), screen (the rect grown by MARGIN) and frame (uint8 arrays, top row
+        first)."""
         self.captures += 1
         name = f"capture_{self.captures}"
-        rect = self.screen_rect()
+        rect = rect or self.screen_rect()
         request = self.path(f"{name}.request")
         with open(request + ".tmp", "w") as f:
             f.write(" ".join(str(v) for v in rect + [self.MARGIN]) + "\n")
@@ -476,16 +483,34 @@ class UICheck:
             and (results["live_sessions"] or 0) <= 1
         self.check("robustness", passed, **results)
 
+    # The Preview panel in the Properties editor's material tab, in pixels below the top of its main region
+    # (UI scale 1): its header (the material slots and the material's name above it), then the preview box.
+    PREVIEW_HEADER_Y, PREVIEW_BOX_Y, PREVIEW_BOX_HEIGHT = 177, 200, 150
+    PREVIEW_BOX_X, PREVIEW_BOX_RIGHT = 20, 70    # the box's left inset; the shape buttons on its right
+    PREVIEW_MATERIALS = {"diffuse": "red", "mirror": "mirror", "glass": "glass"}
+    PREVIEW_MIN_STD = 8.0   # levels over the box: an empty box measured 0.8, Cycles' glass preview 30.6
+
     def material_preview(self):
-        """The material tab of the red sphere shows its preview icon (in the slot list), rendered by the
-        engine (bl_use_preview): the 3D view's area becomes a Properties editor for a while; the icon is
-        red inside."""
-        obj = self.scene.objects[self.args.move_object]
-        bpy.context.view_layer.objects.active = obj
-        material = obj.active_material
-        self.area.type = "PROPERTIES"
-        yield 0.5   # its tabs exist once it has been drawn
-        self.area.spaces.active.context = "MATERIAL"
+        """The material tab: the slot icon of the red sphere's material is rendered by the engine, red inside;
+        the Preview panel, opened by a click on its header as a user opens it, shows an image (not a flat box)
+        for a diffuse, a mirror and a glass material. The 3D view's area is a Properties editor meanwhile."""
+        results, frame = {}, None
+        for kind, suffix in self.PREVIEW_MATERIALS.items():
+            obj = next(o for o in self.scene.objects if o.name.endswith(" " + suffix))
+            bpy.context.view_layer.objects.active = obj   # before the tab is picked: it needs a material
+            if kind == "diffuse":
+                self.area.type = "PROPERTIES"
+                yield 0.5   # its tabs exist once it has been drawn
+                self.area.spaces.active.context = "MATERIAL"
+                results["icon"] = yield from self.material_icon(obj.active_material)
+                yield from self.click(self.PREVIEW_HEADER_Y)
+            results[kind], frame = yield from self.preview_box(kind, frame)
+        self.area.type = "VIEW_3D"
+        self.area, self.region, self.space = self.view3d()
+        results["passed"] = all(r["passed"] for r in results.values())
+        return results
+
+    def material_icon(self, material):
         preview = material.preview_ensure()
         pixels, start = [], time.monotonic()
         while time.monotonic() - start < 30.0:
@@ -494,18 +519,54 @@ class UICheck:
             pixels = list(preview.icon_pixels_float) if width else []
             if any(pixels):
                 break
-        yield 1.0
-        self.capture_screen("material_tab")
-        yield 0.5
-        self.area.type = "VIEW_3D"
-        self.area, self.region, self.space = self.view3d()
         width, height = preview.icon_size
-        pixels = list(preview.icon_pixels_float) if width else pixels
         if not any(pixels):
             return dict(passed=False, icon_size=[width, height])
         reds = [pixels[i:i + 4] for i in range(0, len(pixels), 4)]
         red_share = sum(1 for r, g, b, a in reds if r > 2 * max(g, b) and r > 0.05) / len(reds)
         return dict(passed=red_share > 0.1, icon_size=[width, height], red_share=round(red_share, 3))
+
+    def properties_region_top(self):
+        """The X screen position of the Properties editor's main region: left, top."""
+        region = next(r for r in self.area.regions if r.type == "WINDOW")
+        geometry = self.driver_window() or {}
+        return (geometry.get("X", 0) + region.x,
+                geometry.get("Y", 0) + self.window.height - (region.y + region.height), region.width)
+
+    def click(self, below_top):
+        """A left click on the Properties editor's main region, ``below_top`` pixels down, by the driver."""
+        left, top, width = self.properties_region_top()
+        request = self.path("click.request")
+        with open(request + ".tmp", "w") as f:
+            f.write(f"{left + width // 2} {top + below_top}\n")
+        os.replace(request + ".tmp", request)
+        while os.path.exists(request):
+            yield 0.1
+        yield 0.5
+
+    def preview_box(self, kind, before=None):
+        """Capture the preview box until it shows this material: changed from ``before`` (the previous
+        material's box) and unchanged between two captures a second apart, or 30 s pass. The last capture
+        stays as capture_N_frame.png, copied to preview_KIND.png; returns the check and that frame."""
+        left, top, width = self.properties_region_top()
+        rect = [left + self.PREVIEW_BOX_X, top + self.PREVIEW_BOX_Y,
+                width - self.PREVIEW_BOX_X - self.PREVIEW_BOX_RIGHT, self.PREVIEW_BOX_HEIGHT]
+        start, last = time.monotonic(), None
+        while True:
+            yield 1.0
+            capture = yield from self.capture(f"preview_{kind}", rect)
+            frame = capture["frame"].astype(float)
+            changed = before is None or abs(frame - before).mean() > 1.0
+            stable = last is not None and abs(frame - last["frame"].astype(float)).mean() < 0.5
+            if last is not None:
+                self.discard(last)
+            last = capture
+            if (changed and stable) or time.monotonic() - start > 30.0:
+                break
+        shutil.copy(self.path(capture["name"] + "_frame.png"), self.path(f"preview_{kind}.png"))
+        std = float(frame.std())
+        return dict(passed=bool(changed and std > self.PREVIEW_MIN_STD), std=round(std, 2),
+                    changed=bool(changed), seconds=round(time.monotonic() - start, 1)), frame
 
     def capture_screen(self, label):
         """The whole window to OUTDIR/capture_LABEL.png (the driver answers any capture request)."""
