@@ -32,10 +32,12 @@ def main(argv=None) -> int:
     if not Path(args.blend).is_file():
         print(f"error: {args.blend}: no such file", file=sys.stderr)
         return 1
+    from .tracer_link import tracer
     try:   # before the render, so that a long render is not lost to a bad output path
-        output.parent.mkdir(parents=True, exist_ok=True)
+        tracer.check_writable(output)
     except OSError as error:
-        print(f"error: {output}: cannot write there ({error.strerror})", file=sys.stderr)
+        print(f"error: {error}" if error.strerror is None else f"error: {output}: cannot write there "
+              f"({error.strerror})", file=sys.stderr)
         return 1
 
     import bpy
@@ -56,6 +58,7 @@ def _render(args, output: Path, file_format: str) -> int:
     import bpy
 
     from . import engine
+    from .tracer_link import tracer
 
     try:
         bpy.ops.wm.open_mainfile(filepath=str(Path(args.blend).resolve()))
@@ -77,14 +80,31 @@ def _render(args, output: Path, file_format: str) -> int:
         return 1
     _, stats = renders[-1]
     scene.render.image_settings.file_format = file_format
-    try:
-        bpy.data.images["Render Result"].save_render(str(output.resolve()), scene=scene)
+    try:   # a temporary file, read back, then renamed over the output: a full disk keeps the old image
+        with tracer.replaced_when_complete(output.resolve(), _read_back) as temporary:
+            bpy.data.images["Render Result"].save_render(str(temporary), scene=scene)
     except RuntimeError as error:
         print(f"error: {output}: cannot write the image ({str(error).strip().splitlines()[-1]})", file=sys.stderr)
+        return 1
+    except OSError as error:
+        print(f"error: {error}", file=sys.stderr)
         return 1
     if args.stats:
         print(json.dumps(stats))
     return 0
+
+
+def _read_back(path: Path) -> tuple:
+    """The (height, width) of an image file as Blender reads it; raises where it cannot."""
+    import bpy
+    image = bpy.data.images.load(str(path), check_existing=False)
+    try:
+        width, height = image.size
+        if not image.has_data or width * height == 0:
+            raise ValueError("Blender cannot read it")
+        return height, width
+    finally:
+        bpy.data.images.remove(image)
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 reference of the same model. Knows nothing of Blender."""
 
 from .frame import RenderError, RenderResult
+from .outputs import check_writable, replaced_when_complete
 from .renderer import Renderer, release_shared_renderer, shared_renderer
 from .session import RenderSession
 from .scene import (PASSES, VISIBILITY_BITS, VISIBLE_TO_ALL, AreaLight, Camera, Material, PointLight, RenderSettings,
@@ -9,8 +10,8 @@ from .scene import (PASSES, VISIBILITY_BITS, VISIBLE_TO_ALL, AreaLight, Camera, 
                     scene_to_dict, sphere_tags_or_none, with_settings)
 
 __all__ = [
-    "AreaLight", "Camera", "Material", "PointLight", "RenderError", "RenderResult", "RenderSettings",
+    "AreaLight", "Camera", "check_writable", "Material", "PointLight", "RenderError", "RenderResult", "RenderSettings",
     "RenderSession", "Renderer", "Scene", "SceneError", "Spheres", "SpotLight", "SunLight", "World", "load_scene",
     "release_shared_renderer", "PASSES", "VISIBILITY_BITS", "VISIBLE_TO_ALL",
-    "save_scene", "scene_from_dict", "scene_to_dict", "shared_renderer", "sphere_tags_or_none", "with_settings",
+    "replaced_when_complete", "save_scene", "scene_from_dict", "scene_to_dict", "shared_renderer", "sphere_tags_or_none", "with_settings",
 ]

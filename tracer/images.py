@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import os
-
 import numpy as np
 from PIL import Image
+
+from .outputs import check_writable, replaced_when_complete
 
 FORMATS = (".png", ".exr", ".npy")
 
@@ -35,17 +35,31 @@ def check_output(path: str | Path) -> Path:
         raise ValueError(f"{path}: unknown image format {suffix!r} (one of {', '.join(FORMATS)})")
     if suffix == ".exr":
         _openexr()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise OSError(f"{path}: cannot write there (permission denied)")
-    return path
+    return check_writable(path)
+
+
+def read_back(path: Path) -> tuple:
+    """The (height, width) of an image this module wrote, read in full (a truncated file raises)."""
+    suffix = path.suffix.lower()
+    if suffix == ".png":
+        with Image.open(path) as image:
+            image.load()
+            return image.height, image.width
+    if suffix == ".exr":
+        return read_exr(path).shape[:2]
+    return np.load(path).shape[:2]
 
 
 def write_image(path: str | Path, rgba: np.ndarray) -> None:
-    """Write an (H, W, 4) linear RGBA image, row 0 at the top, in the format its extension names."""
+    """Write an (H, W, 4) linear RGBA image, row 0 at the top, in the format its extension names; the
+    previous file at ``path`` is replaced only by a complete image (replaced_when_complete)."""
     path = check_output(path)
+    with replaced_when_complete(path, read_back) as temporary:
+        _write(temporary, np.ascontiguousarray(rgba, dtype=np.float32))
+
+
+def _write(path: Path, rgba: np.ndarray) -> None:
     suffix = path.suffix.lower()
-    rgba = np.ascontiguousarray(rgba, dtype=np.float32)
     if suffix == ".png":
         srgb = np.round(linear_to_srgb(rgba[..., :3]) * 255.0).astype(np.uint8)
         Image.fromarray(srgb, "RGB").save(path)
@@ -56,9 +70,10 @@ def write_image(path: str | Path, rgba: np.ndarray) -> None:
             with openexr.File(header, {"RGBA": rgba}) as exr:
                 exr.write(str(path))
         except RuntimeError as error:   # OpenEXR's own, e.g. a full disk
-            raise OSError(f"{path}: cannot write the EXR file ({error})") from None
+            raise OSError(str(error)) from None
     else:
-        np.save(path, rgba)
+        with open(path, "wb") as handle:   # np.save(str) would append .npy to another suffix
+            np.save(handle, rgba)
 
 
 def read_exr(path: str | Path) -> np.ndarray:

@@ -413,6 +413,23 @@ def test_command_line_errors(tmp_path):
         assert done.returncode == 1 and message in done.stderr and "Traceback" not in done.stderr, done.stderr
 
 
+def test_a_full_disk_fails_naming_the_file_and_keeps_the_previous_one(full_disk):
+    """Blender's own writer reports nothing when the disk fills: the image is read back before it replaces
+    the previous one."""
+    target = full_disk / "previous.png"
+    previous = target.read_bytes()
+    done = run_cli(str(bu.BLEND_SCENES / "whitted.blend"), "-o", str(target))
+    assert done.returncode == 1 and f"error: {target}: the image written is incomplete" in done.stderr, done.stderr
+    assert target.read_bytes() == previous
+    assert sorted(p.name for p in full_disk.iterdir()) == ["filler", "previous.png"]
+
+
+def test_a_folder_as_the_output_fails_before_the_render(tmp_path):
+    (tmp_path / "adir.png").mkdir()
+    done = run_cli(str(bu.BLEND_SCENES / "whitted.blend"), "-o", str(tmp_path / "adir.png"))
+    assert done.returncode == 1 and "is a folder" in done.stderr and "Whitted GL |" not in done.stdout, done.stdout
+
+
 def test_an_internal_error_is_reported(monkeypatch):
     scene = small_whitted(percentage=10)
 

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from tracer import load_scene, with_settings
@@ -87,3 +88,40 @@ def test_spd_rules_override_the_sampling_options(tmp_path, scenes_dir):
     stats = json.loads(done.stdout.strip().splitlines()[-1])
     assert (stats["width"], stats["height"], stats["spp"], stats["max_depth"], stats["min_contribution"]) == \
         (513, 513, 1, 5, 0.0)
+
+
+@pytest.mark.parametrize("suffix", [".png", ".exr", ".npy"])
+def test_a_full_disk_fails_naming_the_file_and_keeps_the_previous_one(full_disk, scenes_dir, suffix):
+    previous = (full_disk / "previous.png").read_bytes()
+    target = full_disk / f"previous{suffix}"
+    if suffix != ".png":
+        target.write_bytes(previous)   # something to keep, whatever its format
+    done = run("render", scenes_dir / "whitted.json", "-o", target, "--spp", "1")
+    assert done.returncode == 1 and done.stderr.count("\n") == 1 and str(target) in done.stderr, done.stderr
+    assert "previous file is unchanged" in done.stderr and "Traceback" not in done.stderr
+    assert target.read_bytes() == previous
+    assert sorted(p.name for p in full_disk.iterdir()) == sorted({"filler", "previous.png", target.name})
+
+
+def test_an_image_that_does_not_read_back_never_replaces_the_previous_one(tmp_path, monkeypatch):
+    """The same without a full disk: a writer that stops half-way, as libpng does there, is caught by
+    reading the file back."""
+    from tracer import images
+    target = tmp_path / "out.png"
+    images.write_image(target, np.full((8, 8, 4), 0.5, dtype=np.float32))
+    previous = target.read_bytes()
+    real_write = images._write
+
+    def half_written(path, rgba):
+        real_write(path, rgba)
+        path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    monkeypatch.setattr(images, "_write", half_written)
+    with pytest.raises(OSError, match="out.png: the image written is incomplete"):
+        images.write_image(target, np.zeros((8, 8, 4), dtype=np.float32))
+    assert target.read_bytes() == previous and [p.name for p in tmp_path.iterdir()] == ["out.png"]
+
+
+def test_a_folder_as_the_output_fails_before_the_render(tmp_path, scenes_dir):
+    (tmp_path / "adir.png").mkdir()
+    done = run("render", scenes_dir / "whitted.json", "-o", tmp_path / "adir.png", "--stats")
+    assert done.returncode == 1 and "is a folder" in done.stderr and done.stdout == "", done.stderr
