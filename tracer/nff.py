@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .scene import (MAX_COORDINATE, Camera, Material, PointLight, RenderSettings, Scene, SceneError, Spheres,
-                    World)
+                    World, read_text_file)
 
 # The SPD's rules for its reference ray counts (its Readme.txt): 513 x 513 rays, depth 5 counting the eye
 # ray, a reflection ray at every reflective hit whatever its weight. One sample per pixel through the
@@ -64,6 +64,10 @@ def _parallel(a: np.ndarray, b: np.ndarray) -> bool:
 
 def _beyond_limit(values: list[float]) -> bool:
     return max(abs(v) for v in values) > MAX_COORDINATE
+
+
+# Python objects per byte of NFF text, at most: each line is split into short strings before it is parsed.
+NFF_MEMORY_PER_BYTE = 12
 
 
 def _split_lines(text: str) -> list[str]:
@@ -260,13 +264,4 @@ def parse_nff(text: str, name: str = "<nff>") -> tuple[Scene, RenderSettings, li
 
 
 def load_nff(path: str | Path) -> tuple[Scene, RenderSettings, list[str]]:
-    try:
-        data = Path(path).read_bytes()
-    except OSError as error:
-        raise SceneError(f"{path}: cannot read ({error.strerror})") from None
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as error:
-        line = len(_split_lines(data[:error.start].decode("utf-8")))
-        raise SceneError(f"{path}:{line}: not UTF-8 text (byte 0x{data[error.start]:02x})") from None
-    return parse_nff(text, str(path))
+    return parse_nff(read_text_file(path, NFF_MEMORY_PER_BYTE), str(path))

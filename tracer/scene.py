@@ -618,15 +618,43 @@ def scene_to_dict(scene: Scene, settings: RenderSettings | None = None) -> dict:
     return data
 
 
-def load_scene(path: str | Path) -> tuple[Scene, RenderSettings]:
-    """Load a scene JSON file; raises :class:`SceneError` for unreadable or invalid files."""
+# Python objects per byte of JSON text, at most (a list of short numbers: a float object and a pointer for
+# every 4-5 characters): what reading a file can cost, checked before it is read.
+JSON_MEMORY_PER_BYTE = 8
+
+
+def read_text_file(path: str | Path, memory_per_byte: int) -> str:
+    """A scene file's text: refused in one line naming the file where it cannot be read, is not UTF-8, or
+    would take more memory to read than the machine has."""
+    from . import memory
     try:
-        data = json.loads(Path(path).read_text())
+        size = Path(path).stat().st_size
+        refused = memory.shortfall(size * memory_per_byte, f"{path} ({memory.gib(size)})")
+        if refused:
+            raise SceneError(f"{refused}: too large to read")
+        data = Path(path).read_bytes()
     except OSError as error:
         raise SceneError(f"{path}: cannot read ({error.strerror})") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = data[:error.start].count(b"\n") + 1
+        raise SceneError(f"{path}:{line}: not UTF-8 text (byte 0x{data[error.start]:02x})") from None
+
+
+def load_scene(path: str | Path) -> tuple[Scene, RenderSettings]:
+    """Load a scene JSON file; raises :class:`SceneError` for unreadable or invalid files."""
+    text = read_text_file(path, JSON_MEMORY_PER_BYTE)
+    try:
+        data = json.loads(text)
     except json.JSONDecodeError as error:
         raise SceneError(f"{path}: invalid JSON at line {error.lineno}: {error.msg}") from None
-    return scene_from_dict(data)
+    except RecursionError:   # Python's parser recurses once per level: no scene nests like this
+        raise SceneError(f"{path}: JSON nested too deeply: not a scene file") from None
+    try:
+        return scene_from_dict(data)
+    except SceneError as error:
+        raise SceneError(f"{path}: {error}") from None
 
 
 def save_scene(path: str | Path, scene: Scene, settings: RenderSettings | None = None) -> None:

@@ -13,6 +13,7 @@ import hashlib
 import math
 import time
 from collections import Counter
+from collections.abc import Sequence
 from contextlib import ExitStack
 from dataclasses import replace
 from typing import Callable, NamedTuple
@@ -20,10 +21,10 @@ from typing import Callable, NamedTuple
 import moderngl
 import numpy as np
 
-from . import program
+from . import memory, program
 from .frame import RenderError, RenderResult, differs_from_neighbours, ordered_lights
 from .sampling import filter_table
-from .scene import FIRST_SAMPLE_PASSES, FLOAT32_MAX, RenderSettings, Scene
+from .scene import FIRST_SAMPLE_PASSES, FLOAT32_MAX, PASSES, RenderSettings, Scene
 
 Region = tuple[int, int, int, int]
 ProgressCallback = Callable[[int, int, Region, np.ndarray], None]
@@ -454,6 +455,42 @@ def _set_uniforms(compiled, scene: Scene, settings: RenderSettings) -> None:
             compiled[name].value = value
 
 
+# Host bytes per pixel besides the image: the copy a caller makes of it (Blender's layout, an 8-bit file).
+HOST_COPY_BYTES = 16
+
+
+def frame_bytes(width: int, height: int, settings: RenderSettings, tile_size: int | None) -> int:
+    """What a frame allocates: the host image (float32 RGBA) and a copy of it, the passes' channels, and
+    the GPU targets (two sum targets and the ray counts; the refine list or mask with adaptive samples),
+    region-sized or, with ``tile_size``, tile-sized. On a CPU OpenGL (llvmpipe) these are host memory too."""
+    pixels = width * height
+    channels = sum(PASSES[name] for name in settings.passes)
+    target_pixels = tile_size * tile_size if tile_size else pixels
+    targets = target_pixels * (2 * 16 + 4 + (9 if settings.adaptive_spp > 0 else 0))
+    return pixels * (16 + HOST_COPY_BYTES + 4 * channels) + targets
+
+
+class TileGrid(Sequence):
+    """The tiles (x, y, width, height) of a region, rows first, computed when asked for: a frame too
+    large to render must not cost a list of all its tiles."""
+
+    def __init__(self, width: int, height: int, size: int):
+        self.width, self.height, self.size = width, height, size
+        self.columns = -(-width // size)
+
+    def __len__(self) -> int:
+        return self.columns * -(-self.height // self.size)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        if not -len(self) <= index < len(self):
+            raise IndexError(index)
+        row, column = divmod(index % len(self), self.columns)
+        x, y = column * self.size, row * self.size
+        return x, y, min(self.size, self.width - x), min(self.size, self.height - y)
+
+
 class _TiledFrame:
     """A region's GPU targets and its host image, filled tile by tile in passes of samples. Two sum
     targets take turns: a pass that continues the sums reads one and writes the other. The second pass
@@ -464,13 +501,17 @@ class _TiledFrame:
         self.ctx, self.compiled, self.path, self.spp = ctx, compiled, path, settings.spp
         size = settings.tile_size
         self.tile_pixels = size * size
-        self.tiles = [(x, y, min(size, width - x), min(size, height - y))
-                      for y in range(0, height, size) for x in range(0, width, size)]
-        self.image = np.full((height, width, 4), np.nan, dtype=np.float32)  # poison: every pixel gets written
         # Targets of the region's size, unless it is too large for one texture: then of a tile's, which a
         # one-shot render needs (a tile's samples continue only its own sums), not progressive refinement.
         limit = ctx.info["GL_MAX_TEXTURE_SIZE"]
         self.per_tile = max(width, height) > limit or 2 * width * height * 16 > FRAME_TARGET_BYTES
+        need = frame_bytes(width, height, settings, size if self.per_tile else None)
+        passes = f" with {len(settings.passes)} render passes" if settings.passes else ""
+        refused = memory.shortfall(need, f"a {width}x{height} region{passes}")
+        if refused:
+            raise RenderError(f"{refused}: render it smaller, or in parts (a border region)")
+        self.tiles = TileGrid(width, height, size)
+        self.image = np.full((height, width, 4), np.nan, dtype=np.float32)  # poison: every pixel gets written
         if self.per_tile and settings.adaptive_spp > 0:
             raise RenderError(f"adaptive samples need the {width}x{height} region in one texture (at most "
                               f"{limit} px a side and {FRAME_TARGET_BYTES >> 20} MiB): render without them, "

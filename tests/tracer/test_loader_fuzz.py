@@ -63,3 +63,43 @@ def test_wrong_types_and_ranges_name_the_element(scenes_dir, change, message):
     change(data)
     with pytest.raises(SceneError, match=message.replace("[", r"\[").replace("]", r"\]")):
         scene_from_dict(data)
+
+
+def hostile_files(folder):
+    """Files that are no scene: (name, content, what the one error line says)."""
+    import os
+    nff_camera = "v\nfrom 0 0 5\nat 0 0 0\nup 0 1 0\nangle 40\nhither 1\n"
+    files = {
+        "deep.json": ("[" * 10_000 + "]" * 10_000, "nested too deeply"),
+        "random.json": (os.urandom(4096).replace(b"\n", b"") + b"\xff", "not UTF-8 text"),
+        "random.nff": (b"\xfe" + os.urandom(4096), "not UTF-8 text"),
+        "huge.nff": (nff_camera + "resolution 99999999 99999999\nf 1 1 1 1 0 30 0 0\ns 0 0 0 1\n",
+                     "99999999x99999999 region needs about"),
+    }
+    for name, (content, _) in files.items():
+        path = folder / name
+        path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    return {folder / name: message for name, (_, message) in files.items()}
+
+
+def test_hostile_files_give_one_error_line_naming_the_file(tmp_path):
+    """Nesting, encoding and a frame beyond the machine's memory: one `error:` line within seconds (the
+    99999999-pixel frame was killed by the kernel at 24 GB after 143 s), never a traceback."""
+    import subprocess
+    import sys
+    import time
+    for path, message in hostile_files(tmp_path).items():
+        start = time.monotonic()
+        done = subprocess.run([sys.executable, "-m", "tracer", "render", str(path), "-o", str(tmp_path / "x.png")],
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
+        assert done.stderr.startswith("error: ") and message in done.stderr, done.stderr
+        assert path.name in done.stderr or "region" in message, done.stderr
+        assert time.monotonic() - start < 60   # not the kernel's OOM kill after minutes
+
+
+def test_a_scene_file_larger_than_memory_allows_is_refused_before_it_is_read(tmp_path, monkeypatch, scenes_dir):
+    from tracer import load_scene, memory
+    monkeypatch.setattr(memory, "available_bytes", lambda: 1000)
+    with pytest.raises(SceneError, match=r"whitted\.json \(.*MiB\) needs about .* of memory.*too large to read"):
+        load_scene(scenes_dir / "whitted.json")
