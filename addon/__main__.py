@@ -72,8 +72,9 @@ def _render(args, output: Path, file_format: str) -> int:
     try:
         with engine.recorded_renders() as renders:
             bpy.ops.render.render(write_still=False)
-    except RuntimeError as error:
-        print(f"error: {error}".strip(), file=sys.stderr)
+    except RuntimeError as error:   # the render's reports, each once, without Blender's "Error: "
+        lines = dict.fromkeys(line.strip().removeprefix("Error: ") for line in str(error).splitlines())
+        print(f"error: {'; '.join(line for line in lines if line)}", file=sys.stderr)
         return 1
     if not renders or renders[-1][1]["cancelled"]:
         print("error: the render did not complete (see the messages above)", file=sys.stderr)

@@ -31,6 +31,15 @@ class RenderFailed(Exception):
     """The scene cannot be rendered; the message says why, as the user reads it."""
 
 
+def in_blender_terms(error: Exception) -> str:
+    """A tracer error as a Blender user reads it: the loop limit names the engine's settings, not the
+    tracer's command-line options."""
+    if isinstance(error, tracer.LoopLimitError):
+        return (f"{error.cut_short()}; lower Samples, Adaptive or Shadow Samples or Max Depth, or raise Min "
+                f"Contribution (Render Properties › Whitted GL), or render on a hardware GPU")
+    return str(error)
+
+
 class FinishedTile(NamedTuple):
     """One finished tile, placed and laid out as Blender's render result takes it."""
     done: int              # tiles finished so far, this one included
@@ -89,7 +98,7 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
             result = tracer.shared_renderer().render(exported.scene, exported.settings, progress=on_tile,
                                                      should_cancel=should_cancel)
     except (tracer.RenderError, tracer.SceneError) as error:
-        raise RenderFailed(str(error)) from error
+        raise RenderFailed(in_blender_terms(error)) from error
     if finished is not None and result.passes:
         finished(pixels.to_blender_pixels(result.image, exported.scene.world.background,
                                           bool(scene.render.film_transparent)),
@@ -245,7 +254,7 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
             traceback.print_exc()
             message = f"internal error: {type(error).__name__}: {error}"
         else:
-            message = str(error)
+            message = in_blender_terms(error)
         self.frame_texture = None
         if self.viewport is not None:
             self.viewport.close()
@@ -297,7 +306,8 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
 
     def fail(self, message: str) -> None:
         message = f"Whitted GL: {message}"
-        print(message)
+        if not bpy.app.background:   # there Blender prints the report itself
+            print(message)
         self.report({"ERROR"}, message)
         self.error_set(message)
         self.update_stats("", f"Error: {message}")

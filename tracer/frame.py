@@ -17,6 +17,23 @@ class RenderError(RuntimeError):
     """The GPU could not render (no context, a shader that does not compile, a scene over a limit)."""
 
 
+class LoopLimitError(RenderError):
+    """The OpenGL driver cut ``truncated`` of ``pixels`` pixels' loops short (llvmpipe: after 65,535
+    iterations), so the image would be incomplete. The message names the tracer's options; a front end
+    (the add-on) names its own from the fields."""
+
+    def __init__(self, truncated: int, pixels: int, device: str, accel: str):
+        self.truncated, self.pixels, self.device, self.accel = truncated, pixels, device, accel
+        bvh = "" if accel == "bvh" else ", use the BVH (--accel bvh)"
+        super().__init__(f"{self.cut_short()}; lower the samples per pixel, shadow samples or depth, or raise "
+                         f"the minimum contribution{bvh}, or use a hardware GPU")
+
+    def cut_short(self) -> str:
+        return (f"{self.truncated} of {self.pixels} pixels needed more loop iterations than this OpenGL "
+                f"driver allows one pixel ({self.device}: llvmpipe stops after 65,535), so the image would "
+                f"be incomplete")
+
+
 @dataclass
 class RenderResult:
     image: np.ndarray            # (height, width, 4) linear RGBA, row 0 at the top

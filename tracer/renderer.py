@@ -22,7 +22,7 @@ import numpy as np
 
 from . import program
 from .bvh import BVH, build_bvh, refit_bvh
-from .frame import RenderError, RenderResult
+from .frame import LoopLimitError, RenderError, RenderResult
 from .glstate import preserve_host_context
 from .scene import RenderSettings, Scene
 from .session import ProgressCallback, RenderSession, SceneTexture
@@ -193,15 +193,12 @@ class Renderer:
         texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
         return texture
 
-    def check_loop_limit(self, frame) -> None:
-        """Raise if llvmpipe cut a pixel's loops short in what ``frame`` rendered."""
+    def check_loop_limit(self, frame, accel: str) -> None:
+        """Raise if llvmpipe cut a pixel's loops short in what ``frame`` rendered (``accel``: the scene's
+        "bvh" or "none")."""
         truncated, frame.truncated = frame.truncated, 0
         if truncated:
-            raise RenderError(
-                f"{truncated} of {frame.image.shape[0] * frame.image.shape[1]} pixels needed more loop "
-                f"iterations than this OpenGL driver allows one pixel ({self.device}: llvmpipe stops after "
-                "65,535), so the image would be incomplete; lower the samples per pixel, shadow samples or "
-                "depth, or use the BVH (--accel bvh) or a hardware GPU")
+            raise LoopLimitError(truncated, frame.image.shape[0] * frame.image.shape[1], self.device, accel)
 
     # ---- rendering --------------------------------------------------------------------------------
 

@@ -213,7 +213,7 @@ class RenderSession:
                     self._batch = self._next_batch
                 if (time.perf_counter() - start) * 1000.0 >= budget_ms:
                     break
-        self.renderer.check_loop_limit(frame)
+        self.renderer.check_loop_limit(frame, self._spec.accel)
         self.rays += frame.take_rays()
         return rendered
 
@@ -260,7 +260,7 @@ class RenderSession:
                 passes = self._render_passes(should_cancel)
                 completed = passes is not None
         frame.blank_unrendered()
-        renderer.check_loop_limit(frame)
+        renderer.check_loop_limit(frame, self._spec.accel)
         self.samples = 0   # the frame now holds a one-shot image, not sums a session could continue
         self._pending, frame.current_pass = [], None
         render_ms = (time.perf_counter() - wall_start) * 1000.0
@@ -287,7 +287,7 @@ class RenderSession:
                     if not self._render_tiles(self._frame.tiles, 0, samples, len(self._frame.tiles), None,
                                               should_cancel):
                         return None
-                    self.renderer.check_loop_limit(self._frame)
+                    self.renderer.check_loop_limit(self._frame, self._spec.accel)
                     passes.update({name: self._frame.image[..., first:last].copy()
                                    for name, (first, last) in channels.items() if name in wanted})
                 finally:
@@ -350,7 +350,7 @@ class RenderSession:
             frame.end_pass()
             elapsed_ms = (time.perf_counter() - start) * 1000.0
             self.calls.append((piece, batch, elapsed_ms))
-            self.renderer.check_loop_limit(frame)
+            self.renderer.check_loop_limit(frame, self._spec.accel)
             done += batch
             # The dearest pixels so far size the next calls (pieces and batches, which at most double): a
             # frame's regions cost differently, and a call must fit the budget wherever in the frame it is.

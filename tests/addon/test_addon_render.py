@@ -17,6 +17,7 @@ import bpy
 
 import blender_util as bu
 from addon import engine, export
+import tracer
 from tracer import shared_renderer, with_settings
 
 ROOT = bu.ROOT
@@ -428,6 +429,46 @@ def test_a_folder_as_the_output_fails_before_the_render(tmp_path):
     (tmp_path / "adir.png").mkdir()
     done = run_cli(str(bu.BLEND_SCENES / "whitted.blend"), "-o", str(tmp_path / "adir.png"))
     assert done.returncode == 1 and "is a folder" in done.stderr and "Whitted GL |" not in done.stdout, done.stdout
+
+
+def test_the_loop_limit_names_blenders_settings(monkeypatch):
+    """Not the tracer's command-line options: Blender has no --accel, and the BVH may be in use already."""
+    scene = small_whitted(percentage=10)
+
+    def overran(*args, **kwargs):
+        raise tracer.LoopLimitError(7, 1200, "llvmpipe", "bvh")
+    monkeypatch.setattr(tracer.Renderer, "render", overran)
+    with pytest.raises(RuntimeError) as raised:
+        bpy.ops.render.render()
+    message = str(raised.value)
+    assert "7 of 1200 pixels needed more loop iterations" in message and "--accel" not in message
+    for setting in ("Samples", "Max Depth", "Min Contribution"):
+        assert setting in message
+    assert scene.render.engine == "WHITTED_GL"
+
+
+def test_a_frame_beyond_the_machines_memory_is_refused_at_once():
+    """65536 x 65536 at 100% (128 GiB): an error in the render's report within a second, not a MemoryError."""
+    scene = bu.open_blend("whitted")
+    scene.render.resolution_x = scene.render.resolution_y = 65536
+    scene.render.resolution_percentage = 100
+    start = time.monotonic()
+    with pytest.raises(RuntimeError, match=r"a 65536x65536 region needs about .* GiB of memory, and .* is available"):
+        bpy.ops.render.render()
+    assert time.monotonic() - start < 10.0
+
+
+def test_a_command_line_error_is_printed_once_on_stderr(tmp_path):
+    scene = bu.empty_scene()
+    scene.render.engine = "WHITTED_GL"
+    bu.add_camera(scene, (0, -5, 0), (0, 0, 0))
+    empty = tmp_path / "empty.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(empty), copy=True)
+    done = run_cli(str(empty), "-o", str(tmp_path / "x.png"))
+    assert done.returncode == 1
+    assert done.stderr.splitlines() == ["error: Whitted GL: nothing to render: no spheres in the scene; add a UV "
+                                        "sphere, an Ico sphere or a metaball"]
+    assert "\nWhitted GL: nothing to render" not in "\n" + done.stdout   # the engine's own copy: not in -b
 
 
 def test_an_internal_error_is_reported(monkeypatch):

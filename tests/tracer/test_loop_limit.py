@@ -46,3 +46,11 @@ def test_work_beyond_the_driver_budget_is_reported_at_its_first_call(path, monke
         # It stopped at the call that overran, in the first of the two tiles.
         assert [tile for tile, _, _ in session.calls] == [(0, 0, 8, 8)] * len(session.calls)
         assert sum(samples for _, samples, _ in session.calls) < settings.spp
+
+
+@pytest.mark.parametrize("accel", ["bvh", "none"])
+def test_the_loop_limit_error_suggests_the_bvh_only_where_it_is_not_in_use(accel):
+    from tracer import LoopLimitError
+    error = LoopLimitError(3, 100, "llvmpipe (LLVM 19)", accel)
+    assert isinstance(error, RenderError) and str(error).startswith("3 of 100 pixels needed more loop iterations")
+    assert ("--accel bvh" in str(error)) == (accel == "none")
