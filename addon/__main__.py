@@ -82,8 +82,15 @@ def _render(args, output: Path, file_format: str) -> int:
     _, stats = renders[-1]
     scene.render.image_settings.file_format = file_format
     try:   # a temporary file, read back, then renamed over the output: a full disk keeps the old image
-        with tracer.replaced_when_complete(output.resolve(), _read_back) as temporary:
-            bpy.data.images["Render Result"].save_render(str(temporary), scene=scene)
+        views = _view_suffixes(scene)
+        with tracer.replaced_when_complete(output.resolve(), _read_back, views) as temporary:
+            try:
+                bpy.data.images["Render Result"].save_render(str(temporary), scene=scene)
+            except RuntimeError:
+                if views == ("",):
+                    raise
+                # Blender writes every view of a multiview image, then reports a failure anyway: reading
+                # each view's file back decides.
     except RuntimeError as error:
         print(f"error: {output}: cannot write the image ({str(error).strip().splitlines()[-1]})", file=sys.stderr)
         return 1
@@ -93,6 +100,17 @@ def _render(args, output: Path, file_format: str) -> int:
     if args.stats:
         print(json.dumps(stats))
     return 0
+
+
+def _view_suffixes(scene) -> tuple:
+    """The suffixes Blender adds to the file of each view it writes separately (stereo "_L", "_R"; a
+    multiview's views in use), or ("",) for one file."""
+    render = scene.render
+    if not render.use_multiview or render.image_settings.views_format != "INDIVIDUAL":
+        return ("",)
+    stereo = render.views_format == "STEREO_3D"
+    return tuple(view.file_suffix for view in render.views
+                 if (view.name in ("left", "right") if stereo else view.use))
 
 
 def _read_back(path: Path) -> tuple:

@@ -8,27 +8,38 @@ from pathlib import Path
 from typing import Callable
 
 
+def with_view(path: Path, suffix: str) -> Path:
+    """The file of one view of a multiview image: ``suffix`` (Blender's "_L", "_R", ...) before the
+    extension."""
+    return path.with_name(f"{path.stem}{suffix}{path.suffix}")
+
+
 @contextmanager
-def replaced_when_complete(path: Path, read_back: Callable[[Path], tuple]):
-    """A temporary file beside ``path`` (same folder, same extension) for the block to write. It replaces
-    ``path`` only once the block has ended and ``read_back(temporary)`` gives the image's (height, width);
-    otherwise it is removed and the previous file stays as it was. A full disk or a writer that fails
-    silently raises OSError naming ``path``."""
+def replaced_when_complete(path: Path, read_back: Callable[[Path], tuple], view_suffixes: tuple = ("",)):
+    """A temporary file beside ``path`` (same folder, same extension) for the block to write (or one per
+    view, each ``view_suffixes`` inserted before the extension, where the writer adds them). Each replaces
+    its target only once the block has ended and ``read_back`` has read every one in full; otherwise they
+    are removed and the previous files stay as they were. A full disk or a writer that fails silently
+    raises OSError naming the target."""
     temporary = path.with_name(f".{path.stem}.{os.getpid()}.partial{path.suffix}")
+    written = [(with_view(temporary, suffix), with_view(path, suffix)) for suffix in view_suffixes]
     try:
         try:
             yield temporary
         except OSError as error:
             raise OSError(f"{path}: cannot write the image ({error.strerror or error}); "
                           f"the previous file is unchanged") from None
-        try:
-            read_back(temporary)
-        except Exception as error:
-            raise OSError(f"{path}: the image written is incomplete or unreadable ({error}); "
-                          f"the previous file is unchanged (is the disk full?)") from None
-        os.replace(temporary, path)
+        for part, target in written:
+            try:
+                read_back(part)
+            except Exception as error:
+                raise OSError(f"{target}: the image written is incomplete or unreadable ({error}); "
+                              f"the previous file is unchanged (is the disk full?)") from None
+        for part, target in written:
+            os.replace(part, target)
     finally:
-        temporary.unlink(missing_ok=True)
+        for part, _ in written:
+            part.unlink(missing_ok=True)
 
 
 def check_writable(path: Path) -> Path:

@@ -25,6 +25,14 @@ def ensure_registered() -> None:
         addon.register()
 
 
+def run_cli(*args):
+    """``python -m addon ARGS`` in a fresh process, from the checkout."""
+    import subprocess
+    import sys
+    return subprocess.run([sys.executable, "-m", "addon", *map(str, args)], cwd=ROOT,
+                          env=dict(os.environ, PYTHONPATH=str(ROOT)), capture_output=True, text=True, timeout=300)
+
+
 def ensure_unregistered() -> None:
     if hasattr(bpy.types.Scene, "whitted_gl"):
         import addon

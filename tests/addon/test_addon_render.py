@@ -4,10 +4,7 @@ before and after, the panels, unregister and Reload Scripts, and the command lin
 engine.render_scene on its own: its tiles, its errors, its cancel."""
 
 import json
-import os
 import re
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -19,8 +16,6 @@ import blender_util as bu
 from addon import engine, export
 import tracer
 from tracer import shared_renderer, with_settings
-
-ROOT = bu.ROOT
 
 
 def direct_render(exported):
@@ -376,16 +371,10 @@ def test_reload_scripts_reloads_the_addons_modules():
     np.testing.assert_allclose(image[..., :3], direct_render(exported)[..., :3], atol=1e-6)
 
 
-def run_cli(*args):
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "addon", *args], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=300)
-
-
 def test_command_line_render(tmp_path):
     from PIL import Image
     out = tmp_path / "mixed.png"
-    done = run_cli(str(bu.BLEND_SCENES / "mixed.blend"), "-o", str(out), "--frame", "1", "--stats")
+    done = bu.run_cli(str(bu.BLEND_SCENES / "mixed.blend"), "-o", str(out), "--frame", "1", "--stats")
     assert done.returncode == 0, done.stderr + done.stdout
     stats = json.loads([line for line in done.stdout.splitlines() if line.startswith("{")][-1])
     assert stats["spheres"] == 3 and stats["frame"] == 1 and stats["width"] == 320
@@ -395,14 +384,14 @@ def test_command_line_render(tmp_path):
 
 
 def test_command_line_errors(tmp_path):
-    done = run_cli(str(tmp_path / "missing.blend"), "-o", str(tmp_path / "x.png"))
+    done = bu.run_cli(str(tmp_path / "missing.blend"), "-o", str(tmp_path / "x.png"))
     assert done.returncode == 1 and "no such file" in done.stderr
     scene = bu.empty_scene()
     scene.render.engine = "WHITTED_GL"
     bu.add_camera(scene, (0, -5, 0), (0, 0, 0))
     empty = tmp_path / "empty.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(empty), copy=True)
-    done = run_cli(str(empty), "-o", str(tmp_path / "x.png"))
+    done = bu.run_cli(str(empty), "-o", str(tmp_path / "x.png"))
     assert done.returncode == 1 and "nothing to render" in done.stderr
     assert not (tmp_path / "x.png").exists()
     not_blend = tmp_path / "notes.blend"
@@ -410,7 +399,7 @@ def test_command_line_errors(tmp_path):
     (tmp_path / "a_file").write_text("")
     for args, message in (((not_blend, tmp_path / "x.png"), "cannot open it"),
                           ((bu.BLEND_SCENES / "whitted.blend", tmp_path / "a_file" / "x.png"), "cannot write there")):
-        done = run_cli(str(args[0]), "-o", str(args[1]))
+        done = bu.run_cli(str(args[0]), "-o", str(args[1]))
         assert done.returncode == 1 and message in done.stderr and "Traceback" not in done.stderr, done.stderr
 
 
@@ -419,7 +408,7 @@ def test_a_full_disk_fails_naming_the_file_and_keeps_the_previous_one(full_disk)
     the previous one."""
     target = full_disk / "previous.png"
     previous = target.read_bytes()
-    done = run_cli(str(bu.BLEND_SCENES / "whitted.blend"), "-o", str(target))
+    done = bu.run_cli(str(bu.BLEND_SCENES / "whitted.blend"), "-o", str(target))
     assert done.returncode == 1 and f"error: {target}: the image written is incomplete" in done.stderr, done.stderr
     assert target.read_bytes() == previous
     assert sorted(p.name for p in full_disk.iterdir()) == ["filler", "previous.png"]
@@ -427,7 +416,7 @@ def test_a_full_disk_fails_naming_the_file_and_keeps_the_previous_one(full_disk)
 
 def test_a_folder_as_the_output_fails_before_the_render(tmp_path):
     (tmp_path / "adir.png").mkdir()
-    done = run_cli(str(bu.BLEND_SCENES / "whitted.blend"), "-o", str(tmp_path / "adir.png"))
+    done = bu.run_cli(str(bu.BLEND_SCENES / "whitted.blend"), "-o", str(tmp_path / "adir.png"))
     assert done.returncode == 1 and "is a folder" in done.stderr and "Whitted GL |" not in done.stdout, done.stdout
 
 
@@ -464,7 +453,7 @@ def test_a_command_line_error_is_printed_once_on_stderr(tmp_path):
     bu.add_camera(scene, (0, -5, 0), (0, 0, 0))
     empty = tmp_path / "empty.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(empty), copy=True)
-    done = run_cli(str(empty), "-o", str(tmp_path / "x.png"))
+    done = bu.run_cli(str(empty), "-o", str(tmp_path / "x.png"))
     assert done.returncode == 1
     assert done.stderr.splitlines() == ["error: Whitted GL: nothing to render: no spheres in the scene; add a UV "
                                         "sphere, an Ico sphere or a metaball"]

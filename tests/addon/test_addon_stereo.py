@@ -46,3 +46,23 @@ def test_multiview_renders_every_view_in_use():
     with engine.recorded_renders() as renders:
         bpy.ops.render.render()
     assert len(renders) == 1
+
+
+def test_the_command_line_writes_every_view_and_exits_0(tmp_path):
+    """Blender's save_render writes each view of a multiview image and then reports a failure: python -m
+    addon read each view back and failed with exit 1 on the written pair."""
+    scene = stereo_scene()
+    scene.render.image_settings.views_format = "INDIVIDUAL"
+    stereo = tmp_path / "stereo.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(stereo), copy=True)
+    scene.render.views_format = "MULTIVIEW"
+    scene.render.views["right"].use = False
+    left_only = tmp_path / "left_only.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(left_only), copy=True)
+    for blend, sides in ((stereo, "LR"), (left_only, "L")):
+        done = bu.run_cli(blend, "-o", tmp_path / f"{blend.stem}.png")
+        assert done.returncode == 0, done.stderr
+        written = sorted(p.name for p in tmp_path.glob(f"{blend.stem}*.png"))
+        assert written == [f"{blend.stem}_{side}.png" for side in sides]
+    eyes = [np.asarray(Image.open(tmp_path / f"stereo_{side}.png"), dtype=np.float64) for side in "LR"]
+    assert np.abs(eyes[0] - eyes[1]).mean() > 1.0   # two eyes, not one image twice
