@@ -17,25 +17,49 @@ def pytest_addoption(parser):
 
 
 @pytest.fixture
-def full_disk(tmp_path):
-    """A folder on a 64 KiB tmpfs holding a small valid image ``previous.png`` and filled to the last few
-    KiB: the next image written there runs out of space. Needs root (mount); skipped elsewhere."""
-    folder = tmp_path / "full"
+def tmpfs(tmp_path):
+    """A folder on a fresh 64 KiB tmpfs (root only: mount; skipped elsewhere), unmounted afterwards."""
+    folder = tmp_path / "tmpfs"
     folder.mkdir()
     if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(folder)],
                       capture_output=True).returncode != 0:
         pytest.skip("mounting a small tmpfs needs root")
     try:
-        from PIL import Image
-        Image.new("RGB", (4, 4), (200, 20, 20)).save(folder / "previous.png")
-        with open(folder / "filler", "wb", buffering=0) as filler:
-            try:
-                while True:
-                    filler.write(b"\0" * 1024)
-            except OSError:   # full: free a little, less than any render needs
-                pass
-        with open(folder / "filler", "r+b") as filler:
-            filler.truncate(max(filler.seek(0, 2) - 8 * 1024, 0))
         yield folder
     finally:
+        subprocess.run(["chattr", "-R", "-i", str(folder)], capture_output=True)
         subprocess.run(["umount", str(folder)], check=True)
+
+
+@pytest.fixture
+def full_disk(tmpfs):
+    """The tmpfs holding a small valid image ``previous.png`` and filled to the last few KiB: the next
+    image written there runs out of space."""
+    from PIL import Image
+    Image.new("RGB", (4, 4), (200, 20, 20)).save(tmpfs / "previous.png")
+    with open(tmpfs / "filler", "wb", buffering=0) as filler:
+        try:
+            while True:
+                filler.write(b"\0" * 1024)
+        except OSError:   # full: free a little, less than any render needs
+            pass
+    with open(tmpfs / "filler", "r+b") as filler:
+        filler.truncate(max(filler.seek(0, 2) - 8 * 1024, 0))
+    return tmpfs
+
+
+@pytest.fixture
+def unwritable_outputs(tmpfs):
+    """Outputs that permission bits call writable for root: an immutable file, a file and a folder on a
+    read-only mount."""
+    (tmpfs / "immutable.png").write_bytes(b"")
+    if subprocess.run(["chattr", "+i", str(tmpfs / "immutable.png")], capture_output=True).returncode != 0:
+        pytest.skip("this kernel's tmpfs has no immutable files")
+    (tmpfs / "sub").mkdir()
+    readonly = tmpfs.parent / "readonly"
+    readonly.mkdir()
+    subprocess.run(["mount", "--bind", "-o", "ro", str(tmpfs / "sub"), str(readonly)], check=True)
+    try:
+        yield [tmpfs / "immutable.png", readonly / "new.png"]
+    finally:
+        subprocess.run(["umount", str(readonly)], check=True)

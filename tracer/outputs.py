@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable
@@ -44,10 +45,17 @@ def replaced_when_complete(path: Path, read_back: Callable[[Path], tuple], view_
 
 def check_writable(path: Path) -> Path:
     """``path`` if a file can be written there (its folder is made): checked before a render, so that a
-    long render is not lost to a folder, a read-only file or a typo."""
+    long render is not lost to a folder, a read-only or immutable file or folder, or a typo. Tried, not
+    inferred from permission bits, which say nothing of immutable files, read-only mounts or root."""
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.is_dir():
         raise OSError(f"{path}: is a folder, not an image file")
-    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise OSError(f"{path}: cannot write there (permission denied)")
+    try:
+        if path.exists():
+            with open(path, "ab"):   # appending nothing leaves the file as it is
+                pass
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.stem}.", suffix=".probe"):
+            pass
+    except OSError as error:
+        raise OSError(f"{path}: cannot write there ({error.strerror})") from None
     return path

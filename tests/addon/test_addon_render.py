@@ -414,6 +414,13 @@ def test_a_full_disk_fails_naming_the_file_and_keeps_the_previous_one(full_disk)
     assert sorted(p.name for p in full_disk.iterdir()) == ["filler", "previous.png"]
 
 
+def test_an_immutable_or_read_only_output_fails_before_the_render(unwritable_outputs):
+    for output in unwritable_outputs:
+        done = bu.run_cli(bu.BLEND_SCENES / "whitted.blend", "-o", output)
+        assert done.returncode == 1 and f"error: {output}: cannot write there" in done.stderr, done.stderr
+        assert "Whitted GL |" not in done.stdout   # the render never started
+
+
 def test_a_folder_as_the_output_fails_before_the_render(tmp_path):
     (tmp_path / "adir.png").mkdir()
     done = bu.run_cli(str(bu.BLEND_SCENES / "whitted.blend"), "-o", str(tmp_path / "adir.png"))

@@ -125,3 +125,10 @@ def test_a_folder_as_the_output_fails_before_the_render(tmp_path, scenes_dir):
     (tmp_path / "adir.png").mkdir()
     done = run("render", scenes_dir / "whitted.json", "-o", tmp_path / "adir.png", "--stats")
     assert done.returncode == 1 and "is a folder" in done.stderr and done.stdout == "", done.stderr
+
+
+def test_an_immutable_or_read_only_output_fails_before_the_render(unwritable_outputs, scenes_dir):
+    for output in unwritable_outputs:
+        done = run("render", scenes_dir / "whitted.json", "-o", output, "--stats")
+        assert done.returncode == 1 and f"error: {output}: cannot write there" in done.stderr, done.stderr
+        assert done.stdout == ""   # no stats: nothing was rendered
