@@ -10,6 +10,7 @@ image. See docs/blender.md for the light-unit conversions.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -168,8 +169,8 @@ class MetaballObject:
     """What one metaball object adds to its family, read while its depsgraph instance is valid."""
     name: str
     matrix: np.ndarray
-    balls: list              # (centre (3,), radius, stiffness) of each element
-    only_balls: bool         # whether every element is a positive ball
+    balls: list              # (centre (3,), radius, stiffness) of each positive ball
+    others: list             # the kinds of its other elements ("cube", "negative ball"): not modelled
     threshold: float
     material: object         # its first Blender material
     tags: ObjectTags
@@ -179,8 +180,9 @@ class MetaballObject:
         elements = obj.data.elements
         balls = [(np.array(e.co, dtype=np.float64), float(e.radius), float(e.stiffness)) for e in elements
                  if e.type == "BALL" and not e.use_negative]
-        return cls(name, matrix, balls, len(balls) == len(elements), float(obj.data.threshold),
-                   _object_material(obj), tags)
+        others = [f"negative {e.type.lower()}" if e.use_negative else e.type.lower() for e in elements
+                  if e.type != "BALL" or e.use_negative]
+        return cls(name, matrix, balls, others, float(obj.data.threshold), _object_material(obj), tags)
 
 
 @dataclass(frozen=True)
@@ -663,13 +665,22 @@ class SceneExporter:
             material = self.material(basis.material)
             for member in members:
                 self.add_metaball(member, basis.threshold, material)
+            notes = []
+            others = Counter(kind for member in members for kind in member.others)
+            if others:
+                notes.append(", ".join(f"{count} {kind} element{'s' * (count > 1)}" for kind, count in
+                                       sorted(others.items())) + " not modelled (only balls are)")
             if sum(len(member.balls) for member in members) > 1:
-                self.warnings.append(f"metaball {basis.name!r}: balls are rendered as separate spheres "
-                                     f"(no blending)")
+                notes.append("balls are rendered as separate spheres (no blending)")
+            if notes:   # one line for the family, whatever it holds
+                self.warnings.append(f"metaball {basis.name!r}: {'; '.join(notes)}")
 
     def add_metaball(self, member: MetaballObject, threshold: float, material: int) -> None:
-        if np.isnan(uniform_scales(member.matrix[None]))[0] or not member.only_balls:
-            self.leave_out(member.name, "metaball with non-ball elements or a non-uniform scale")
+        if np.isnan(uniform_scales(member.matrix[None]))[0]:
+            self.leave_out(member.name, "metaball under a non-uniform scale")
+            return
+        if not member.balls:
+            self.leave_out(member.name, "metaball without ball elements")
             return
         for centre, radius, stiffness in member.balls:
             if stiffness > threshold:

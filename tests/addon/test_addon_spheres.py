@@ -318,6 +318,21 @@ def add_metaball(scene, name, location, balls, threshold=0.6, scale=1.0, materia
     return obj
 
 
+def test_a_metaballs_balls_render_whatever_other_elements_it_has():
+    """Two balls and a cube rendered nothing, with two warnings that contradicted each other ("left out ...
+    non-ball elements" and "balls are rendered as separate spheres"), then "nothing to render"."""
+    scene = camera_scene()
+    obj = add_metaball(scene, "Mixed", (0, 0, 0), [((0, 0, 0), 1.0), ((2, 0, 0), 1.0)], material=bu.diffuse_material("m"))
+    obj.data.elements.new(type="CUBE").co = (0, 2, 0)
+    negative = obj.data.elements.new()
+    negative.co, negative.use_negative = (0, 0, 2), True
+    result = exported()
+    assert_spheres(result, [(0, 0, 0, ball_radius(1.0, 0.6), "m"), (2, 0, 0, ball_radius(1.0, 0.6), "m")])
+    assert result.left_out == []
+    assert result.warnings == ["metaball 'Mixed': 1 cube element, 1 negative ball element not modelled (only balls "
+                               "are); balls are rendered as separate spheres (no blending)"]
+
+
 def ball_radius(radius, threshold, stiffness=2.0):
     return radius * math.sqrt(1.0 - (threshold / stiffness) ** (1.0 / 3.0))
 
