@@ -21,6 +21,7 @@ Material = tracer.Material
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)     # Blender/Cycles' surface for objects without a material
 SMOOTH_ROUGHNESS = 0.2             # roughness at which mirror reflection/refraction fades out
+MIN_IOR = 1e-3                     # Blender's IOR sockets reach 0; below 1 is a bubble (less dense than air)
 
 
 def default_material(name: str = "default grey") -> Material:
@@ -140,7 +141,7 @@ def _principled(node, name: str, warnings: list[str]) -> Material:
     base = r.colour("Base Color")
     metallic = min(max(r.value("Metallic", default=0.0), 0.0), 1.0)
     roughness = min(max(r.value("Roughness", default=0.5), 0.0), 1.0)
-    ior = max(r.value("IOR", default=1.5), 1.0001)
+    ior = max(r.value("IOR", default=1.5), MIN_IOR)
     transmission = min(max(r.value("Transmission Weight", "Transmission", default=0.0), 0.0), 1.0)
     level = max(r.value("Specular IOR Level", "Specular", default=0.5), 0.0)
     tint = r.colour("Specular Tint", default=(1.0, 1.0, 1.0))
@@ -211,7 +212,7 @@ def _glass(node, name, warnings):
     roughness = min(max(r.value("Roughness", default=0.0), 0.0), 1.0)
     if roughness > SMOOTH_ROUGHNESS:
         warnings.append(f"material {name!r}: rough glass (roughness {roughness:g}) is rendered as clear glass")
-    ior = max(r.value("IOR", default=1.5), 1.0001)
+    ior = max(r.value("IOR", default=1.5), MIN_IOR)
     return Material(name=name, color=colour, kd=0.0, ks=1.0, specular_color=[1.0, 1.0, 1.0],
                     roughness=roughness, shininess=shininess_from_roughness(roughness), kr=1.0, kt=1.0,
                     ior=ior, fresnel="dielectric")

@@ -40,6 +40,15 @@ def test_clear_glass_and_mirror_metal():
     np.testing.assert_allclose(m.specular_color, (0.9, 0.8, 0.7), rtol=1e-6)
 
 
+@pytest.mark.parametrize("kind", ["ShaderNodeBsdfPrincipled", "ShaderNodeBsdfGlass"])
+def test_an_ior_below_one_is_a_bubble_not_clamped_to_one(kind):
+    """IOR 0.75 (a bubble, which Cycles renders) was clamped to 1.0001 and rendered as IOR 1 bit for bit."""
+    inputs = dict(Roughness=0.0, IOR=0.75) | ({"Transmission_Weight": 1.0} if kind.endswith("Principled") else {})
+    material, _, _ = node_material(kind, **inputs)
+    m, warnings = convert(material)
+    assert m.kt == 1.0 and m.ior == pytest.approx(0.75) and warnings == []
+
+
 def test_specular_level_and_tint():
     material, _, _ = node_material("ShaderNodeBsdfPrincipled", Specular_IOR_Level=0.25,
                                    Specular_Tint=(1.0, 0.5, 0.5, 1.0), Roughness=0.0)

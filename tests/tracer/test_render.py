@@ -260,3 +260,21 @@ def test_the_refine_pass_over_a_list_of_pixels_equals_the_masked_one(compute_ren
     assert listed.stats["rays"] == fragment.stats["rays"]
     spec = specialise(scene, settings, "compute", split_spheres(scene))
     assert "u_refine_mask" not in compute_renderer.program_for(spec)[0]
+
+
+def test_an_ior_below_one_refracts_as_the_reference_does(compute_renderer, scenes_dir):
+    """A bubble (IOR 0.75: less dense than around it) bends rays away from the normal, reflects totally
+    beyond its critical angle on the way in, and differs from IOR 1 (which the add-on used to clamp it to)."""
+    scene, settings = load(scenes_dir, "glass_tir", **SMALL)
+    images = {}
+    for ior in (0.75, 1.0):
+        bubble = copy.deepcopy(scene)
+        for material in bubble.materials:
+            if material.kt > 0:
+                material.ior = ior
+        gpu = compute_renderer.render(bubble.validate(), settings)
+        reference = render_reference(bubble, settings)
+        error = relative_error(gpu.image, reference.image)
+        assert np.median(error) <= 1e-4 and (error > 1e-3).mean() <= 0.01, ior
+        images[ior] = gpu.image
+    assert np.abs(images[0.75] - images[1.0]).max() > 0.05
