@@ -142,8 +142,30 @@ def piece_spheres(co: np.ndarray, piece: np.ndarray, areas: np.ndarray):
     spread = far - near
     is_sphere = ((np.diff(np.r_[starts, len(co)]) >= MIN_SPHERE_VERTICES) & (far > 0)
                  & (spread <= SMOOTHED_SPHERE_TOLERANCE * far) & np.all(high - low >= 1.5 * far[:, None], axis=1))
-    radii = np.where(spread <= SPHERE_TOLERANCE * far, far, np.sqrt(areas / (4.0 * math.pi)))
+    exact = spread <= SPHERE_TOLERANCE * far
+    # An exact sphere's vertices are float32 roundings of one centre and radius: those with the fewest
+    # digits within the rounding's spread, so that a scale of 1e9 does not carry 1e-7 of rounding into
+    # hundreds of units (a mesh ground's top would stand above the camera).
+    centres = np.where(exact[:, None], shortest_decimal(centres - spread[:, None] / 2, centres + spread[:, None] / 2),
+                       centres)
+    radii = np.where(exact, shortest_decimal(near, far), np.sqrt(areas / (4.0 * math.pi)))
     return centres, radii, is_sphere
+
+
+def shortest_decimal(low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Elementwise, the number with the fewest significant decimal digits in [low, high] (their midpoint
+    where none of up to 9 digits lies there)."""
+    middle = (low + high) / 2.0
+    found = (low <= 0.0) & (high >= 0.0)
+    result = np.where(found, 0.0, middle)
+    magnitude = np.floor(np.log10(np.maximum(np.maximum(np.abs(low), np.abs(high)), 1e-300)))
+    for digits in range(1, 10):
+        scale = 10.0 ** (digits - 1 - magnitude)
+        candidate = np.round(middle * scale) / scale
+        fits = ~found & (candidate >= low) & (candidate <= high)
+        result = np.where(fits, candidate, result)
+        found |= fits
+    return result
 
 
 def point_cloud_points(cloud) -> tuple[np.ndarray, np.ndarray]:

@@ -301,6 +301,28 @@ def test_geometry_nodes_mesh_to_points_are_spheres():
     assert_spheres(result, [(x, y, 1, 0.2, "points") for x in (-1, 0, 1) for y in (-1, 0, 1)])
 
 
+def test_a_mesh_ground_of_radius_1e9_is_the_analytic_sphere():
+    """A UV sphere scaled by 1e9 under a camera 1.5 above its top: the fit's float32 rounding (radius
+    1.00000021) put the top 215 units above where it is, the camera inside, and the render black."""
+    scene = camera_scene()
+    ground = bu.add_sphere(scene, (0, 0, -1e9), 1.0, bu.diffuse_material("ground"), "Ground")
+    ground.scale = (1e9,) * 3
+    result = exported()
+    (row,) = [i for i, r in enumerate(result.scene.spheres.radii) if r > 1]
+    assert result.scene.spheres.radii[row] == 1e9
+    np.testing.assert_array_equal(result.scene.spheres.centers[row], (0.0, 0.0, -1e9))
+
+
+@pytest.mark.parametrize("radius,centre", [(0.37, (0.1, -2.5, 3.25)), (1.7e-3, (0.0, 0.0, 0.0)), (123.4, (1e4, 0, 0))])
+def test_an_exact_spheres_radius_and_centre_are_the_numbers_that_made_it(radius, centre):
+    scene = camera_scene()
+    bu.add_sphere(scene, centre, radius, bu.diffuse_material("m"), "Made", 64, 32)
+    spheres = exported().scene.spheres
+    assert spheres.radii.tolist() == [radius]
+    # The object's location is Blender's float32; the mesh's rounding adds nothing to it.
+    np.testing.assert_array_equal(spheres.centers[0], np.asarray(centre, dtype=np.float32))
+
+
 # ---- metaballs -----------------------------------------------------------------------------------
 
 def add_metaball(scene, name, location, balls, threshold=0.6, scale=1.0, material=None):
