@@ -40,21 +40,27 @@ def main(argv=None) -> int:
               f"({error.strerror})", file=sys.stderr)
         return 1
 
-    import bpy
+    with tracer.interrupt.interruptible() as interrupted:   # Ctrl+C from here on cancels as Esc does
+        import bpy
 
-    from . import register, unregister
+        from . import register, unregister
 
-    registered_here = not hasattr(bpy.types.Scene, "whitted_gl")
-    if registered_here:
-        register()   # before loading, so that the file's engine and settings are known
-    try:
-        return _render(args, output, file_format)
-    finally:
-        if registered_here:   # bpy 4.2 crashes and 4.5 hangs at exit while classes are registered
-            unregister()
+        registered_here = not hasattr(bpy.types.Scene, "whitted_gl")
+        if registered_here:
+            register()   # before loading, so that the file's engine and settings are known
+        try:
+            status = _render(args, output, file_format, interrupted)
+        finally:
+            if registered_here:   # bpy 4.2 crashes and 4.5 hangs at exit while classes are registered
+                unregister()
+    if interrupted():
+        print(f"interrupted: {output} was not written", file=sys.stderr)
+        return tracer.interrupt.EXIT_STATUS
+    return status
 
 
-def _render(args, output: Path, file_format: str) -> int:
+def _render(args, output: Path, file_format: str, interrupted) -> int:
+    """Open, render and write; ``interrupted()`` (Ctrl+C) cancels the render and skips the writing."""
     import bpy
 
     from . import engine
@@ -70,12 +76,14 @@ def _render(args, output: Path, file_format: str) -> int:
     if args.frame is not None:
         scene.frame_set(args.frame)
     try:
-        with engine.recorded_renders() as renders:
+        with engine.recorded_renders(cancel=interrupted) as renders:
             bpy.ops.render.render(write_still=False)
     except RuntimeError as error:   # the render's reports, each once, without Blender's "Error: "
         lines = dict.fromkeys(line.strip().removeprefix("Error: ") for line in str(error).splitlines())
         print(f"error: {'; '.join(line for line in lines if line)}", file=sys.stderr)
         return 1
+    if interrupted():
+        return 1   # main says so
     if not renders or renders[-1][1]["cancelled"]:
         print("error: the render did not complete (see the messages above)", file=sys.stderr)
         return 1

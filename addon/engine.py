@@ -151,7 +151,10 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         self.frame_texture: viewport.FrameTexture | None = None
 
     def __del__(self):
-        render = getattr(self, "viewport", None)
+        try:
+            render = getattr(self, "viewport", None)
+        except ReferenceError:   # Blender freed the engine's struct first (an interrupted render)
+            return
         if render is not None:
             viewport.release_later(render)
 
@@ -359,9 +362,10 @@ def engine_class_in_use(engine_class: type):
 
 
 @contextmanager
-def recorded_renders(engine_class: type = WhittedGLRenderEngine):
+def recorded_renders(engine_class: type = WhittedGLRenderEngine, cancel: Callable[[], bool] | None = None):
     """Within the block, each WHITTED_GL render that completes or is cancelled (through
-    ``bpy.ops.render.render``, say) appends its ``(Export, stats)`` to the list it yields."""
+    ``bpy.ops.render.render``, say) appends its ``(Export, stats)`` to the list it yields; ``cancel()``,
+    where given, stops a render as Esc does (the command line's Ctrl+C)."""
     renders: list[tuple[export.Export, dict]] = []
 
     class RecordingEngine(engine_class):
@@ -370,6 +374,9 @@ def recorded_renders(engine_class: type = WhittedGLRenderEngine):
         def finished(self, exported, stats):
             super().finished(exported, stats)
             renders.append((exported, stats))
+
+        def cancel_requested(self) -> bool:
+            return super().cancel_requested() or (cancel is not None and cancel())
 
     with engine_class_in_use(RecordingEngine):
         yield renders

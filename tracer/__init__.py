@@ -1,6 +1,7 @@
 """whitted-gl's tracer: a scene model, a GLSL Whitted ray tracer run through moderngl, and a float64
 reference of the same model. Knows nothing of Blender."""
 
+from . import interrupt
 from .frame import LoopLimitError, RenderError, RenderResult
 from .outputs import check_writable, replaced_when_complete
 from .renderer import Renderer, release_shared_renderer, shared_renderer
@@ -10,7 +11,7 @@ from .scene import (PASSES, VISIBILITY_BITS, VISIBLE_TO_ALL, AreaLight, Camera, 
                     scene_to_dict, sphere_tags_or_none, with_settings)
 
 __all__ = [
-    "AreaLight", "Camera", "check_writable", "LoopLimitError", "Material", "PointLight", "RenderError", "RenderResult", "RenderSettings",
+    "AreaLight", "Camera", "interrupt", "check_writable", "LoopLimitError", "Material", "PointLight", "RenderError", "RenderResult", "RenderSettings",
     "RenderSession", "Renderer", "Scene", "SceneError", "Spheres", "SpotLight", "SunLight", "World", "load_scene",
     "release_shared_renderer", "PASSES", "VISIBILITY_BITS", "VISIBLE_TO_ALL",
     "replaced_when_complete", "save_scene", "scene_from_dict", "scene_to_dict", "shared_renderer", "sphere_tags_or_none", "with_settings",

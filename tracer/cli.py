@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 
+from . import interrupt
 from .images import FORMATS, check_output, write_image
 from .renderer import RenderError, Renderer
 from .nff import SPD_RULES, load_nff
@@ -70,11 +71,15 @@ def _render(args: argparse.Namespace) -> None:
                              adaptive_threshold=args.adaptive_threshold)
     if args.spd_rules:
         settings = with_settings(settings, **SPD_RULES)
-    if args.reference:
-        from .reference import render_reference
-        result = render_reference(scene, settings)
-    else:
-        result = Renderer(args.path).render(scene, settings)
+    with interrupt.interruptible() as interrupted:
+        if args.reference:
+            from .reference import render_reference
+            result = render_reference(scene, settings)
+        else:
+            with Renderer(args.path) as renderer:   # its GL objects are released however the render ends
+                result = renderer.render(scene, settings, should_cancel=interrupted)
+    if result.cancelled:
+        raise KeyboardInterrupt
     write_image(args.output, result.image)
     if args.stats:
         print(json.dumps(result.stats), flush=True)
@@ -87,4 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     except (SceneError, RenderError, ValueError, OSError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"interrupted: {args.output} was not written", file=sys.stderr)
+        return interrupt.EXIT_STATUS
     return 0

@@ -421,6 +421,32 @@ def test_an_immutable_or_read_only_output_fails_before_the_render(unwritable_out
         assert "Whitted GL |" not in done.stdout   # the render never started
 
 
+def test_ctrl_c_cancels_the_render_with_one_line_and_keeps_the_previous_output(tmp_path):
+    """It stopped, but printed a traceback ("Python script error in WHITTED_GL.render") and "Exception
+    ignored in __del__: ReferenceError"."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    scene = bu.open_blend("whitted")
+    scene.whitted_gl.samples = 4096   # minutes of samples
+    slow = tmp_path / "slow.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(slow), copy=True)
+    output = tmp_path / "kept.png"
+    output.write_bytes(b"the previous image")
+    process = subprocess.Popen([sys.executable, "-m", "addon", str(slow), "-o", str(output)], cwd=bu.ROOT,
+                               env=dict(os.environ, PYTHONPATH=str(bu.ROOT)), stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)   # started, opened and rendering (its status lines reach a pipe only at the end)
+    start = time.monotonic()
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=120)
+    assert process.returncode == 130 and time.monotonic() - start < 30
+    assert err == f"interrupted: {output} was not written\n", err
+    assert "Traceback" not in out and "Exception ignored" not in out + err
+    assert output.read_bytes() == b"the previous image"
+
+
 def test_a_folder_as_the_output_fails_before_the_render(tmp_path):
     (tmp_path / "adir.png").mkdir()
     done = bu.run_cli(str(bu.BLEND_SCENES / "whitted.blend"), "-o", str(tmp_path / "adir.png"))

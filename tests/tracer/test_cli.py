@@ -132,3 +132,19 @@ def test_an_immutable_or_read_only_output_fails_before_the_render(unwritable_out
         done = run("render", scenes_dir / "whitted.json", "-o", output, "--stats")
         assert done.returncode == 1 and f"error: {output}: cannot write there" in done.stderr, done.stderr
         assert done.stdout == ""   # no stats: nothing was rendered
+
+
+def test_ctrl_c_stops_the_render_with_one_line_and_keeps_the_previous_output(tmp_path, scenes_dir):
+    import signal
+    import time
+    output = tmp_path / "kept.png"
+    output.write_bytes(b"the previous image")
+    process = subprocess.Popen([sys.executable, "-m", "tracer", "render", str(scenes_dir / "whitted.json"), "-o",
+                                str(output), "--spp", "100000"], env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)   # imported and rendering: 100,000 samples take minutes
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 130
+    assert err == f"interrupted: {output} was not written\n" and out == ""
+    assert output.read_bytes() == b"the previous image"
