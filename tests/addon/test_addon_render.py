@@ -392,7 +392,10 @@ def test_command_line_errors(tmp_path):
     empty = tmp_path / "empty.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(empty), copy=True)
     done = bu.run_cli(str(empty), "-o", str(tmp_path / "x.png"))
-    assert done.returncode == 1 and "nothing to render" in done.stderr
+    assert done.returncode == 1
+    assert done.stderr.splitlines() == ["error: Whitted GL: nothing to render: no spheres in the scene; add a UV "
+                                        "sphere, an Ico sphere or a metaball"]   # once (it was 2 of 5 copies)
+    assert "\nWhitted GL: nothing to render" not in "\n" + done.stdout   # the engine's own copy: not in -b
     assert not (tmp_path / "x.png").exists()
     not_blend = tmp_path / "notes.blend"
     not_blend.write_text("not a blend file")
@@ -478,19 +481,6 @@ def test_a_frame_beyond_the_machines_memory_is_refused_at_once():
     with pytest.raises(RuntimeError, match=r"a 65536x65536 region needs about .* GiB of memory, and .* is available"):
         bpy.ops.render.render()
     assert time.monotonic() - start < 10.0
-
-
-def test_a_command_line_error_is_printed_once_on_stderr(tmp_path):
-    scene = bu.empty_scene()
-    scene.render.engine = "WHITTED_GL"
-    bu.add_camera(scene, (0, -5, 0), (0, 0, 0))
-    empty = tmp_path / "empty.blend"
-    bpy.ops.wm.save_as_mainfile(filepath=str(empty), copy=True)
-    done = bu.run_cli(str(empty), "-o", str(tmp_path / "x.png"))
-    assert done.returncode == 1
-    assert done.stderr.splitlines() == ["error: Whitted GL: nothing to render: no spheres in the scene; add a UV "
-                                        "sphere, an Ico sphere or a metaball"]
-    assert "\nWhitted GL: nothing to render" not in "\n" + done.stdout   # the engine's own copy: not in -b
 
 
 def test_an_internal_error_is_reported(monkeypatch):
