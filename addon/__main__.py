@@ -75,12 +75,14 @@ def _render(args, output: Path, file_format: str, interrupted) -> int:
     scene.render.engine = "WHITTED_GL"
     if args.frame is not None:
         scene.frame_set(args.frame)
+    failures = []
     try:
-        with engine.recorded_renders(cancel=interrupted) as renders:
+        with engine.recorded_renders(cancel=interrupted, failures=failures) as renders:
             bpy.ops.render.render(write_still=False)
-    except RuntimeError as error:   # the render's reports, each once, without Blender's "Error: "
-        lines = dict.fromkeys(line.strip().removeprefix("Error: ") for line in str(error).splitlines())
-        print(f"error: {'; '.join(line for line in lines if line)}", file=sys.stderr)
+    except RuntimeError as error:   # Blender's own (its reports), without its "Error: "
+        failures.append(str(error).strip().splitlines()[-1].removeprefix("Error: "))
+    if failures:
+        print(f"error: {failures[0]}", file=sys.stderr)
         return 1
     if interrupted():
         return 1   # main says so

@@ -362,10 +362,13 @@ def engine_class_in_use(engine_class: type):
 
 
 @contextmanager
-def recorded_renders(engine_class: type = WhittedGLRenderEngine, cancel: Callable[[], bool] | None = None):
+def recorded_renders(engine_class: type = WhittedGLRenderEngine, cancel: Callable[[], bool] | None = None,
+                     failures: list | None = None):
     """Within the block, each WHITTED_GL render that completes or is cancelled (through
     ``bpy.ops.render.render``, say) appends its ``(Export, stats)`` to the list it yields; ``cancel()``,
-    where given, stops a render as Esc does (the command line's Ctrl+C)."""
+    where given, stops a render as Esc does (the command line's Ctrl+C). With a ``failures`` list, a
+    failed render's message goes there instead of Blender's reports (which print it twice in the console
+    and raise it from the operator): the command line says it once."""
     renders: list[tuple[export.Export, dict]] = []
 
     class RecordingEngine(engine_class):
@@ -377,6 +380,13 @@ def recorded_renders(engine_class: type = WhittedGLRenderEngine, cancel: Callabl
 
         def cancel_requested(self) -> bool:
             return super().cancel_requested() or (cancel is not None and cancel())
+
+        def fail(self, message: str) -> None:
+            if failures is None:
+                super().fail(message)
+            else:
+                failures.append(f"Whitted GL: {message}")
+                self.error_set(f"Whitted GL: {message}")
 
     with engine_class_in_use(RecordingEngine):
         yield renders

@@ -394,8 +394,8 @@ def test_command_line_errors(tmp_path):
     done = bu.run_cli(str(empty), "-o", str(tmp_path / "x.png"))
     assert done.returncode == 1
     assert done.stderr.splitlines() == ["error: Whitted GL: nothing to render: no spheres in the scene; add a UV "
-                                        "sphere, an Ico sphere or a metaball"]   # once (it was 2 of 5 copies)
-    assert "\nWhitted GL: nothing to render" not in "\n" + done.stdout   # the engine's own copy: not in -b
+                                        "sphere, an Ico sphere or a metaball"]
+    assert "nothing to render" not in done.stdout   # once in all: it was printed 5 times
     assert not (tmp_path / "x.png").exists()
     not_blend = tmp_path / "notes.blend"
     not_blend.write_text("not a blend file")
