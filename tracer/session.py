@@ -396,14 +396,11 @@ def batch_within(budget_ms: float, sample_ms: float, batch: int) -> int:
 
 
 def _uniform_inputs(scene: Scene, settings: RenderSettings) -> bytes:
-    """A digest of what reaches the shader as uniforms: a change starts the samples over."""
-    camera, world = scene.camera, scene.world
-    values = [camera.position, *camera.basis(), camera.half_extent(settings.width, settings.height), camera.shift,
-              camera.aperture_radius, camera.focus_distance, camera.clip_start, _clip_length(camera),
-              _shadowless_words(scene), world.background, world.ambient,
-              (settings.width, settings.height, settings.shadow_samples, settings.min_contribution,
-               settings.pixel_filter, settings.filter_width, settings.adaptive_threshold)]
-    return hashlib.blake2b(repr([np.asarray(v).tolist() for v in values]).encode(), digest_size=16).digest()
+    """A digest of what reaches the shader as uniforms (the one table of :func:`_scene_uniforms`) and of
+    the host-side adaptive threshold: a change starts the samples over."""
+    values = [value.hex() if isinstance(value, bytes) else np.asarray(value).tolist()
+              for value in _scene_uniforms(scene, settings).values()] + [settings.adaptive_threshold]
+    return hashlib.blake2b(repr(values).encode(), digest_size=16).digest()
 
 
 def _clip_length(camera) -> float:
@@ -420,11 +417,13 @@ def _shadowless_words(scene: Scene) -> list[int]:
     return words
 
 
-def _set_uniforms(compiled, scene: Scene, settings: RenderSettings) -> None:
+def _scene_uniforms(scene: Scene, settings: RenderSettings) -> dict:
+    """The uniforms that the scene and the settings give, by name: what _set_uniforms writes and what
+    _uniform_inputs digests, one table for both."""
     camera = scene.camera
     right, up, forward = camera.basis()
     half = np.array(camera.half_extent(settings.width, settings.height))
-    values = {
+    return {
         "u_image_size": (settings.width, settings.height),
         "u_region_origin": settings.window()[:2],
         "u_shadow_samples": settings.shadow_samples,
@@ -444,6 +443,12 @@ def _set_uniforms(compiled, scene: Scene, settings: RenderSettings) -> None:
         "u_shadowless": np.array(_shadowless_words(scene), dtype=np.uint32).tobytes(),   # an array: written
         "u_mist": (scene.world.mist_start, 1.0 / scene.world.mist_depth, scene.world.mist_falloff),
         "u_filter_table": tuple(filter_table(settings.pixel_filter, settings.filter_width)),
+    }
+
+
+def _set_uniforms(compiled, scene: Scene, settings: RenderSettings) -> None:
+    values = {
+        **_scene_uniforms(scene, settings),
         "u_sentinel_iterations": 2,
         "u_refine_only": False,  # set per pass; a cached program keeps the last render's value
         **program.TEXTURE_UNITS,

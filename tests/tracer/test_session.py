@@ -79,6 +79,11 @@ def test_updates_send_only_what_changed(compute_renderer, scenes_dir):
         np.testing.assert_array_equal(session.advance(1e6).image,
                                       compute_renderer.render(moved_camera, settings).image)
 
+        misty = copy.deepcopy(moved_camera)   # a uniform that once was set but not digested
+        misty.world.mist_start += 1.0
+        session.advance(1e6)
+        assert session.update(misty, settings) == set() and session.samples == 0
+
         edited = copy.deepcopy(moved_camera)
         edited.materials[0].color = np.array([0.9, 0.1, 0.1])
         assert session.update(edited, settings) == {"materials"}
