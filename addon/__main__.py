@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -101,6 +102,9 @@ def _render(args, output: Path, file_format: str, interrupted) -> int:
                     raise
                 # Blender writes every view of a multiview image, then reports a failure anyway: reading
                 # each view's file back decides.
+            if len(views) == 1 and views != ("",) and temporary.exists():
+                # Blender 4.2 writes a lone view without its suffix, 4.5 and later with it: name it as they do.
+                os.replace(temporary, tracer.with_view(temporary, views[0]))
     except RuntimeError as error:
         print(f"error: {output}: cannot write the image ({str(error).strip().splitlines()[-1]})", file=sys.stderr)
         return 1
