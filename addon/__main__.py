@@ -37,8 +37,7 @@ def main(argv=None) -> int:
     try:   # before the render, so that a long render is not lost to a bad output path
         tracer.check_writable(output)
     except OSError as error:
-        print(f"error: {error}" if error.strerror is None else f"error: {output}: cannot write there "
-              f"({error.strerror})", file=sys.stderr)
+        print(f"error: {error}", file=sys.stderr)
         return 1
 
     with tracer.interrupt.interruptible() as interrupted:   # Ctrl+C from here on cancels as Esc does
@@ -85,8 +84,8 @@ def _render(args, output: Path, file_format: str, interrupted) -> int:
     if failures:
         print(f"error: {failures[0]}", file=sys.stderr)
         return 1
-    if interrupted():
-        return 1   # main says so
+    if interrupted():   # cancelled: nothing to write; main reports the interrupt
+        return 1
     if not renders or renders[-1][1]["cancelled"]:
         print("error: the render did not complete (see the messages above)", file=sys.stderr)
         return 1

@@ -78,7 +78,7 @@ def _render(args: argparse.Namespace) -> None:
         else:
             with Renderer(args.path) as renderer:   # its GL objects are released however the render ends
                 result = renderer.render(scene, settings, should_cancel=interrupted)
-    if result.cancelled:
+    if interrupted():   # the GPU render cancelled; the reference, which cannot, finished: neither is written
         raise KeyboardInterrupt
     write_image(args.output, result.image)
     if args.stats:

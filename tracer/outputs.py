@@ -47,10 +47,10 @@ def check_writable(path: Path) -> Path:
     """``path`` if a file can be written there (its folder is made): checked before a render, so that a
     long render is not lost to a folder, a read-only or immutable file or folder, or a typo. Tried, not
     inferred from permission bits, which say nothing of immutable files, read-only mounts or root."""
-    path.parent.mkdir(parents=True, exist_ok=True)
     if path.is_dir():
         raise OSError(f"{path}: is a folder, not an image file")
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         if path.exists():
             with open(path, "ab"):   # appending nothing leaves the file as it is
                 pass

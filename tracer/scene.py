@@ -15,6 +15,8 @@ from typing import Literal, Union
 
 import numpy as np
 
+from . import memory
+
 
 class SceneError(ValueError):
     """A scene (or render settings) that the tracer cannot render; the message names the element."""
@@ -626,7 +628,6 @@ JSON_MEMORY_PER_BYTE = 8
 def read_text_file(path: str | Path, memory_per_byte: int) -> str:
     """A scene file's text: refused in one line naming the file where it cannot be read, is not UTF-8, or
     would take more memory to read than the machine has."""
-    from . import memory
     try:
         size = Path(path).stat().st_size
         refused = memory.shortfall(size * memory_per_byte, f"{path} ({memory.gib(size)})")
