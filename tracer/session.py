@@ -22,6 +22,7 @@ import moderngl
 import numpy as np
 
 from . import memory, program
+from .changes import Change
 from .frame import RenderError, RenderResult, differs_from_neighbours, ordered_lights
 from .sampling import filter_table
 from .scene import FIRST_SAMPLE_PASSES, FLOAT32_MAX, PASSES, RenderSettings, Scene
@@ -91,9 +92,12 @@ class RenderSession:
 
     # ---- what the GPU holds -----------------------------------------------------------------------
 
-    def update(self, scene: Scene, settings: RenderSettings) -> set[str]:
-        """Make the GPU hold ``scene`` with ``settings``; returns what was sent ("program", texture
-        names, "frame"); the accumulated samples start over when the scene or settings changed."""
+    def update(self, scene: Scene, settings: RenderSettings, changed: Change = Change.ALL) -> set[str]:
+        """Make the GPU hold ``scene`` with ``settings``, of which ``changed`` changed since the last
+        update; returns what was sent ("program", texture names, "frame"); the accumulated samples start
+        over when the scene or settings changed."""
+        if changed == Change.NONE and self._spec is not None:
+            return set()
         renderer = self.renderer
         scene.validate()
         settings.validate()
