@@ -1,8 +1,12 @@
-"""Bounding-volume hierarchy over spheres: binned SAH, built breadth-first with numpy.
+"""Bounding-volume hierarchy over spheres, built bottom-up with vectorised numpy.
 
-All nodes of one tree level are split together with vectorised numpy (segmented reductions over a
-permutation in which every node owns a contiguous range), so Python runs once per level, not per node.
-Spheres are reordered so that every leaf's spheres are contiguous.
+The spheres are sorted by the Morton codes of their centres and cut into runs of at most MAX_LEAF at
+their highest differing code bits (a linear BVH's leaves); the runs are then clustered bottom-up by
+PLOC (Meister & Bittner 2018, "Parallel Locally-Ordered Clustering for Bounding Volume Hierarchy
+Construction"): each round every cluster pairs with the neighbour, within SEARCH_RADIUS places in
+Morton order, whose union has the least surface area, all mutual pairs at once. Python runs once per
+round, numpy over all clusters; the trees cost what binned SAH trees cost (BVH.cost) at a small
+fraction of the build time. The tree is laid out breadth-first with every leaf's spheres contiguous.
 
 The shader walks a 4-wide tree collapsed from the binary one (each wide node opens its largest interior
 children until it holds four): half as many visits per ray, each testing four boxes from the texels it
@@ -32,7 +36,6 @@ from functools import cached_property
 
 import numpy as np
 
-BINS = 16
 MAX_LEAF = 4            # a node this small becomes a leaf
 TRAVERSAL_COST = 1.0    # SAH: cost of visiting a node, relative to one ray-sphere test
 WIDTH = 4               # children per record
@@ -151,8 +154,10 @@ def _reaches(origin: np.ndarray, offset: np.ndarray, plane: np.ndarray, upward: 
     return (total < plane) | ((total == plane) & (error <= 0))
 
 
-def _outward(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """float64 bounds rounded outward to float32, so that the float32 boxes still contain the spheres."""
+def _sphere_boxes(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """float64 sphere bounds rounded outward to float32, so that float32 boxes still contain the spheres
+    (a min or max of rounded bounds is the rounded min or max: unions need no more rounding)."""
+    lo, hi = centers - radii[:, None], centers + radii[:, None]
     lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
     lo32 = np.where(lo32 > lo, np.nextafter(lo32, np.float32(-np.inf)), lo32)
     hi32 = np.where(hi32 < hi, np.nextafter(hi32, np.float32(np.inf)), hi32)
@@ -164,95 +169,162 @@ def _area(extent: np.ndarray) -> np.ndarray:
     return e[..., 0] * e[..., 1] + e[..., 1] * e[..., 2] + e[..., 2] * e[..., 0]
 
 
-def _best_splits(owner: np.ndarray, k: int, c: np.ndarray, c_lo: np.ndarray, extent: np.ndarray,
-                 elem_lo: np.ndarray, elem_hi: np.ndarray):
-    """Binned SAH for the k nodes of a level at once: each element's bin on every axis, and per node the
-    cheapest split's cost (inf: none), axis and bin."""
-    # Bin every element on every axis, then per (node, axis, bin): count and box.
-    scale = np.where(extent > 0, BINS / np.where(extent > 0, extent, 1.0), 0.0)
-    bins = np.minimum(((c - c_lo[owner]) * scale[owner]).astype(np.int64), BINS - 1)   # (m, 3)
-    best_cost = np.full(k, np.inf)
-    best_axis = np.zeros(k, dtype=np.int64)
-    best_split = np.zeros(k, dtype=np.int64)
-    for axis in range(3):
-        key = owner * BINS + bins[:, axis]
-        counts = np.bincount(key, minlength=k * BINS).reshape(k, BINS)
-        b_lo = np.full((k * BINS, 3), np.inf)
-        b_hi = np.full((k * BINS, 3), -np.inf)
-        np.minimum.at(b_lo, key, elem_lo)
-        np.maximum.at(b_hi, key, elem_hi)
-        b_lo, b_hi = b_lo.reshape(k, BINS, 3), b_hi.reshape(k, BINS, 3)
-        left_n = np.cumsum(counts, axis=1)[:, :-1]
-        right_n = np.cumsum(counts[:, ::-1], axis=1)[:, ::-1][:, 1:]
-        left_area = _area(np.maximum.accumulate(b_hi, axis=1) - np.minimum.accumulate(b_lo, axis=1))[:, :-1]
-        right_area = _area(np.maximum.accumulate(b_hi[:, ::-1], axis=1)
-                           - np.minimum.accumulate(b_lo[:, ::-1], axis=1))[:, ::-1][:, 1:]
-        cost = left_n * left_area + right_n * right_area
-        cost = np.where((left_n > 0) & (right_n > 0), cost, np.inf)
-        split = np.argmin(cost, axis=1)
-        axis_cost = cost[np.arange(k), split]
-        better = axis_cost < best_cost
-        best_cost[better], best_axis[better], best_split[better] = axis_cost[better], axis, split[better]
-    return bins, best_cost, best_axis, best_split
+MORTON_BITS = 10       # per axis: 30-bit Morton codes, which numpy sorts fastest
+SEARCH_RADIUS = 16     # PLOC: each cluster looks this many places either way in Morton order for its neighbour
+
+
+def _spread_bits(q: np.ndarray) -> np.ndarray:
+    """10-bit integers with two zero bits after each bit, for interleaving three axes."""
+    v = q.astype(np.uint32)
+    for shift, mask in ((16, 0x030000FF), (8, 0x0300F00F), (4, 0x030C30C3), (2, 0x09249249)):
+        v = (v | (v << np.uint32(shift))) & np.uint32(mask)
+    return v
+
+
+def morton_codes(centers: np.ndarray) -> np.ndarray:
+    """30-bit Morton codes of the centres on a 1024^3 grid over their bounding cube."""
+    lo = centers.min(axis=0)
+    extent = max(float((centers.max(axis=0) - lo).max()), 1e-300)
+    q = np.minimum((centers - lo) * ((1 << MORTON_BITS) / extent), (1 << MORTON_BITS) - 1)
+    q = _spread_bits(q)
+    return q[:, 0] << np.uint32(2) | q[:, 1] << np.uint32(1) | q[:, 2]
+
+
+def _morton_split(codes: np.ndarray, first: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """Where each sorted range [first, first + count) splits: at its highest differing code bit, or in the
+    middle where all its codes are equal."""
+    differing = codes[first] ^ codes[first + count - 1]
+    split = first + count // 2
+    some = differing != 0
+    bit = (np.frexp(differing[some].astype(np.float64))[1] - 1).astype(np.uint32)   # exact below 2^53
+    upper = ((codes[first[some]] >> bit) | np.uint32(1)) << bit
+    split[some] = np.searchsorted(codes, upper)
+    return split
+
+
+def _linear_tree(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The linear BVH of the sorted codes (Lauterbach et al. 2009): ranges split at their highest
+    differing bits down to runs of at most MAX_LEAF. Returns the runs' first indices (in order), the tree
+    over them as ``children`` (nodes, 2; runs first, then interior nodes, the root last) and each node's
+    sphere count. Its depth is at most the code bits plus log2 of the longest run of equal codes."""
+    first, count, node = np.array([0]), np.array([len(codes)]), np.array([0])
+    runs, pairs, sizes, next_node = [], [], [], 1   # nodes numbered from the root down while splitting
+    while len(first):
+        sizes.append(np.stack([node, count], 1))
+        small = count <= MAX_LEAF
+        runs.append(np.stack([first[small], node[small]], 1))
+        first, count, parent = first[~small], count[~small], node[~small]
+        split = _morton_split(codes, first, count)
+        node = np.arange(next_node, next_node + 2 * len(first))
+        next_node += len(node)
+        pairs.append(np.stack([parent, node[0::2], node[1::2]], 1))
+        first, count = np.stack([first, split], 1).ravel(), np.stack([split - first, first + count - split], 1).ravel()
+    runs, pairs, sizes = np.concatenate(runs), np.concatenate(pairs), np.concatenate(sizes)
+    runs = runs[np.argsort(runs[:, 0])]
+    interior = next_node - len(runs)
+    renumber = np.empty(next_node, dtype=np.int64)   # runs 0.. in order, interior nodes after, the root last
+    renumber[runs[:, 1]] = np.arange(len(runs))
+    interior_nodes = np.setdiff1d(np.arange(next_node), runs[:, 1], assume_unique=True)
+    renumber[interior_nodes] = len(runs) + interior - 1 - np.arange(interior)
+    children = np.full((next_node, 2), -1)
+    children[renumber[pairs[:, 0]]] = renumber[pairs[:, 1:]]
+    size = np.empty(next_node, dtype=np.int64)
+    size[renumber[sizes[:, 0]]] = sizes[:, 1]
+    return runs[:, 0], children, size
+
+
+def _clustered_sizes(run_size: np.ndarray, rounds: list[np.ndarray]) -> np.ndarray:
+    """The sphere count of every node of the clustered tree: the runs', then each round's merges'."""
+    sizes = np.concatenate([run_size, np.zeros(sum(len(pairs) for pairs in rounds), dtype=np.int64)])
+    merged = len(run_size)
+    for pairs in rounds:   # each round merges clusters of earlier rounds
+        sizes[merged:merged + len(pairs)] = sizes[pairs[:, 0]] + sizes[pairs[:, 1]]
+        merged += len(pairs)
+    return sizes
+
+
+def _cluster(lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
+    """Parallel locally-ordered clustering (Meister & Bittner 2018) of boxes in Morton order: each round,
+    every cluster finds the neighbour within SEARCH_RADIUS whose union with it has the least surface area,
+    and mutual pairs merge. Returns each round's merges as (pairs, 2) cluster numbers; the boxes are numbered
+    0.. and each round's new clusters after all earlier ones. ``lo`` and ``hi`` are consumed."""
+    ids = np.arange(len(lo))
+    next_id, rounds = len(lo), []
+    while len(ids) > 1:
+        k = len(ids)
+        best, nearest = np.full(k, np.inf, dtype=lo.dtype), np.arange(k)
+        for distance in range(1, min(SEARCH_RADIUS, k - 1) + 1):
+            area = _area(np.maximum(hi[:-distance], hi[distance:]) - np.minimum(lo[:-distance], lo[distance:]))
+            closer = area < best[:-distance]   # the right-hand neighbour
+            best[:-distance][closer], nearest[:-distance][closer] = area[closer], np.flatnonzero(closer) + distance
+            closer = area <= best[distance:]   # the left-hand one (ties go left: mutual pairs stay mutual)
+            best[distance:][closer], nearest[distance:][closer] = area[closer], np.flatnonzero(closer)
+        left = np.flatnonzero((nearest[nearest] == np.arange(k)) & (np.arange(k) < nearest))
+        right = nearest[left]
+        rounds.append(np.stack([ids[left], ids[right]], 1))
+        lo[left], hi[left] = np.minimum(lo[left], lo[right]), np.maximum(hi[left], hi[right])
+        ids[left] = np.arange(next_id, next_id + len(left))
+        next_id += len(left)
+        kept = np.ones(k, dtype=bool)
+        kept[right] = False
+        ids, lo, hi = ids[kept], lo[kept], hi[kept]
+    return rounds
+
+
+def _breadth_first(children: np.ndarray, sizes: np.ndarray, run_first: np.ndarray, morton_order: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A tree over the runs (``children``: runs first, the root last) laid out breadth-first, nodes of at
+    most MAX_LEAF spheres as leaves, each leaf's spheres contiguous: (count, link, order, level_starts) as
+    BVH holds them. Nodes under a leaf are walked only to place their spheres. Raises ValueError where the
+    tree is deeper than MAX_DEPTH."""
+    order = np.empty(len(morton_order), dtype=np.int64)
+    node, first, emitted = np.array([len(children) - 1]), np.array([0]), np.array([True])
+    counts, links = [], []
+    base = 0
+    while len(node):
+        leaf = sizes[node] <= MAX_LEAF
+        shown, shown_leaf = node[emitted], leaf[emitted]
+        if len(shown):
+            if len(counts) == MAX_DEPTH:
+                raise ValueError(f"BVH deeper than {MAX_DEPTH} levels")
+            counts.append(np.where(shown_leaf, sizes[shown], 0))
+            links.append(np.where(shown_leaf, first[emitted], base + len(shown) + 2 * (np.cumsum(~shown_leaf) - 1)))
+            base += len(shown)
+        run = node < len(run_first)
+        span = sizes[node[run]]
+        within = np.arange(span.sum()) - np.repeat(np.cumsum(span) - span, span)
+        order[np.repeat(first[run], span) + within] = morton_order[np.repeat(run_first[node[run]], span) + within]
+        parent = ~run
+        pair = children[node[parent]]
+        first = np.stack([first[parent], first[parent] + sizes[pair[:, 0]]], 1).ravel()
+        emitted = np.repeat(emitted[parent] & ~leaf[parent], 2)
+        node = pair.ravel()
+        shown_first = np.argsort(~emitted, kind="stable")   # links count the emitted children first
+        node, first, emitted = node[shown_first], first[shown_first], emitted[shown_first]
+    return (np.concatenate(counts), np.concatenate(links), order,
+            np.cumsum([0] + [len(level) for level in counts]))
 
 
 def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
+    """The tree over these spheres: Morton-ordered runs of at most MAX_LEAF spheres, clustered bottom-up;
+    the linear BVH over the runs where clustering nests deeper than the shader's stack allows (spheres
+    inside much larger ones chain up one per round)."""
     start = time.perf_counter()
-    n = len(radii)
-    box_lo, box_hi = centers - radii[:, None], centers + radii[:, None]
-    order = np.arange(n)
-    # Nodes of the current level: contiguous ranges [first, first + count) of `order`.
-    level_first, level_count = np.array([0]), np.array([n])
-    node_lo, node_hi, node_count, node_link = [], [], [], []   # per level, later concatenated
-    level_base = 0   # index of the first node of the current level
-    depth = 0
-    while len(level_first):
-        depth += 1
-        if depth > MAX_DEPTH:
-            raise ValueError(f"BVH deeper than {MAX_DEPTH} levels")
-        k = len(level_first)
-        # This level's elements, gathered node after node (leaves of earlier levels keep their slots).
-        offsets = np.cumsum(level_count) - level_count
-        owner = np.repeat(np.arange(k), level_count)
-        within = np.arange(len(owner)) - offsets[owner]
-        slots = level_first[owner] + within
-        active = order[slots]
-        elem_lo, elem_hi, c = box_lo[active], box_hi[active], centers[active]
-        lo = np.minimum.reduceat(elem_lo, offsets, axis=0)
-        hi = np.maximum.reduceat(elem_hi, offsets, axis=0)
-        c_lo = np.minimum.reduceat(c, offsets, axis=0)
-        c_hi = np.maximum.reduceat(c, offsets, axis=0)
-        bins, best_cost, best_axis, best_split = _best_splits(owner, k, c, c_lo, c_hi - c_lo, elem_lo, elem_hi)
-        parent_area = np.maximum(_area(hi - lo), 1e-300)
-        sah = TRAVERSAL_COST + best_cost / parent_area
-        # Leaves: small nodes, and nodes no split improves; nodes whose centroids coincide (no bin
-        # split exists) are halved in place instead, so no leaf grows large.
-        unsplittable = ~np.isfinite(best_cost)
-        leaf = (level_count <= MAX_LEAF) | ((sah >= level_count) & (level_count <= 4 * MAX_LEAF))
-        interior = ~leaf
-        # Partition each interior node's range: left elements first, stably.
-        chosen = bins[np.arange(len(owner)), best_axis[owner]] > best_split[owner]
-        halves = within >= level_count[owner] // 2
-        goes_right = np.where(unsplittable[owner], halves, chosen) & interior[owner]
-        order[slots] = active[np.lexsort((goes_right, owner))]
-        left_count = level_count - np.bincount(owner, weights=goes_right, minlength=k).astype(np.int64)
-        lo32, hi32 = _outward(lo, hi)
-        interior_index = np.cumsum(interior) - 1
-        next_base = level_base + k
-        node_lo.append(lo32)
-        node_hi.append(hi32)
-        node_count.append(np.where(leaf, level_count, 0))
-        node_link.append(np.where(leaf, level_first, next_base + 2 * interior_index))
-        # Children of interior nodes, in the order their parents appear.
-        first = level_first[interior]
-        counts_left = left_count[interior]
-        level_first = np.stack([first, first + counts_left], axis=1).ravel()
-        level_count = np.stack([counts_left, level_count[interior] - counts_left], axis=1).ravel()
-        level_base = next_base
-    level_starts = np.cumsum([0] + [len(level) for level in node_lo])
-    return BVH(lo=np.concatenate(node_lo), hi=np.concatenate(node_hi), count=np.concatenate(node_count),
-               link=np.concatenate(node_link), order=order, level_starts=level_starts,
-               build_ms=(time.perf_counter() - start) * 1000.0)
+    codes = morton_codes(centers)
+    morton_order = np.argsort(codes)
+    codes = codes[morton_order]
+    run_first, linear, linear_sizes = _linear_tree(codes)
+    box_lo, box_hi = _sphere_boxes(centers[morton_order], radii[morton_order])
+    rounds = _cluster(np.minimum.reduceat(box_lo, run_first, axis=0), np.maximum.reduceat(box_hi, run_first, axis=0))
+    clustered = np.concatenate([np.full((len(run_first), 2), -1)] + rounds)
+    sizes = _clustered_sizes(linear_sizes[:len(run_first)], rounds)
+    try:
+        layout = _breadth_first(clustered, sizes, run_first, morton_order)
+    except ValueError:
+        layout = _breadth_first(linear, linear_sizes, run_first, morton_order)
+    unbounded = np.zeros((len(layout[0]), 3), dtype=np.float32)
+    tree = refit_bvh(BVH(unbounded, unbounded, *layout), centers, radii)
+    tree.build_ms = (time.perf_counter() - start) * 1000.0
+    return tree
 
 
 def refit_bvh(bvh: BVH, centers: np.ndarray, radii: np.ndarray) -> BVH:
@@ -260,8 +332,8 @@ def refit_bvh(bvh: BVH, centers: np.ndarray, radii: np.ndarray) -> BVH:
     order): the same leaves, their boxes recomputed bottom-up. Much cheaper than a build; the tree
     gets worse as spheres move away from where it was built (compare :attr:`BVH.cost`)."""
     start = time.perf_counter()
-    box_lo, box_hi = (centers - radii[:, None])[bvh.order], (centers + radii[:, None])[bvh.order]
-    lo, hi = np.empty((bvh.node_count, 3)), np.empty((bvh.node_count, 3))
+    box_lo, box_hi = _sphere_boxes(centers[bvh.order], radii[bvh.order])
+    lo, hi = np.empty((bvh.node_count, 3), dtype=np.float32), np.empty((bvh.node_count, 3), dtype=np.float32)
     leaves = np.flatnonzero(bvh.count > 0)
     leaves = leaves[np.argsort(bvh.link[leaves])]   # the leaves' slot ranges tile the sphere order
     lo[leaves] = np.minimum.reduceat(box_lo, bvh.link[leaves], axis=0)
@@ -272,6 +344,5 @@ def refit_bvh(bvh: BVH, centers: np.ndarray, radii: np.ndarray) -> BVH:
         left = bvh.link[nodes]
         lo[nodes] = np.minimum(lo[left], lo[left + 1])
         hi[nodes] = np.maximum(hi[left], hi[left + 1])
-    lo32, hi32 = _outward(lo, hi)
-    return BVH(lo=lo32, hi=hi32, count=bvh.count, link=bvh.link, order=bvh.order, level_starts=bvh.level_starts,
+    return BVH(lo=lo, hi=hi, count=bvh.count, link=bvh.link, order=bvh.order, level_starts=bvh.level_starts,
                build_ms=(time.perf_counter() - start) * 1000.0)
