@@ -1,8 +1,7 @@
-// Lights: a struct and a loader per type (texels laid out by tracer/program.py, pack_lights), the
-// samples each type takes, and direct_light, which sums them all. Lights are numbered point, spot, sun,
-// area, as tracer/frame.py orders them: the number selects the light's sample scramble.
+// Lights: the samples each type takes, and direct_light, which sums them all (a struct and a loader
+// per type: tracer/layouts.py, LIGHTS). Lights are numbered across types in tracer/layouts.py's
+// LIGHT_ORDER, FIRST_<TYPE> the first of a type: the number selects the light's sample scramble.
 
-SCENE_TEXELS(light_texel, u_lights, u_light_image, LIGHT_IMAGE_UNIT, LIGHT_TEX_WIDTH)
 uniform int u_shadow_samples;
 
 // Light `ordinal` (the numbering above) is about to be sampled: whether it casts shadows.
@@ -14,37 +13,6 @@ void select_light(int ordinal) {
 #else
 void select_light(int ordinal) {}
 #endif
-
-struct PointLight { vec3 position; float radius; vec3 intensity; };         // intensity: W/sr
-struct SpotLight { vec3 position; float radius; vec3 direction; float cos_half_angle; vec3 intensity;
-                   float smooth_width; };                                   // smooth width: in cosine
-struct SunLight { vec3 to_sun; float tan_half_angle; vec3 irradiance; };
-struct AreaLight { vec3 position; bool disk; vec3 direction; float size_u; vec3 axis_u; float size_v;
-                   vec3 radiance; float area; };
-
-PointLight point_light(int i) {
-    int base = OFFSET_POINT + POINT_TEXELS * i;
-    vec4 a = light_texel(base);
-    return PointLight(a.xyz, a.w, light_texel(base + 1).rgb);
-}
-
-SpotLight spot_light(int i) {
-    int base = OFFSET_SPOT + SPOT_TEXELS * i;
-    vec4 a = light_texel(base), b = light_texel(base + 1), c = light_texel(base + 2);
-    return SpotLight(a.xyz, a.w, b.xyz, b.w, c.rgb, c.w);
-}
-
-SunLight sun_light(int i) {
-    int base = OFFSET_SUN + SUN_TEXELS * i;
-    vec4 a = light_texel(base);
-    return SunLight(a.xyz, a.w, light_texel(base + 1).rgb);
-}
-
-AreaLight area_light(int i) {
-    int base = OFFSET_AREA + AREA_TEXELS * i;
-    vec4 a = light_texel(base), b = light_texel(base + 1), c = light_texel(base + 2), e = light_texel(base + 3);
-    return AreaLight(a.xyz, a.w > 0.5, b.xyz, b.w, c.xyz, c.w, e.rgb, e.w);
-}
 
 // Samples per light of a kind: a constant 1 where no light of the kind has a size, so that the sample
 // loop unrolls away (llvmpipe runs every loop's body at least once, and every branch, for all lanes).
@@ -145,30 +113,30 @@ vec3 direct_light(Material mat, ShadingPoint at, uint pixel_seed, uint sample_in
     vec3 total = vec3(0.0);
 #if N_POINT > 0
     for (int i = 0; i < N_POINT; ++i) {
-        select_light(i);
-        total += point_light_response(mat, at, point_light(i), sample_index,
-                                      light_scramble(pixel_seed, path_code, i));
+        select_light(FIRST_POINT + i);
+        total += point_light_response(mat, at, load_point_light(i), sample_index,
+                                      light_scramble(pixel_seed, path_code, FIRST_POINT + i));
     }
 #endif
 #if N_SPOT > 0
     for (int i = 0; i < N_SPOT; ++i) {
-        select_light(N_POINT + i);
-        total += spot_light_response(mat, at, spot_light(i), sample_index,
-                                     light_scramble(pixel_seed, path_code, N_POINT + i));
+        select_light(FIRST_SPOT + i);
+        total += spot_light_response(mat, at, load_spot_light(i), sample_index,
+                                     light_scramble(pixel_seed, path_code, FIRST_SPOT + i));
     }
 #endif
 #if N_SUN > 0
     for (int i = 0; i < N_SUN; ++i) {
-        select_light(N_POINT + N_SPOT + i);
-        total += sun_light_response(mat, at, sun_light(i), sample_index,
-                                    light_scramble(pixel_seed, path_code, N_POINT + N_SPOT + i));
+        select_light(FIRST_SUN + i);
+        total += sun_light_response(mat, at, load_sun_light(i), sample_index,
+                                    light_scramble(pixel_seed, path_code, FIRST_SUN + i));
     }
 #endif
 #if N_AREA > 0
     for (int i = 0; i < N_AREA; ++i) {
-        select_light(N_POINT + N_SPOT + N_SUN + i);
-        total += area_light_response(mat, at, area_light(i), sample_index,
-                                     light_scramble(pixel_seed, path_code, N_POINT + N_SPOT + N_SUN + i));
+        select_light(FIRST_AREA + i);
+        total += area_light_response(mat, at, load_area_light(i), sample_index,
+                                     light_scramble(pixel_seed, path_code, FIRST_AREA + i));
     }
 #endif
     return total;

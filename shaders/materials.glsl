@@ -1,28 +1,4 @@
-// Materials (MATERIAL_TEXELS texels each, see tracer/program.py, pack_materials) and Fresnel.
-
-SCENE_TEXELS(material_texel, u_materials, u_material_image, MATERIAL_IMAGE_UNIT, MATERIAL_TEX_WIDTH)
-
-struct Material {
-    vec3 color; float ka;
-    vec3 specular_color; float ks;
-    vec3 emission; float kd;
-    float kr; float kt; float ior; float shininess;
-    float roughness; int fresnel_kind;
-};
-
-Material material_at(int m) {
-    int base = m * MATERIAL_TEXELS;
-    vec4 t0 = material_texel(base);
-    vec4 t1 = material_texel(base + 1);
-    vec4 t2 = material_texel(base + 2);
-    vec4 t3 = material_texel(base + 3);
-    vec4 t4 = material_texel(base + 4);
-    return Material(t0.rgb, t0.a, t1.rgb, t1.a, t2.rgb, t2.a, t3.x, t3.y, t3.z, t3.w, t4.x, int(t4.y));
-}
-
-#if AUX_PASS
-float material_pass_index(int m) { return material_texel(m * MATERIAL_TEXELS + 4).z; }
-#endif
+// Fresnel terms of materials (struct Material and load_material: tracer/layouts.py, MATERIAL).
 
 // Exact unpolarised Fresnel reflectance; eta = n_transmitted / n_incident. 1 under total reflection.
 float fresnel_dielectric(float cos_i, float eta) {

@@ -5,33 +5,15 @@
 // large sphere k as -2 - k, and -1 for none.
 
 #if N_LARGE > 0
-// LARGE_TEXELS per large sphere, in one row: (anchor, radius), (outward normal there, material) and
-// (flags as the sphere table's, object pass index, 0, 0).
-uniform sampler2D u_large_spheres;
-
-vec4 large_texel(int k, int i) { return texelFetch(u_large_spheres, ivec2(LARGE_TEXELS * k + i, 0), 0); }
-
-void large_sphere_at(int k, out vec3 anchor, out vec3 normal, out float radius, out int material) {
-    vec4 a = large_texel(k, 0), b = large_texel(k, 1);
-    anchor = a.xyz;
-    radius = a.w;
-    normal = b.xyz;
-    material = int(b.w);
-}
-
-uint large_sphere_flags(int k) { return uint(large_texel(k, 2).x); }
-
-// Whether ray (o, d) meets large sphere k at a t in (0, t_max).
+// Whether ray (o, d) meets large sphere k (struct LargeSphere, load_large_sphere: tracer/layouts.py) at
+// a t in (0, t_max).
 bool large_hit_in_range(vec3 o, vec3 d, int k, float t_max, out float t) {
+    LargeSphere sphere = load_large_sphere(k);
 #if HAS_VISIBILITY
-    if ((large_sphere_flags(k) & g_ray_visibility) == 0u) return false;
+    if ((sphere.flags & g_ray_visibility) == 0u) return false;
 #endif
-    vec3 anchor, normal;
-    float radius;
-    int material;
-    large_sphere_at(k, anchor, normal, radius, material);
     float t0, t1;
-    if (!intersect_large_sphere(o, d, anchor, normal, radius, t0, t1)) return false;
+    if (!intersect_large_sphere(o, d, sphere.anchor, sphere.normal, sphere.radius, t0, t1)) return false;
     t = t0 > 0.0 ? t0 : t1;
     return t > 0.0 && t < t_max;
 }
@@ -70,7 +52,7 @@ uniform isampler2D u_object_index;   // per table sphere, in the table's order
 // Surface `id`'s object pass index, for the object_index pass.
 float object_index_of(int id) {
 #if N_LARGE > 0
-    if (id <= -2) return large_texel(-2 - id, 2).y;
+    if (id <= -2) return load_large_sphere(-2 - id).object_index;
 #endif
     return float(texelFetch(u_object_index, texel(id, SPHERE_TEX_WIDTH), 0).r);
 }
@@ -85,12 +67,11 @@ Surface surface_at(int id, vec3 hit) {
     Surface s;
 #if N_LARGE > 0
     if (id <= -2) {
-        vec3 anchor, normal;
-        float radius;
-        large_sphere_at(-2 - id, anchor, normal, radius, s.material);
-        s.position = onto_large_sphere(hit, anchor, normal, radius, s.outward);
-        s.error_bound = large_sphere_error(s.position, anchor);
-        s.holdout = HAS_HOLDOUT != 0 && (large_sphere_flags(-2 - id) & HOLDOUT_FLAG) != 0u;
+        LargeSphere sphere = load_large_sphere(-2 - id);
+        s.material = sphere.material;
+        s.position = onto_large_sphere(hit, sphere.anchor, sphere.normal, sphere.radius, s.outward);
+        s.error_bound = large_sphere_error(s.position, sphere.anchor);
+        s.holdout = HAS_HOLDOUT != 0 && (sphere.flags & HOLDOUT_FLAG) != 0u;
         return s;
     }
 #endif

@@ -95,7 +95,7 @@ vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uin
             if (surface.holdout) continue;   // a camera ray's holdout: the pixel is transparent and black
             covered = true;
         }
-        Material mat = material_at(surface.material);
+        Material mat = load_material(surface.material);
         vec3 outward = surface.outward;
         vec3 p = surface.position;
         bool entering = dot(ray.direction, outward) < 0.0;
@@ -202,11 +202,11 @@ vec4 first_hit_pass(vec3 origin, vec3 direction, float t_max) {
     float mist = pow(clamp((distance - u_mist.x) * u_mist.y, 0.0, 1.0), u_mist.z);
     return vec4(surface.position, mist);
 #elif AUX_PASS == 3
-    Material mat = material_at(surface.material);
+    Material mat = load_material(surface.material);
     vec3 albedo = mat.kd * mat.color + (mat.ks + mat.kr) * mat.specular_color + mat.kt * mat.color;
     return vec4(clamp(albedo, 0.0, 1.0), 0.0);
 #else
-    return vec4(object_index_of(id), material_pass_index(surface.material), 0.0, 0.0);
+    return vec4(object_index_of(id), load_material(surface.material).pass_index, 0.0, 0.0);
 #endif
 }
 #endif

@@ -1,16 +1,11 @@
-"""What the GPU renderer and the float64 reference share: a render's result (or its error), the order in
-which lights are visited (a light's place selects its sample scramble) and the pixels adaptive
-supersampling refines."""
+"""What the GPU renderer and the float64 reference share: a render's result (or its error) and the pixels
+adaptive supersampling refines."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from .scene import Scene
-
-LIGHT_ORDER = ("point", "spot", "sun", "area")
 
 
 class RenderError(RuntimeError):
@@ -40,11 +35,6 @@ class RenderResult:
     stats: dict = field(default_factory=dict)
     cancelled: bool = False
     passes: dict = field(default_factory=dict)   # name (scene.PASSES) -> (height, width, channels) float32
-
-
-def ordered_lights(scene: Scene) -> list:
-    """Lights in the order both renderers visit them: by type (LIGHT_ORDER), then as in the scene."""
-    return [light for kind in LIGHT_ORDER for light in scene.lights if light.type == kind]
 
 
 def differs_from_neighbours(image: np.ndarray, threshold: float) -> np.ndarray:

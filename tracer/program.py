@@ -13,18 +13,18 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bvh
-from .frame import LIGHT_ORDER, ordered_lights
+from . import bvh, layouts
+from .layouts import LARGE_SPHERE, LIGHT_ORDER, LIGHTS, MATERIAL, ordered_lights
 from .sampling import FILTER_TABLE_SIZE
 from .scene import (FRESNEL_KINDS, VISIBILITY_BITS, VISIBLE_TO_ALL, AreaLight, PointLight, RenderSettings, Scene,
                     SpotLight, SunLight)
 
 SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
 # Joined in this order after the #defines; the entry point (compute.glsl or fragment.glsl) comes last.
-SHADER_PARTS = ("common.glsl", "sampling.glsl", "geometry.glsl", "spheres.glsl", "{accel}.glsl",
+# LAYOUTS_PART stands for the scene textures' loaders that tracer/layouts.py writes.
+LAYOUTS_PART = "tracer/layouts.py"
+SHADER_PARTS = ("common.glsl", LAYOUTS_PART, "sampling.glsl", "geometry.glsl", "spheres.glsl", "{accel}.glsl",
                 "surfaces.glsl", "materials.glsl", "shading.glsl", "lights.glsl", "trace.glsl")
-MATERIAL_TEXELS = 5
-LIGHT_TEXELS = {"point": 2, "spot": 3, "sun": 2, "area": 4}
 MAX_TEXTURE_WIDTH = 4096
 # Texture units (texelFetch) and, on the compute path, image units (imageLoad/imageStore).
 TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
@@ -49,7 +49,7 @@ BRUTE_FORCE_BLOCK = 8
 # sphere of radius r to ~6e-8 r: 6e-6 of the scene's size at this ratio, the whole scene at 1e7 times.
 LARGE_SPHERE_RATIO = 100.0
 MAX_LARGE = 8   # ground and sky spheres, not crowds: each costs every ray a test
-LARGE_TEXELS = 3
+LARGE_TEXELS = len(LARGE_SPHERE.texels)
 # The render passes' programs (shaders/trace.glsl, AUX_PASS): the passes each fills, in which of its four
 # channels. A program of FIRST_SAMPLE_PASSES takes one camera sample, the others the image's.
 AUX_PROGRAMS = {1: {"normal": (0, 3), "depth": (3, 4)}, 2: {"position": (0, 3), "mist": (3, 4)},
@@ -95,10 +95,6 @@ class Specialisation:
         return "".join(f"#define {name} {value}\n" for name, value in values.items())
 
     def _features(self) -> dict:
-        offsets, offset = {}, 0
-        for kind in LIGHT_ORDER:
-            offsets[kind] = offset
-            offset += LIGHT_TEXELS[kind] * getattr(self, kind)
         return {
             "N_SPHERES": self.spheres, "N_LARGE": self.large, "N_POINT": self.point, "N_SPOT": self.spot, "N_SUN": self.sun,
             "N_AREA": self.area, "SOFT_POINT": int(self.soft_point), "SOFT_SPOT": int(self.soft_spot),
@@ -120,7 +116,7 @@ class Specialisation:
             **ray_stack_moves(self.max_depth - 1 if self.refraction else 0),
             "SPHERE_TEX_WIDTH": self.sphere_texture_width, "MATERIAL_TEX_WIDTH": self.material_texture_width,
             "LIGHT_TEX_WIDTH": self.light_texture_width,
-            **{f"OFFSET_{kind.upper()}": value for kind, value in offsets.items()},
+            **layouts.light_defines({kind: getattr(self, kind) for kind in LIGHT_ORDER}),
             **brute_force_steps(self.spheres),
         }
 
@@ -129,12 +125,11 @@ class Specialisation:
 
 
 def _shared_constants() -> dict:
-    """Each defined once in Python: texel layouts, the BVH's encoding, Fresnel kinds, units, flags."""
+    """Each defined once in Python: the BVH's encoding, Fresnel kinds, units, flags."""
     return {
-        "MATERIAL_TEXELS": MATERIAL_TEXELS, "LARGE_TEXELS": LARGE_TEXELS, "MATERIAL_BITS": MATERIAL_BITS,
+        "MATERIAL_BITS": MATERIAL_BITS,
         "HOLDOUT_FLAG": f"{HOLDOUT_FLAG}u", **{f"VISIBLE_{kind.upper()}": f"{bit}u" for kind, bit in VISIBILITY_BITS.items()},
         "FILTER_TABLE_SIZE": FILTER_TABLE_SIZE,
-        **{f"{kind.upper()}_TEXELS": count for kind, count in LIGHT_TEXELS.items()},
         **{f"FRESNEL_{kind.upper()}": code for code, kind in enumerate(FRESNEL_KINDS)},
         **{f"SPECULAR_{model.upper()}": code for code, model in enumerate(SPECULAR_MODELS)},
         "BVH_TEX_WIDTH": MAX_TEXTURE_WIDTH, "BVH_STACK_SIZE": bvh.STACK_SIZE, "BVH_COUNT_BITS": bvh.COUNT_BITS,
@@ -259,8 +254,8 @@ def specialise(scene: Scene, settings: RenderSettings, path: str, split: SphereS
         max_depth=settings.max_depth,
         accel=accel,
         sphere_texture_width=MAX_TEXTURE_WIDTH if accel == "bvh" else texture_width(len(split.table)),
-        material_texture_width=texture_width(len(scene.materials) * MATERIAL_TEXELS),
-        light_texture_width=texture_width(sum(LIGHT_TEXELS[light.type] for light in scene.lights)),
+        material_texture_width=texture_width(len(scene.materials) * len(MATERIAL.texels)),
+        light_texture_width=texture_width(sum(len(LIGHTS[light.type].texels) for light in scene.lights)),
     )
 
 
@@ -270,7 +265,8 @@ def shader_source(spec: Specialisation) -> str:
     extensions = "#extension GL_ARB_shader_group_vote : enable\n"
     accel = "bvh" if spec.accel == "bvh" else "brute_force"
     parts = [name.format(accel=accel) for name in SHADER_PARTS] + [f"{spec.path}.glsl"]
-    return version + extensions + spec.defines() + "".join((SHADER_DIR / name).read_text() for name in parts)
+    return version + extensions + spec.defines() + "".join(
+        layouts.glsl() if name == LAYOUTS_PART else (SHADER_DIR / name).read_text() for name in parts)
 
 
 def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:
@@ -300,43 +296,43 @@ def pack_spheres(scene: Scene, spec: Specialisation, order: np.ndarray) -> tuple
 
 
 def pack_large_spheres(scene: Scene, spec: Specialisation, split: SphereSplit) -> np.ndarray:
-    """LARGE_TEXELS per large sphere: (anchor, radius), (outward normal there, material index) and
-    (flags, object index, 0, 0)."""
-    radii = scene.spheres.radii[split.large, None]
-    materials = scene.spheres.materials[split.large, None]
-    flags = np.zeros((len(split.large), 4))
-    flags[:, 0] = sphere_flags(scene, spec)[split.large]
-    flags[:, 1] = scene.spheres.object_indices()[split.large]
-    texels = np.concatenate([np.concatenate([split.anchors, radii], axis=1),
-                             np.concatenate([split.normals, materials], axis=1), flags], axis=1)
-    return texels.reshape(-1, 4).astype(np.float32)
+    """The large spheres' texels (layouts.LARGE_SPHERE)."""
+    spheres = scene.spheres
+    return LARGE_SPHERE.pack({"anchor": split.anchors, "radius": spheres.radii[split.large],
+                              "normal": split.normals, "material": spheres.materials[split.large],
+                              "flags": sphere_flags(scene, spec)[split.large],
+                              "object_index": spheres.object_indices()[split.large]})
 
 
 def pack_materials(scene: Scene) -> np.ndarray:
-    rows = []
-    for m in scene.materials:
-        rows += [[*m.color, m.ka], [*m.specular_color, m.ks], [*m.emission, m.kd],
-                 [m.kr, m.kt, m.ior, m.shininess], [m.roughness, FRESNEL_KINDS.index(m.fresnel), m.pass_index, 0.0]]
-    return np.array(rows, dtype=np.float32).reshape(-1, 4)
+    """The materials' texels (layouts.MATERIAL)."""
+    return MATERIAL.pack_each([
+        {"color": m.color, "ka": m.ka, "specular_color": m.specular_color, "ks": m.ks, "emission": m.emission,
+         "kd": m.kd, "kr": m.kr, "kt": m.kt, "ior": m.ior, "shininess": m.shininess, "roughness": m.roughness,
+         "fresnel_kind": FRESNEL_KINDS.index(m.fresnel), "pass_index": m.pass_index} for m in scene.materials])
 
 
-def _light_texels(light) -> list[list[float]]:
-    power = list(light.color * light.strength)
+def _light_values(light) -> dict:
+    """A light's fields as layouts.LIGHTS lays them out for its type."""
+    power = light.color * light.strength
     if isinstance(light, PointLight):
-        return [[*light.position, light.radius], [*power, 0.0]]
+        return {"position": light.position, "radius": light.radius, "intensity": power}
     if isinstance(light, SpotLight):
         cos_half = math.cos(math.radians(light.spot_angle_deg) / 2)
-        return [[*light.position, light.radius], [*light.direction, cos_half],
-                [*power, light.blend * (1.0 - cos_half)]]
+        return {"position": light.position, "radius": light.radius, "direction": light.direction,
+                "cos_half_angle": cos_half, "intensity": power, "smooth_width": light.blend * (1.0 - cos_half)}
     if isinstance(light, SunLight):
-        return [[*(-light.direction), math.tan(math.radians(light.angle_deg) / 2)], [*power, 0.0]]
+        return {"to_sun": -light.direction, "tan_half_angle": math.tan(math.radians(light.angle_deg) / 2),
+                "irradiance": power}
     assert isinstance(light, AreaLight)
     sx, sy = light.size
-    area = sx * sy * (math.pi / 4 if light.shape == "disk" else 1.0)
-    return [[*light.position, 1.0 if light.shape == "disk" else 0.0], [*light.direction, sx],
-            [*light.axis_u, sy], [*power, area]]
+    return {"position": light.position, "disk": light.shape == "disk", "direction": light.direction,
+            "size_u": sx, "axis_u": light.axis_u, "size_v": sy, "radiance": power,
+            "area": sx * sy * (math.pi / 4 if light.shape == "disk" else 1.0)}
 
 
 def pack_lights(scene: Scene) -> np.ndarray:
-    rows = [texel for light in ordered_lights(scene) for texel in _light_texels(light)]
-    return np.array(rows or [[0.0] * 4], dtype=np.float32).reshape(-1, 4)
+    """The lights' texels in their shader order (layouts.ordered_lights), each as layouts.LIGHTS lays
+    out its type; one zero texel for no lights."""
+    texels = [LIGHTS[light.type].pack_each([_light_values(light)]) for light in ordered_lights(scene)]
+    return np.concatenate(texels) if texels else np.zeros((1, 4), dtype=np.float32)

@@ -23,7 +23,8 @@ import numpy as np
 
 from . import memory, program
 from .changes import Change
-from .frame import RenderError, RenderResult, differs_from_neighbours, ordered_lights
+from .frame import RenderError, RenderResult, differs_from_neighbours
+from .layouts import ordered_lights
 from .sampling import filter_table
 from .scene import FIRST_SAMPLE_PASSES, FLOAT32_MAX, PASSES, RenderSettings, Scene
 

@@ -7,15 +7,16 @@ import numpy as np
 import pytest
 
 from tracer import RenderError, Renderer, load_scene, release_shared_renderer, shared_renderer, with_settings
-from tracer import bvh, program, renderer as renderer_module
+from tracer import bvh, layouts, program, renderer as renderer_module
 
 SHARED = program._shared_constants()
 
 
 def test_shared_constants_are_defined_only_in_python():
-    """Each constant Python emits is defined nowhere in the GLSL, and used there (but the 'none' kinds:
-    the shader's fall-through when no other kind matches)."""
+    """Each constant Python emits is defined nowhere in the GLSL, and used there, by hand or in the
+    generated loaders (but the 'none' kinds: the shader's fall-through when no other kind matches)."""
     sources = {path.name: path.read_text() for path in program.SHADER_DIR.glob("*.glsl")}
+    sources[program.LAYOUTS_PART] = layouts.glsl()
     everything = "\n".join(sources.values())
     for name in SHARED:
         definition = re.compile(rf"(#define\s+{name}\b|\bconst\s+\w+\s+{name}\s*=)")
