@@ -53,14 +53,76 @@ uint ray_visibility(PendingRay ray) {
     return ray.code == CAMERA_CODE ? VISIBLE_CAMERA : ((ray.code & 1u) != 0u ? VISIBLE_TRANSMISSION : VISIBLE_REFLECTION);
 }
 
+// Where a ray of the tree met a surface, seen from the ray: the normal facing it, the point offset off
+// the surface on its side, eta = n_transmitted / n_incident and the cosine of incidence.
+struct Hit { Surface surface; Material mat; vec3 normal; vec3 outside; float eta; float cos_i; };
+
+Hit hit_seen_from(PendingRay ray, Surface surface) {
+    Hit hit;
+    hit.surface = surface;
+    hit.mat = load_material(surface.material);
+    bool entering = dot(ray.direction, surface.outward) < 0.0;
+    hit.normal = entering ? surface.outward : -surface.outward;
+    hit.outside = offset_origin(surface.position, hit.normal, surface.error_bound);
+    hit.eta = entering ? hit.mat.ior : 1.0 / hit.mat.ior;
+    hit.cos_i = dot(hit.normal, -ray.direction);
+    return hit;
+}
+
+// What the surface sends back along the ray by itself: emission, ambient and direct light.
+vec3 local_radiance(PendingRay ray, Hit hit, uint pixel_seed, uint sample_index) {
+    vec3 local = vec3(0.0);
+#if HAS_EMISSION
+    local += hit.mat.emission;
+#endif
+#if HAS_AMBIENT
+    local += u_ambient * hit.mat.ka * hit.mat.color;
+#endif
+    local += direct_light(hit.mat, ShadingPoint(hit.outside, hit.normal, -ray.direction), pixel_seed, sample_index,
+                          ray.code);
+    return local;
+}
+
+#if HAS_REFRACTION
+// The ray's refracted child, if the material transmits and the child carries enough to be traced.
+bool refracted_child(PendingRay ray, Hit hit, out PendingRay child) {
+    bool traced = false;
+    if (hit.mat.kt > 0.0) {
+        float split = transmission_split(hit.mat, hit.cos_i, hit.eta);
+        vec3 weight = ray.weight * hit.mat.kt * (1.0 - split) * hit.mat.color;
+        vec3 refracted = refract(ray.direction, hit.normal, 1.0 / hit.eta);  // zero under total internal reflection
+        if (worth_tracing(weight) && refracted != vec3(0.0)) {
+            child = PendingRay(offset_origin(hit.surface.position, -hit.normal, hit.surface.error_bound),
+                               normalize(refracted), weight, ray.code * 2u + 1u);
+            traced = true;
+        }
+    }
+    return traced;
+}
+#endif
+
+#if HAS_REFLECTION
+// The ray's reflected child, if the material reflects and the child carries enough to be traced.
+bool reflected_child(PendingRay ray, Hit hit, out PendingRay child) {
+    bool traced = false;
+    if (hit.mat.kr > 0.0) {
+        vec3 weight = ray.weight * hit.mat.kr * reflectance(hit.mat, hit.cos_i, hit.eta);
+        if (worth_tracing(weight)) {
+            child = PendingRay(hit.outside, reflect(ray.direction, hit.normal), weight, ray.code * 2u);
+            traced = true;
+        }
+    }
+    return traced;
+}
+#endif
+
 // Radiance along a camera ray that ends at camera_t_max; `covered` tells whether it hit anything (a
-// holdout does not count).
+// holdout does not count). Depth first: the ray in hand is the camera ray, then each reflection;
+// refracted rays wait on a stack, the latest in stack[0], and are taken up when the ray in hand has
+// ended. A push moves every entry one down and a pop one up, by constant indices (tracer/program.py
+// writes the moves out: STACK_PUSH, STACK_POP), so the stack stays in registers: llvmpipe keeps an
+// array indexed by a variable in memory, lane by lane. Each entry costs every iteration, waiting or not.
 vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uint sample_index, out bool covered) {
-    // Depth first: the ray in hand is the camera ray, then each reflection; refracted rays wait on a
-    // stack, the latest in stack[0], and are taken up when the ray in hand has ended. A push moves every
-    // entry one down and a pop one up, by constant indices (tracer/program.py writes the moves out:
-    // STACK_PUSH, STACK_POP), so the stack stays in registers: llvmpipe keeps an array indexed by a
-    // variable in memory, lane by lane. Each entry costs every iteration, waiting or not.
     PendingRay ray = PendingRay(origin, direction, vec3(1.0), CAMERA_CODE);
     bool holding = true;
 #if HAS_REFRACTION
@@ -95,48 +157,22 @@ vec3 trace(vec3 origin, vec3 direction, float camera_t_max, uint pixel_seed, uin
             if (surface.holdout) continue;   // a camera ray's holdout: the pixel is transparent and black
             covered = true;
         }
-        Material mat = load_material(surface.material);
-        vec3 outward = surface.outward;
-        vec3 p = surface.position;
-        bool entering = dot(ray.direction, outward) < 0.0;
-        vec3 n = entering ? outward : -outward;    // facing the incoming ray
-        vec3 v = -ray.direction;
-        float eta = entering ? mat.ior : 1.0 / mat.ior;
-        float cos_i = dot(n, v);
-
-        vec3 local = vec3(0.0);
-#if HAS_EMISSION
-        local += mat.emission;
-#endif
-#if HAS_AMBIENT
-        local += u_ambient * mat.ka * mat.color;
-#endif
-        vec3 outside = offset_origin(p, n, surface.error_bound);
-        local += direct_light(mat, ShadingPoint(outside, n, v), pixel_seed, sample_index, ray.code);
-        radiance += ray.weight * local;
-
+        Hit hit = hit_seen_from(ray, surface);
+        radiance += ray.weight * local_radiance(ray, hit, pixel_seed, sample_index);
 #if HAS_REFLECTION || HAS_REFRACTION
         if (ray.code >= DEEPEST_CODE) continue;
+        PendingRay child;
 #endif
 #if HAS_REFRACTION
-        if (mat.kt > 0.0) {
-            float split = transmission_split(mat, cos_i, eta);
-            vec3 weight = ray.weight * mat.kt * (1.0 - split) * mat.color;
-            vec3 refracted = refract(ray.direction, n, 1.0 / eta);  // zero under total internal reflection
-            if (worth_tracing(weight) && refracted != vec3(0.0)) {
-                STACK_PUSH(PendingRay(offset_origin(p, -n, surface.error_bound), normalize(refracted), weight,
-                                      ray.code * 2u + 1u))
-                ++pending;
-            }
+        if (refracted_child(ray, hit, child)) {
+            STACK_PUSH(child)
+            ++pending;
         }
 #endif
 #if HAS_REFLECTION
-        if (mat.kr > 0.0) {
-            vec3 weight = ray.weight * mat.kr * reflectance(mat, cos_i, eta);
-            if (worth_tracing(weight)) {
-                ray = PendingRay(outside, reflect(ray.direction, n), weight, ray.code * 2u);
-                holding = true;
-            }
+        if (reflected_child(ray, hit, child)) {
+            ray = child;
+            holding = true;
         }
 #endif
     }

@@ -115,3 +115,26 @@ def test_scenes_without_large_spheres_compile_none_of_their_code(scenes_dir):
             with renderer.current():
                 compiled, _ = renderer.program_for(spec)
                 assert ("u_large_spheres" in compiled) == bool(large)
+
+
+def glsl_function_lengths(text: str) -> dict:
+    """Lines of each function defined at the top level of GLSL ``text``, from its signature to its brace."""
+    lengths, name, start = {}, None, 0
+    for number, line in enumerate(text.splitlines()):
+        signature = re.match(r"[A-Za-z_]\w*(?:\s+\w+)*\s+(\w+)\s*\([^;]*\)\s*\{\s*$", line)
+        if signature and name is None:
+            name, start = signature.group(1), number
+        elif line.startswith("}") and name is not None:
+            lengths[name] = number - start + 1
+            name = None
+    return lengths
+
+
+def test_glsl_functions_are_short():
+    texts = {path.name: path.read_text() for path in program.SHADER_DIR.glob("*.glsl")}
+    texts[program.LAYOUTS_PART] = layouts.glsl()
+    lengths = {(part, name): count for part, text in texts.items()
+               for name, count in glsl_function_lengths(text).items()}
+    # The scan finds what it should: the ray tree's loop, a generated loader.
+    assert lengths["trace.glsl", "trace"] > 40 and lengths[program.LAYOUTS_PART, "load_material"] == 9
+    assert {function: count for function, count in lengths.items() if count > 60} == {}
