@@ -46,7 +46,7 @@ class Record:
     """An entry of ``texels`` RGBA32F texels, each texel's fields filling its components in order."""
     struct: str                 # the GLSL struct, loaded by load_<struct in snake case>
     texels: tuple[str, ...]     # per texel, its fields as GLSL declares them: "vec3 position, float radius"
-    first_texel: str                       # GLSL: entry `index`'s first texel, from the texel count
+    first_texel: str            # GLSL: entry `index`'s first texel ({texels}: the record's texel count)
 
     @property
     def loader(self) -> str:
