@@ -76,8 +76,9 @@ class Record:
         return texels.reshape(-1, 4).astype(np.float32)
 
     def pack_each(self, entries: list[dict]) -> np.ndarray:
-        """``pack`` from one dict of field values per entry (at least one)."""
-        return self.pack({name: [entry[name] for entry in entries] for name in entries[0]})
+        """``pack`` from one dict of field values per entry."""
+        names = entries[0].keys() if entries else [field.name for field, _, _ in self.places()]
+        return self.pack({name: [entry[name] for entry in entries] for name in names})
 
     def glsl(self, reader: str) -> str:
         members = " ".join(f"{field.glsl_type} {field.name};" for field, _, _ in self.places())

@@ -162,6 +162,7 @@ def test_a_record_packs_exactly_its_fields():
                                                 "cos_half_angle": 8, "intensity": [9, 10, 11],
                                                 "smooth_width": 12}])
     np.testing.assert_array_equal(texels, np.arange(1, 13, dtype=np.float32).reshape(3, 4))
+    assert layouts.MATERIAL.pack_each([]).shape == (0, 4)   # a scene without materials
 
 
 @pytest.mark.parametrize("counts", list(itertools.product(range(3), repeat=4)))
