@@ -7,15 +7,16 @@ import numpy as np
 import pytest
 
 from tracer import RenderError, Renderer, load_scene, release_shared_renderer, shared_renderer, with_settings
-from tracer import bvh, program, renderer as renderer_module
+from tracer import bvh, layouts, program, renderer as renderer_module
 
 SHARED = program._shared_constants()
 
 
 def test_shared_constants_are_defined_only_in_python():
-    """Each constant Python emits is defined nowhere in the GLSL, and used there (but the 'none' kinds:
-    the shader's fall-through when no other kind matches)."""
+    """Each constant Python emits is defined nowhere in the GLSL, and used there, by hand or in the
+    generated loaders (but the 'none' kinds: the shader's fall-through when no other kind matches)."""
     sources = {path.name: path.read_text() for path in program.SHADER_DIR.glob("*.glsl")}
+    sources[program.LAYOUTS_PART] = layouts.glsl()
     everything = "\n".join(sources.values())
     for name in SHARED:
         definition = re.compile(rf"(#define\s+{name}\b|\bconst\s+\w+\s+{name}\s*=)")
@@ -114,3 +115,26 @@ def test_scenes_without_large_spheres_compile_none_of_their_code(scenes_dir):
             with renderer.current():
                 compiled, _ = renderer.program_for(spec)
                 assert ("u_large_spheres" in compiled) == bool(large)
+
+
+def glsl_function_lengths(text: str) -> dict:
+    """Lines of each function defined at the top level of GLSL ``text``, from its signature to its brace."""
+    lengths, name, start = {}, None, 0
+    for number, line in enumerate(text.splitlines()):
+        signature = re.match(r"[A-Za-z_]\w*(?:\s+\w+)*\s+(\w+)\s*\([^;]*\)\s*\{\s*$", line)
+        if signature and name is None:
+            name, start = signature.group(1), number
+        elif line.startswith("}") and name is not None:
+            lengths[name] = number - start + 1
+            name = None
+    return lengths
+
+
+def test_glsl_functions_are_short():
+    texts = {path.name: path.read_text() for path in program.SHADER_DIR.glob("*.glsl")}
+    texts[program.LAYOUTS_PART] = layouts.glsl()
+    lengths = {(part, name): count for part, text in texts.items()
+               for name, count in glsl_function_lengths(text).items()}
+    # The scan finds what it should: the ray tree's loop, a generated loader.
+    assert lengths["trace.glsl", "trace"] > 40 and lengths[program.LAYOUTS_PART, "load_material"] == 9
+    assert {function: count for function, count in lengths.items() if count > 60} == {}
