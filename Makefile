@@ -55,4 +55,4 @@ addon: $(STAMP)
 # use with mmdebstrap, ~1.3 GB; needs root) installs the extension, batch-renders, and checks brightness
 # against Cycles.
 test-blender: addon
-	bash tests/addon/blender_chroot.sh
+	bash tests/blender/blender_chroot.sh

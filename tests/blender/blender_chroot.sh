@@ -28,9 +28,10 @@ rm -rf "$WORK"
 mkdir -p "$WORK/user"
 cp "$ZIP" "$WORK/whitted_gl.zip"
 cp "$ROOT/blend_scenes/whitted.blend" "$WORK/"   # saved by 4.2 LTS: 4.3 reads it
-cp "$ROOT/tests/addon/chroot_check.py" "$ROOT/tests/addon/panel_listing.py" "$WORK/"
+# panel_listing.py stays in tests/addon: the bpy panel tests import it too.
+cp "$ROOT/tests/blender/chroot_check.py" "$ROOT/tests/addon/panel_listing.py" "$WORK/"
 
-source "$ROOT/tests/addon/chroot_env.sh"
+source "$ROOT/tests/blender/chroot_env.sh"
 run blender --version | head -1
 run blender -b --command extension install-file -r user_default -e "$INSIDE/whitted_gl.zip"
 # The batch command from docs/blender.md (the file's resolution, 640x480).
@@ -38,5 +39,5 @@ run blender -b "$INSIDE/whitted.blend" --engine WHITTED_GL --render-output //out
 test -s "$WORK/out_0001.png" || { echo "FAIL: no out_0001.png"; exit 1; }
 run blender -b --python-exit-code 1 --python "$INSIDE/chroot_check.py" -- "$INSIDE/out_0001.png"
 # The same extension and scene in Blender's UI under Xvfb (UI_ENGINE=CYCLES checks the harness itself).
-BLENDER_UI_READY=1 ENGINE="${UI_ENGINE:-WHITTED_GL}" bash "$ROOT/tests/addon/blender_ui.sh"
+BLENDER_UI_READY=1 ENGINE="${UI_ENGINE:-WHITTED_GL}" bash "$ROOT/tests/blender/blender_ui.sh"
 echo "make test-blender: OK"

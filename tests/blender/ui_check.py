@@ -1,4 +1,4 @@
-"""The render engine in Blender's real UI (run by tests/addon/blender_ui.sh under Xvfb, full UI, not -b):
+"""The render engine in Blender's real UI (run by tests/blender/blender_ui.sh under Xvfb, full UI, not -b):
 
     blender --python ui_check.py -- ENGINE OUTDIR [--blend whitted.blend] [--samples 16] ...
 

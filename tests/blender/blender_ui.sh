@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # The render engine in Blender's real UI: Debian trixie's Blender 4.3.2 (full UI, not -b) under Xvfb in the
-# chroot of blender_chroot.sh, driven by tests/addon/ui_check.py (viewport vs F12, a moved sphere, shading
+# chroot of blender_chroot.sh, driven by tests/blender/ui_check.py (viewport vs F12, a moved sphere, shading
 # toggles). This script starts Xvfb and Blender inside the chroot and answers the script's capture requests
 # with screenshots from outside Blender (`import -window root`: Blender's own screenshots are black under
 # Xvfb). Needs root and the chroot (make test-blender makes it).
 #
-#   bash tests/addon/blender_ui.sh                        # ENGINE=WHITTED_GL
-#   ENGINE=CYCLES bash tests/addon/blender_ui.sh          # the harness itself, on Cycles' viewport
-#   UI_ARGS="--samples 64" ENGINE=CYCLES bash tests/addon/blender_ui.sh   # options of ui_check.py
+#   bash tests/blender/blender_ui.sh                      # ENGINE=WHITTED_GL
+#   ENGINE=CYCLES bash tests/blender/blender_ui.sh        # the harness itself, on Cycles' viewport
+#   UI_ARGS="--samples 64" ENGINE=CYCLES bash tests/blender/blender_ui.sh   # options of ui_check.py
 #
 # Also: BLENDER_ARGS (more blender options, before --python), TIMEOUT (300 s), SCREEN (1024x768: the window
 # and the viewport region; Cycles renders all of it), DISPLAY_NUM (99).
@@ -117,7 +117,7 @@ if [ -n "$missing" ]; then   # a chroot made before blender_chroot.sh included t
         sh -c "apt-get update -qq && apt-get install -y -qq --no-install-recommends xvfb xdotool imagemagick"
 fi
 
-source "$ROOT/tests/addon/chroot_env.sh"
+source "$ROOT/tests/blender/chroot_env.sh"
 
 if [ -z "${BLENDER_UI_READY:-}" ]; then   # alone: install the newest zip, build the scene
     ZIP="$(ls "$ROOT"/dist/whitted_gl-*-linux_x64.zip | tail -1)"
@@ -127,7 +127,7 @@ if [ -z "${BLENDER_UI_READY:-}" ]; then   # alone: install the newest zip, build
     cp "$ROOT/blend_scenes/whitted.blend" "$WORK/"
     run blender -b --command extension install-file -r user_default -e "$INSIDE/whitted_gl.zip" >/dev/null
 fi
-cp "$ROOT"/tests/addon/{ui_check.py,ui_compare.py,blender_ui.sh} "$WORK/"
+cp "$ROOT"/tests/blender/{ui_check.py,ui_compare.py,blender_ui.sh} "$WORK/"
 OUT="$INSIDE/ui_$ENGINE"
 rm -rf "$CHROOT$OUT"
 mkdir -p "$CHROOT$OUT"

@@ -1,7 +1,7 @@
-"""Image comparisons for the UI check (tests/addon/ui_check.py). numpy only, so they run both in Blender's
+"""Image comparisons for the UI check (tests/blender/ui_check.py). numpy only, so they run both in Blender's
 Python (Debian's Blender has no Pillow) and on the host:
 
-    .venv/bin/python tests/addon/ui_compare.py SCREEN.png F12.png X Y   # crop the screen at X,Y (top left)
+    .venv/bin/python tests/blender/ui_compare.py SCREEN.png F12.png X Y   # crop the screen at X,Y (top left)
 
 Images are (height, width, 3) uint8 arrays, top row first (X screen order); differences are in 8-bit levels.
 """
