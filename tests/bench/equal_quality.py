@@ -6,7 +6,7 @@ pixel_filter="box", filter_width=1; Mitsuba's 'box' rfilter; Cycles' Box filter 
 
 Error: sRGB RMSE: linear RGB clipped to [0, 1], encoded with the plain sRGB curve, RMSE over pixels and
 channels, against the physical truth: Mitsuba 3 (llvm_ad_rgb) at TRUTH_SPP samples per pixel with the
-Whitted integrator of tests/bench/mitsuba_whitted.py (the tracer's shading model on analytic spheres and
+Whitted integrator of tests/bench/mitsuba_integrator.py (the tracer's shading model on analytic spheres and
 point lights, one branch of each delta split sampled per path: an unbiased estimate of the tracer's ray
 tree, no min_contribution pruning), seeds apart from those of the measured Mitsuba runs. The truth is
 checked against the tracer's own float64 reference (tracer.reference) at CHECK_SIZE: the reference at

@@ -8,7 +8,7 @@ denoising, no adaptive sampling, the world lighting no surface (diffuse visibili
 Renders are small (160 px wide) because the machine is shared.
 
 Physical truth: Mitsuba 3 on the analytic spheres of the tracer's export, with the Whitted integrator of
-tests/bench/mitsuba_whitted.py (the equal-quality benchmark's; it agrees with the float64 reference to
+tests/bench/mitsuba_integrator.py (the equal-quality benchmark's; it agrees with the float64 reference to
 noise), at TRUTH_SPP samples per subpixel: box-filtered at SUPERSAMPLE x SUPERSAMPLE subpixels a pixel over
 an image plane MARGIN pixels wider on every side, then filtered with the engine's pixel filter
 (Blackman-Harris 1.5 px, separable, as the tracer and Cycles importance-sample it), which Mitsuba lacks.
