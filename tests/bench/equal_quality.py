@@ -51,6 +51,7 @@ import platform
 import statistics
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -311,26 +312,42 @@ def measure_addon(bpy, bu, mi, mw, renderer) -> dict:
                     "writes); direct: Renderer.render of the same export; interleaved, min of the timed runs"}
 
 
-def main() -> None:
-    started = time.perf_counter()
-    mi, dr, libllvm = mw.import_mitsuba()      # first: Dr.Jit must see DRJIT_LIBLLVM_PATH before it loads
-    from tracer import Renderer, load_scene, with_settings
-    from tracer.reference import render_reference
+class Truth(NamedTuple):
+    """The physical truth: the Mitsuba scene and integrator at WIDTH x HEIGHT, their mean image, and its record."""
+    scene: object
+    integrator: object
+    image: np.ndarray
+    record: dict
 
-    def log(message):
-        print(f"[{time.perf_counter() - started:6.1f} s] {message}", flush=True)
 
-    scene, file_settings = load_scene(SCENE)
-    defaults = with_settings(file_settings, width=WIDTH, height=HEIGHT, **BOX)
-    truth_settings = with_settings(defaults, min_contribution=0.0)
+class CyclesSetup(NamedTuple):
+    """Cycles on the .blend: the JSON-matched scene and the materials chosen, the .blend as is at the top
+    sample count (image and wall time), and the .blend's own scene in the tracer's model."""
+    scene: object
+    chosen: dict
+    as_is: np.ndarray
+    as_is_wall: float
+    blend_tracer_scene: object
 
-    # Physical truth, and its check against the float64 reference at a small size.
+
+def measure_truth(mi, scene, truth_settings, log) -> Truth:
     msc, integrator = mw.load(mi, scene, truth_settings)
     t0 = time.perf_counter()
     passes = TRUTH_SPP // TRUTH_PASS_SPP
     truth = mw.render_mean(mi, msc, integrator, TRUTH_SPP, TRUTH_PASS_SPP, TRUTH_SEED)
     truth_wall = time.perf_counter() - t0
     log(f"truth: Mitsuba {TRUTH_SPP} spp in {truth_wall:.1f} s")
+    record = {"renderer": "mitsuba", "variant": mw.VARIANT, "integrator": "whitted_bench (tests/bench/mitsuba_whitted.py)",
+              "spp": TRUTH_SPP, "passes": passes, "seeds": [TRUTH_SEED, TRUTH_SEED + passes - 1],
+              "max_depth": truth_settings.max_depth, "min_contribution": 0.0, "rfilter": "box",
+              "sampler": "independent", "wall_s": truth_wall}
+    return Truth(msc, integrator, truth, record)
+
+
+def check_truth(mi, scene, truth_settings, log) -> dict:
+    """The truth's integrator against the float64 reference at CHECK_SIZE."""
+    from tracer import with_settings
+    from tracer.reference import render_reference
     cw, ch = CHECK_SIZE
     check_settings = with_settings(truth_settings, width=cw, height=ch, spp=CHECK_SPP)
     small_scene, small_integrator = mw.load(mi, scene, check_settings)
@@ -346,46 +363,58 @@ def main() -> None:
              "mean_linear_clipped": {"mitsuba": np.clip(small_truth, 0, 1).mean(axis=(0, 1)).tolist(),
                                      "reference": np.clip(reference, 0, 1).mean(axis=(0, 1)).tolist()}}
     log(f"truth check at {cw}x{ch}: sRGB RMSE {check['rmse']:.4f} against the float64 reference")
-    del small_scene, small_integrator
+    return check
 
-    # Cycles and the tracer, set up (bpy after Dr.Jit's LLVM is loaded).
-    bpy, bu = sva._blender()
-    blend_scene, _, exported = open_cycles(bpy, bu, defaults.max_depth)
+
+def setup_cycles(bpy, bu, scene, max_depth: int, log) -> CyclesSetup:
+    """Cycles and the tracer, set up (bpy after Dr.Jit's LLVM is loaded)."""
+    blend_scene, _, exported = open_cycles(bpy, bu, max_depth)
     as_is, as_is_wall, _ = render_cycles(bpy, bu, blend_scene, CYCLES_SAMPLES[-1])
     blend_tracer_scene = exported.scene   # the .blend's scene in the tracer's model (fitted analytic spheres)
-    cycles_scene, cycles_chosen, _ = open_cycles(bpy, bu, defaults.max_depth, scene)
+    cycles_scene, cycles_chosen, _ = open_cycles(bpy, bu, max_depth, scene)
     log(f"Cycles set up (the .blend as is, {CYCLES_SAMPLES[-1]} samples: {as_is_wall:.1f} s)")
+    return CyclesSetup(cycles_scene, cycles_chosen, as_is, as_is_wall, blend_tracer_scene)
 
-    renderer = Renderer()
-    tracer_runs = ([("defaults", defaults)] + [(f"spp {s}", with_settings(defaults, spp=s)) for s in TRACER_SPP]
-                   + [(name, with_settings(defaults, **overrides)) for name, overrides in TRACER_ADAPTIVE.items()])
-    jobs = []   # (renderer, settings name, spp, run(repeat) -> (image, wall, cpu))
 
-    def tracer_job(settings):
-        def run(repeat):
-            wall, cpu = time.perf_counter(), time.process_time()
-            image = renderer.render(scene, settings).image
-            return image[..., :3], time.perf_counter() - wall, time.process_time() - cpu
-        return run
+def tracer_runs(defaults) -> list:
+    """(settings name, settings) of every tracer point: the scene file's, fixed spp, adaptive."""
+    from tracer import with_settings
+    return ([("defaults", defaults)] + [(f"spp {s}", with_settings(defaults, spp=s)) for s in TRACER_SPP]
+            + [(name, with_settings(defaults, **overrides)) for name, overrides in TRACER_ADAPTIVE.items()])
 
-    def mitsuba_job(spp, index):
-        def run(repeat):
-            wall, cpu = time.perf_counter(), time.process_time()
-            image = mw.render(mi, msc, integrator, spp, 1000 * repeat + index)
-            return image, time.perf_counter() - wall, time.process_time() - cpu
-        return run
 
-    def cycles_job(samples):
-        return lambda repeat: render_cycles(bpy, bu, cycles_scene, samples)
+def _tracer_job(renderer, scene, settings):
+    def run(repeat):
+        wall, cpu = time.perf_counter(), time.process_time()
+        image = renderer.render(scene, settings).image
+        return image[..., :3], time.perf_counter() - wall, time.process_time() - cpu
+    return run
 
-    for name, settings in tracer_runs:
-        jobs.append(("tracer", name, settings.spp, tracer_job(settings)))
+
+def _mitsuba_job(mi, truth: Truth, spp, index):
+    def run(repeat):
+        wall, cpu = time.perf_counter(), time.process_time()
+        image = mw.render(mi, truth.scene, truth.integrator, spp, 1000 * repeat + index)
+        return image, time.perf_counter() - wall, time.process_time() - cpu
+    return run
+
+
+def measurement_jobs(renderer, scene, runs, mi, truth: Truth, bpy, bu, cycles: CyclesSetup) -> list:
+    """(renderer, settings name, spp, run(repeat) -> (image, wall, cpu)) for every point."""
+    jobs = [("tracer", name, settings.spp, _tracer_job(renderer, scene, settings)) for name, settings in runs]
     for i, spp in enumerate(MITSUBA_SPP):
-        jobs.append(("mitsuba", f"spp {spp}", spp, mitsuba_job(spp, i)))
+        jobs.append(("mitsuba", f"spp {spp}", spp, _mitsuba_job(mi, truth, spp, i)))
     for samples in CYCLES_SAMPLES:
-        jobs.append(("cycles", f"samples {samples}", samples, cycles_job(samples)))
+        jobs.append(("cycles", f"samples {samples}", samples,
+                     lambda repeat, samples=samples: render_cycles(bpy, bu, cycles.scene, samples)))
+    return jobs
+
+
+def run_rounds(jobs: list, truth: np.ndarray, log) -> list[dict]:
+    """Every job once a round, interleaved: round 0 a warm-up (compiles, BVHs, kernel caches), then REPEATS
+    timed rounds; each job's record of first call, timed runs and errors."""
     records = [{"first_wall_s": None, "runs": [], "errors": []} for _ in jobs]
-    for repeat in range(1 + REPEATS):     # round 0: warm-up (compiles, BVHs, kernel caches)
+    for repeat in range(1 + REPEATS):
         for job, record in zip(jobs, records):
             image, wall, cpu = job[3](repeat)
             if repeat == 0:
@@ -395,7 +424,11 @@ def main() -> None:
             if job[0] == "mitsuba" or not record["errors"]:   # the tracer's and Cycles' runs repeat one image
                 record["errors"].append(rmse(image, truth))
         log(f"round {repeat} done" + (" (warm-up)" if repeat == 0 else ""))
+    return records
 
+
+def measured_points(jobs: list, records: list[dict], runs: dict, max_depth: int) -> list[dict]:
+    """A point per job: its error and times, and the settings it ran at."""
     points = []
     for (name, settings_name, spp, _), record in zip(jobs, records):
         points.append({"renderer": name, "settings_name": settings_name, "spp": spp,
@@ -407,28 +440,35 @@ def main() -> None:
                        "first_wall_s": record["first_wall_s"], "first_cpu_s": record["first_cpu_s"]})
     for p in points:
         if p["renderer"] == "tracer":
-            s = dict(tracer_runs)[p["settings_name"]]
+            s = runs[p["settings_name"]]
             p["settings"] = {k: getattr(s, k) for k in ("spp", "max_depth", "min_contribution", "shadow_samples",
                                                         "adaptive_spp", "adaptive_threshold", "specular",
                                                         "pixel_filter", "filter_width")}
         elif p["renderer"] == "mitsuba":
-            p["settings"] = {"integrator": "whitted_bench", "max_depth": truth_settings.max_depth,
+            p["settings"] = {"integrator": "whitted_bench", "max_depth": max_depth,
                              "sampler": "independent", "rfilter": "box", "variant": mw.VARIANT}
         else:
             p["settings"] = {"samples": p["spp"], "pixel_filter": "BOX 1 px", "persistent_data": True,
                              "materials": "JSON-matched (cycles_materials)"}
-    points.append({"renderer": "cycles (.blend as is)", "settings_name": f"samples {CYCLES_SAMPLES[-1]}",
-                   "spp": CYCLES_SAMPLES[-1], "rmse": rmse(as_is, truth), "wall_s": as_is_wall, "cpu_s": None,
-                   "settings": {"note": "the .blend's own materials (refined spheres, Whitted world), one untimed-"
-                                        "quality run: how far its scene is from whitted.json"}})
+    return points
 
-    # Where Cycles' error floor comes from: the tracer's converged-ish renders of the scene variants.
+
+def as_is_point(cycles: CyclesSetup, truth: np.ndarray) -> dict:
+    return {"renderer": "cycles (.blend as is)", "settings_name": f"samples {CYCLES_SAMPLES[-1]}",
+            "spp": CYCLES_SAMPLES[-1], "rmse": rmse(cycles.as_is, truth), "wall_s": cycles.as_is_wall, "cpu_s": None,
+            "settings": {"note": "the .blend's own materials (refined spheres, Whitted world), one untimed-"
+                                 "quality run: how far its scene is from whitted.json"}}
+
+
+def error_budget(renderer, scene, defaults, blend_tracer_scene, truth: np.ndarray, points: list[dict]) -> dict:
+    """Where Cycles' error floor comes from: the tracer's converged-ish renders of the scene variants."""
+    from tracer import with_settings
     tracer_16 = renderer.render(scene, with_settings(defaults, spp=BUDGET_SPP)).image[..., :3]
     no_highlight = copy.deepcopy(scene)
     for m in no_highlight.materials:
         if m.kr > 0 or m.kt > 0:
             m.roughness = 0.0
-    budget = {
+    return {
         "tracer_spp": BUDGET_SPP,
         "tracer_vs_truth": rmse(tracer_16, truth),
         "mirror_and_glass_highlights_removed (tracer, as Cycles' delta lobes)":
@@ -440,56 +480,37 @@ def main() -> None:
         "note": "sRGB RMSE between tracer renders of scene variants at the same samples (their noise mostly "
                 "cancels): the part of Cycles' floor each cause can explain",
     }
-    cycles_device = f"Cycles CPU, {cycles_scene.render.threads} threads"
-    addon = measure_addon(bpy, bu, mi, mw, renderer)   # opens the .blend again: cycles_scene is gone
-    log(f"add-on: {addon['addon_cpu_s']:.3f} CPU s (direct {addon['direct_cpu_s']:.3f}), "
-        f"RMSE {addon['rmse_against_its_own_truth']:.4f} against its own truth")
-    device = renderer.device
-    renderer.close()
 
+
+def tracer_point(points: list[dict], settings_name: str) -> dict:
+    return next(p for p in points if p["renderer"] == "tracer" and p["settings_name"] == settings_name)
+
+
+def equal_quality_ratios(points: list[dict]) -> dict:
+    """For the tracer's defaults, 2 spp and each adaptive setting: Mitsuba's and Cycles' time to its error."""
     curves = {r: [p for p in points if p["renderer"] == r and p["settings_name"] != "defaults"
                   and p["settings_name"] not in TRACER_ADAPTIVE] for r in ("tracer", "mitsuba", "cycles")}
-    default_point = next(p for p in points if p["renderer"] == "tracer" and p["settings_name"] == "defaults")
-    two = next(p for p in points if p["renderer"] == "tracer" and p["settings_name"] == "spp 2")
     equal_quality = {}
     adaptive = [p for p in points if p["renderer"] == "tracer" and p["settings_name"] in TRACER_ADAPTIVE]
-    for label, target in [("tracer defaults", default_point), ("tracer 2 spp", two)] + \
+    for label, target in [("tracer defaults", tracer_point(points, "defaults")),
+                          ("tracer 2 spp", tracer_point(points, "spp 2"))] + \
             [(f"tracer {p['settings_name']}", p) for p in adaptive]:
         equal_quality[label] = {"rmse": target["rmse"], "cpu_s": target["cpu_s"], "wall_s": target["wall_s"],
                                 "mitsuba": ratios(target, curves["mitsuba"]), "cycles": ratios(target, curves["cycles"])}
-    import moderngl
-    result = {
-        "note": __doc__, "scene": "whitted", "width": WIDTH, "height": HEIGHT, "device": device,
-        "devices": {"tracer": device, "mitsuba": _mitsuba_device(), "cycles": cycles_device},
-        "blender": bpy.app.version_string,
-        "versions": {"mitsuba": mi.__version__, "drjit": dr.__version__, "bpy": bpy.app.version_string,
-                     "moderngl": moderngl.__version__, "numpy": np.__version__, "python": platform.python_version(),
-                     "libllvm": str(libllvm.relative_to(ROOT) if libllvm.is_relative_to(ROOT) else libllvm),
-                     "llvm_version": ".".join(map(str, dr.detail.llvm_version()))},
-        "truth": {"renderer": "mitsuba", "variant": mw.VARIANT, "integrator": "whitted_bench (tests/bench/mitsuba_whitted.py)",
-                  "spp": TRUTH_SPP, "passes": passes, "seeds": [TRUTH_SEED, TRUTH_SEED + passes - 1],
-                  "max_depth": truth_settings.max_depth, "min_contribution": 0.0, "rfilter": "box",
-                  "sampler": "independent", "wall_s": truth_wall},
-        "truth_check": check,
-        "cycles_materials": cycles_chosen,
-        "cycles_error_budget": budget,
-        "repeats": REPEATS, "timing": "min over the timed rounds after one warm-up round, interleaved",
-        "kernel_cache": "first_wall_s / first_cpu_s: the warm-up call of each point. Mitsuba's compiles its kernel "
-                        "unless Dr.Jit's kernel cache (in memory, and on disk in ~/.drjit) holds it; the tracer's "
-                        "compiles its GLSL program once per specialisation; Cycles' builds its BVH (persistent data)",
-        "points": points,
-        "engine_defaults": ENGINE_DEFAULTS,
-        "addon": addon,
-        "equal_quality": equal_quality,
-        "equal_quality_note": "ratio = the other renderer's time to reach the tracer's error (log-log interpolation "
-                              "along its curve) / the tracer's time; > 1: the tracer is faster",
-    }
-    result["total_s"] = time.perf_counter() - started
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "equal_quality.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
-    chart(points, default_point, {"tracer, scene file (1 spp)": default_point["rmse"], "tracer 2 spp": two["rmse"]},
-          RESULTS / "equal_quality.png")
+    return equal_quality
 
+
+def versions(mi, dr, bpy, libllvm: Path) -> dict:
+    import moderngl
+    return {"mitsuba": mi.__version__, "drjit": dr.__version__, "bpy": bpy.app.version_string,
+            "moderngl": moderngl.__version__, "numpy": np.__version__, "python": platform.python_version(),
+            "libllvm": str(libllvm.relative_to(ROOT) if libllvm.is_relative_to(ROOT) else libllvm),
+            "llvm_version": ".".join(map(str, dr.detail.llvm_version()))}
+
+
+def print_summary(result: dict) -> None:
+    check, points = result["truth_check"], result["points"]
+    cw, ch = check["size"]
     print(f"truth: Mitsuba {TRUTH_SPP} spp; vs float64 reference at {cw}x{ch}: sRGB RMSE {check['rmse']:.4f}")
     print(f"{'renderer':10} {'setting':16} {'rmse':>8} {'cpu s':>8} {'wall s':>8}")
     for p in points:
@@ -497,10 +518,60 @@ def main() -> None:
             continue
         print(f"{p['renderer']:10} {p['settings_name']:16} {p['rmse']:8.4f} {p['cpu_s']:8.3f} {p['wall_s']:8.3f}")
     print(f"Cycles, the .blend as is, {CYCLES_SAMPLES[-1]} samples: rmse {points[-1]['rmse']:.4f}")
-    for label, entry in equal_quality.items():
+    for label, entry in result["equal_quality"].items():
         for other in ("mitsuba", "cycles"):
             c = entry[other]["cpu"]
             text = (f"{c['ratio']:.2f}" if c["ratio"] is not None else
                     f"<= {c['ratio_at_most']:.2f}" if "ratio_at_most" in c else f">= {c['ratio_at_least']:.2f}")
             print(f"equal quality at {label} (rmse {entry['rmse']:.4f}): {other} CPU time / tracer CPU time = {text}")
     print(f"total {result['total_s']:.0f} s")
+
+
+def main() -> None:
+    started = time.perf_counter()
+    mi, dr, libllvm = mw.import_mitsuba()      # first: Dr.Jit must see DRJIT_LIBLLVM_PATH before it loads
+    from tracer import Renderer, load_scene, with_settings
+
+    def log(message):
+        print(f"[{time.perf_counter() - started:6.1f} s] {message}", flush=True)
+
+    scene, file_settings = load_scene(SCENE)
+    defaults = with_settings(file_settings, width=WIDTH, height=HEIGHT, **BOX)
+    truth_settings = with_settings(defaults, min_contribution=0.0)
+    truth = measure_truth(mi, scene, truth_settings, log)
+    check = check_truth(mi, scene, truth_settings, log)
+    bpy, bu = sva._blender()
+    cycles = setup_cycles(bpy, bu, scene, defaults.max_depth, log)
+    renderer = Renderer()
+    runs = tracer_runs(defaults)
+    jobs = measurement_jobs(renderer, scene, runs, mi, truth, bpy, bu, cycles)
+    points = measured_points(jobs, run_rounds(jobs, truth.image, log), dict(runs), truth_settings.max_depth)
+    points.append(as_is_point(cycles, truth.image))
+    budget = error_budget(renderer, scene, defaults, cycles.blend_tracer_scene, truth.image, points)
+    cycles_device = f"Cycles CPU, {cycles.scene.render.threads} threads"
+    addon = measure_addon(bpy, bu, mi, mw, renderer)   # opens the .blend again: cycles.scene is gone
+    log(f"add-on: {addon['addon_cpu_s']:.3f} CPU s (direct {addon['direct_cpu_s']:.3f}), "
+        f"RMSE {addon['rmse_against_its_own_truth']:.4f} against its own truth")
+    device = renderer.device
+    renderer.close()
+    result = {
+        "note": __doc__, "scene": "whitted", "width": WIDTH, "height": HEIGHT, "device": device,
+        "devices": {"tracer": device, "mitsuba": _mitsuba_device(), "cycles": cycles_device},
+        "blender": bpy.app.version_string, "versions": versions(mi, dr, bpy, libllvm),
+        "truth": truth.record, "truth_check": check, "cycles_materials": cycles.chosen, "cycles_error_budget": budget,
+        "repeats": REPEATS, "timing": "min over the timed rounds after one warm-up round, interleaved",
+        "kernel_cache": "first_wall_s / first_cpu_s: the warm-up call of each point. Mitsuba's compiles its kernel "
+                        "unless Dr.Jit's kernel cache (in memory, and on disk in ~/.drjit) holds it; the tracer's "
+                        "compiles its GLSL program once per specialisation; Cycles' builds its BVH (persistent data)",
+        "points": points, "engine_defaults": ENGINE_DEFAULTS, "addon": addon,
+        "equal_quality": equal_quality_ratios(points),
+        "equal_quality_note": "ratio = the other renderer's time to reach the tracer's error (log-log interpolation "
+                              "along its curve) / the tracer's time; > 1: the tracer is faster",
+    }
+    result["total_s"] = time.perf_counter() - started
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "equal_quality.json").write_text(json.dumps(result, indent=1, default=float) + "\n")
+    default_point, two = tracer_point(points, "defaults"), tracer_point(points, "spp 2")
+    chart(points, default_point, {"tracer, scene file (1 spp)": default_point["rmse"], "tracer 2 spp": two["rmse"]},
+          RESULTS / "equal_quality.png")
+    print_summary(result)
