@@ -78,72 +78,71 @@ def _log_interp(x: float, xs: list[float], ys: list[float]) -> float:
     return float(np.exp(np.interp(np.log(x), np.log(xs), np.log(ys))))
 
 
-def measure() -> dict:
-    bpy, bu = sva._blender()
-    from addon import engine
-    from tracer import shared_renderer
-    from tracer.sphereflake import sphereflake
+class FlakeRenders:
+    """Renders of the open sphereflake.blend: the WHITTED_GL engine (checked to use the BVH on every sphere)
+    and Cycles with light paths matched to Whitted transport, each with its wall and CPU time."""
 
-    load_before = os.getloadavg()
-    bpy.ops.wm.open_mainfile(filepath=str(BLEND))
-    scene = bpy.context.scene
-    bu.set_resolution(scene, SIZE, SIZE)
-    props = scene.whitted_gl
-    engine_samples, max_depth = int(props.samples), int(props.max_depth)
-    pixels = SIZE * SIZE
+    def __init__(self, bpy, bu, scene):
+        from addon import engine
+        self.bpy, self.bu, self.scene, self.engine = bpy, bu, scene, engine
+        self.props = scene.whitted_gl
+        self.max_depth = int(self.props.max_depth)
 
-    def tracer_run(samples: int):
-        scene.render.engine = "WHITTED_GL"
-        props.samples = samples
-        with engine.recorded_renders() as renders:
-            image, wall, cpu = _timed(bpy, bu, scene)
+    def tracer(self, samples: int):
+        self.scene.render.engine = "WHITTED_GL"
+        self.props.samples = samples
+        with self.engine.recorded_renders() as renders:
+            image, wall, cpu = _timed(self.bpy, self.bu, self.scene)
         ((_, stats),) = renders
         if stats.get("accel") != "bvh" or stats.get("spheres") != 7381:
             raise RuntimeError(f"the engine did not render 7381 spheres with the BVH: {stats}")
         return image, wall, cpu, stats
 
-    def cycles_run(samples: int):
-        bu.use_cycles_whitted(scene, max_depth)
-        scene.cycles.samples = samples
-        return _timed(bpy, bu, scene)
+    def cycles(self, samples: int):
+        self.bu.use_cycles_whitted(self.scene, self.max_depth)
+        self.scene.cycles.samples = samples
+        return _timed(self.bpy, self.bu, self.scene)
 
-    # ---- warm-up and the converged Cycles image (cached) -----------------------------------------------
-    _, _, _, first_stats = tracer_run(engine_samples)         # shader compile, BVH build (then cached)
+
+def converged_image(renders: FlakeRenders) -> tuple[np.ndarray, float]:
+    """Cycles at CONVERGED_SAMPLES and its wall time, from the cache when it holds this size."""
     if CACHE.exists() and np.load(CACHE)["image"].shape[:2] == (SIZE, SIZE):
         cached = np.load(CACHE)
-        converged, converged_wall = cached["image"], float(cached["wall_s"])
-    else:
-        converged, converged_wall, _ = cycles_run(CONVERGED_SAMPLES)
-        np.savez_compressed(CACHE, image=converged.astype(np.float32), wall_s=converged_wall,
-                            samples=CONVERGED_SAMPLES, blender=bpy.app.version_string)
-    cycles_run(1)                                              # Cycles' first render in this process
+        return cached["image"], float(cached["wall_s"])
+    converged, converged_wall, _ = renders.cycles(CONVERGED_SAMPLES)
+    np.savez_compressed(CACHE, image=converged.astype(np.float32), wall_s=converged_wall,
+                        samples=CONVERGED_SAMPLES, blender=renders.bpy.app.version_string)
+    return converged, converged_wall
 
-    # ---- the timed runs, interleaved (the machine is shared: load changes hit both alike) --------------
+
+def timed_runs(renders: FlakeRenders, engine_samples: int) -> tuple[dict, dict, dict, dict]:
+    """The timed runs, interleaved (the machine is shared: load changes hit both alike): the tracer's and
+    Cycles' runs by sample count, and the last image of each."""
     tracer_runs = {n: [] for n in sorted(set(TRACER_SAMPLES) | {engine_samples})}
     cycles_runs = {n: [] for n in CYCLES_SAMPLES}
     tracer_images, cycles_images = {}, {}
     for samples in tracer_runs:                                # the sweep, once each (chart, error floor)
         if samples != engine_samples:
-            image, wall, cpu, stats = tracer_run(samples)
+            image, wall, cpu, stats = renders.tracer(samples)
             tracer_images[samples] = image
             tracer_runs[samples].append((wall, cpu, stats))
     for repeat in range(REPEATS):                              # the engine's setting before every Cycles run
         for samples in CYCLES_SAMPLES:
-            image, wall, cpu, stats = tracer_run(engine_samples)
+            image, wall, cpu, stats = renders.tracer(engine_samples)
             tracer_images[engine_samples] = image
             tracer_runs[engine_samples].append((wall, cpu, stats))
-            image, wall, cpu = cycles_run(samples)
+            image, wall, cpu = renders.cycles(samples)
             cycles_images[samples] = image
             cycles_runs[samples].append((wall, cpu))
-    props.samples = engine_samples
-    load_after = os.getloadavg()
-    device = first_stats["device"]
+    return tracer_runs, cycles_runs, tracer_images, cycles_images
 
-    tracer_points = []
+
+def tracer_points_of(tracer_runs: dict, pixels: int) -> list[dict]:
+    points = []
     for samples, runs in tracer_runs.items():
         stats = runs[0][2]
         render_s = statistics.median(r[2]["render_ms"] for r in runs) / 1e3
-        tracer_points.append({
+        points.append({
             "samples": samples, "op_wall_s": statistics.median(r[0] for r in runs),
             "op_cpu_s": statistics.median(r[1] for r in runs), "render_s": render_s,
             "render_cpu_s": statistics.median(r[2]["cpu_ms"] for r in runs) / 1e3,
@@ -152,87 +151,134 @@ def measure() -> dict:
             "camera_samples_per_s": pixels * samples / render_s, "accel": stats["accel"],
             "bvh_nodes": stats.get("bvh_nodes"), "spheres": stats["spheres"], "path": stats["path"],
             "repeats": len(runs), "op_wall_s_runs": [r[0] for r in runs]})
-    warm_up = {"compile_ms": first_stats.get("compile_ms"), "bvh_build_ms": first_stats.get("bvh_build_ms"),
-               "export_ms": first_stats.get("export_ms")}
+    return points
 
-    cycles_points = []
+
+def cycles_points_of(cycles_runs: dict, cycles_images: dict, converged: np.ndarray, pixels: int) -> list[dict]:
+    points = []
     for samples, runs in cycles_runs.items():
         wall = statistics.median(r[0] for r in runs)
-        cycles_points.append({"samples": samples, "op_wall_s": wall,
-                              "op_cpu_s": statistics.median(r[1] for r in runs),
-                              "error": sva.relative_mse(cycles_images[samples], converged),
-                              "camera_samples_per_s": pixels * samples / wall, "repeats": len(runs),
-                              "op_wall_s_runs": [r[0] for r in runs]})
+        points.append({"samples": samples, "op_wall_s": wall,
+                       "op_cpu_s": statistics.median(r[1] for r in runs),
+                       "error": sva.relative_mse(cycles_images[samples], converged),
+                       "camera_samples_per_s": pixels * samples / wall, "repeats": len(runs),
+                       "op_wall_s_runs": [r[0] for r in runs]})
+    return points
+
+
+def cycles_fit(cycles_points: list[dict], pixels: int) -> dict:
+    """Cycles' time per frame as setup + N x per-sample time, least squares over the ladder."""
     n = np.array(CYCLES_SAMPLES, dtype=np.float64)
     slope, setup = np.polyfit(n, [p["op_wall_s"] for p in cycles_points], 1)
     cpu_slope, cpu_setup = np.polyfit(n, [p["op_cpu_s"] for p in cycles_points], 1)
+    return {"setup_wall_s": float(setup), "per_sample_wall_s": float(slope),
+            "setup_cpu_s": float(cpu_setup), "per_sample_cpu_s": float(cpu_slope),
+            "sampling_camera_samples_per_s": pixels / float(slope),
+            "sampling_camera_samples_per_cpu_s": pixels / float(cpu_slope)}
 
-    # The CLI's own sphereflake(4) (the tracer's material, Phong, 512x512, depth 5): the tracer alone.
+
+def tracer_direct() -> dict:
+    """The CLI's own sphereflake(4) (the tracer's material, Phong, 512x512, depth 5): the tracer alone."""
+    from tracer import shared_renderer
+    from tracer.sphereflake import sphereflake
     flake, flake_settings = sphereflake(4)
     renderer = shared_renderer()
     renderer.render(flake, flake_settings)
     direct = [renderer.render(flake, flake_settings).stats for _ in range(REPEATS)]
     direct_render_s = statistics.median(s["render_ms"] for s in direct) / 1e3
-    tracer_direct = {"width": flake_settings.width, "height": flake_settings.height, "spp": flake_settings.spp,
-                     "max_depth": flake_settings.max_depth, "specular": flake_settings.specular,
-                     "render_s": direct_render_s,
-                     "render_cpu_s": statistics.median(s["cpu_ms"] for s in direct) / 1e3,
-                     "rays": direct[0]["rays"], "rays_per_s": direct[0]["rays"] / direct_render_s,
-                     "accel": direct[0]["accel"]}
+    return {"width": flake_settings.width, "height": flake_settings.height, "spp": flake_settings.spp,
+            "max_depth": flake_settings.max_depth, "specular": flake_settings.specular,
+            "render_s": direct_render_s,
+            "render_cpu_s": statistics.median(s["cpu_ms"] for s in direct) / 1e3,
+            "rays": direct[0]["rays"], "rays_per_s": direct[0]["rays"] / direct_render_s,
+            "accel": direct[0]["accel"]}
 
-    # ---- equal quality -----------------------------------------------------------------------------
-    for p in tracer_points:
-        p["error"] = sva.relative_mse(tracer_images[p["samples"]], converged)
-    at_engine = next(p for p in tracer_points if p["samples"] == engine_samples)
+
+def equal_quality(at_engine: dict, cycles_points: list[dict], engine_samples: int, fit: dict) -> dict:
+    """The Cycles samples (and times) at the tracer's error at its engine settings, and the speed-ups."""
     errors = [p["error"] for p in cycles_points]
+    eq = {"definition": "Cycles samples whose relative MSE against converged Cycles "
+          f"({CONVERGED_SAMPLES} spp) equals the tracer's at its engine settings "
+          f"({engine_samples} spp), log-log interpolation", "tracer_error": at_engine["error"]}
     equal_n = _crossing(at_engine["error"], CYCLES_SAMPLES, errors)
-    result = {
-        "note": __doc__, "blender": bpy.app.version_string, "device": device, "machine": platform.processor()
-        or platform.machine(), "cpu_count": os.cpu_count(), "load_avg_before": load_before,
-        "load_avg_after": load_after, "size": [SIZE, SIZE], "pixels": pixels, "spheres": at_engine["spheres"],
-        "engine_settings": {"samples": engine_samples, "max_depth": max_depth, "specular": props.specular_model,
-                            "shadow_samples": int(props.shadow_samples),
-                            "min_contribution": float(props.min_contribution)},
-        "cycles_settings": {"device": "CPU", "diffuse_bounces": 0, "glossy_bounces": max_depth - 1,
-                            "transmission_bounces": max_depth - 1, "max_bounces": max_depth - 1,
-                            "caustics": False, "denoising": False, "adaptive_sampling": False,
-                            "threads": scene.render.threads},
-        "converged": {"samples": CONVERGED_SAMPLES, "wall_s": converged_wall, "cache": CACHE.name},
-        "tracer": tracer_points, "tracer_warm_up": warm_up, "tracer_direct_sphereflake4": tracer_direct, "cycles": cycles_points,
-        "cycles_fit": {"setup_wall_s": float(setup), "per_sample_wall_s": float(slope),
-                       "setup_cpu_s": float(cpu_setup), "per_sample_cpu_s": float(cpu_slope),
-                       "sampling_camera_samples_per_s": pixels / float(slope),
-                       "sampling_camera_samples_per_cpu_s": pixels / float(cpu_slope)},
-        "tracer_error_floor_64spp": next(p["error"] for p in tracer_points if p["samples"] == 64),
-        "equal_quality": {"definition": "Cycles samples whose relative MSE against converged Cycles "
-                          f"({CONVERGED_SAMPLES} spp) equals the tracer's at its engine settings "
-                          f"({engine_samples} spp), log-log interpolation", "tracer_error": at_engine["error"]},
-    }
-    eq = result["equal_quality"]
     if equal_n is None:
         eq["cycles_samples"] = None
         eq["note"] = ("no crossing: the tracer's error is outside Cycles' ladder "
                       f"({errors[0]:.3g} at 1 spp .. {errors[-1]:.3g} at {CYCLES_SAMPLES[-1]} spp)")
-    else:
-        walls = [p["op_wall_s"] for p in cycles_points]
-        cpus = [p["op_cpu_s"] for p in cycles_points]
-        c_wall, c_cpu = _log_interp(equal_n, CYCLES_SAMPLES, walls), _log_interp(equal_n, CYCLES_SAMPLES, cpus)
-        c_sampling = equal_n * float(slope)
-        eq.update({
-            "cycles_samples": equal_n, "cycles_op_wall_s": c_wall, "cycles_op_cpu_s": c_cpu,
-            "cycles_sampling_wall_s": c_sampling,
-            "speedup_op_wall": c_wall / at_engine["op_wall_s"], "speedup_op_cpu": c_cpu / at_engine["op_cpu_s"],
-            "speedup_sampling_vs_tracer_render": c_sampling / at_engine["render_s"],
-            "cycles_sampling_cpu_s": equal_n * float(cpu_slope),
-            "speedup_sampling_cpu_vs_tracer_render_cpu": equal_n * float(cpu_slope) / at_engine["render_cpu_s"],
-            "speedup_op_wall_vs_tracer_render": c_wall / at_engine["render_s"]})
-    # Every tracer point at equal quality (operator wall time): where the tracer stops being the faster.
+        return eq
+    walls = [p["op_wall_s"] for p in cycles_points]
+    cpus = [p["op_cpu_s"] for p in cycles_points]
+    c_wall, c_cpu = _log_interp(equal_n, CYCLES_SAMPLES, walls), _log_interp(equal_n, CYCLES_SAMPLES, cpus)
+    c_sampling = equal_n * fit["per_sample_wall_s"]
+    c_sampling_cpu = equal_n * fit["per_sample_cpu_s"]
+    eq.update({
+        "cycles_samples": equal_n, "cycles_op_wall_s": c_wall, "cycles_op_cpu_s": c_cpu,
+        "cycles_sampling_wall_s": c_sampling,
+        "speedup_op_wall": c_wall / at_engine["op_wall_s"], "speedup_op_cpu": c_cpu / at_engine["op_cpu_s"],
+        "speedup_sampling_vs_tracer_render": c_sampling / at_engine["render_s"],
+        "cycles_sampling_cpu_s": c_sampling_cpu,
+        "speedup_sampling_cpu_vs_tracer_render_cpu": c_sampling_cpu / at_engine["render_cpu_s"],
+        "speedup_op_wall_vs_tracer_render": c_wall / at_engine["render_s"]})
+    return eq
+
+
+def add_equal_quality(tracer_points: list[dict], cycles_points: list[dict]) -> None:
+    """Every tracer point at equal quality (operator wall time): where the tracer stops being the faster."""
+    errors = [p["error"] for p in cycles_points]
     walls = [p["op_wall_s"] for p in cycles_points]
     for p in tracer_points:
         n_eq = _crossing(p["error"], CYCLES_SAMPLES, errors)
         p["equal_quality_cycles_samples"] = n_eq
         p["equal_quality_speedup_op_wall"] = (_log_interp(n_eq, CYCLES_SAMPLES, walls) / p["op_wall_s"]
                                               if n_eq else None)
+
+
+def settings_record(props, engine_samples: int, max_depth: int, threads: int) -> dict:
+    """The engine's settings and Cycles' matched ones."""
+    return {"engine_settings": {"samples": engine_samples, "max_depth": max_depth, "specular": props.specular_model,
+                                "shadow_samples": int(props.shadow_samples),
+                                "min_contribution": float(props.min_contribution)},
+            "cycles_settings": {"device": "CPU", "diffuse_bounces": 0, "glossy_bounces": max_depth - 1,
+                                "transmission_bounces": max_depth - 1, "max_bounces": max_depth - 1,
+                                "caustics": False, "denoising": False, "adaptive_sampling": False,
+                                "threads": threads}}
+
+
+def measure() -> dict:
+    bpy, bu = sva._blender()
+    load_before = os.getloadavg()
+    bpy.ops.wm.open_mainfile(filepath=str(BLEND))
+    scene = bpy.context.scene
+    bu.set_resolution(scene, SIZE, SIZE)
+    renders = FlakeRenders(bpy, bu, scene)
+    engine_samples, max_depth, pixels = int(renders.props.samples), renders.max_depth, SIZE * SIZE
+    _, _, _, first_stats = renders.tracer(engine_samples)     # shader compile, BVH build (then cached)
+    converged, converged_wall = converged_image(renders)
+    renders.cycles(1)                                          # Cycles' first render in this process
+    tracer_runs, cycles_runs, tracer_images, cycles_images = timed_runs(renders, engine_samples)
+    renders.props.samples = engine_samples
+    load_after = os.getloadavg()
+    tracer_points = tracer_points_of(tracer_runs, pixels)
+    warm_up = {"compile_ms": first_stats.get("compile_ms"), "bvh_build_ms": first_stats.get("bvh_build_ms"),
+               "export_ms": first_stats.get("export_ms")}
+    cycles_points = cycles_points_of(cycles_runs, cycles_images, converged, pixels)
+    fit = cycles_fit(cycles_points, pixels)
+    direct = tracer_direct()
+    for p in tracer_points:
+        p["error"] = sva.relative_mse(tracer_images[p["samples"]], converged)
+    at_engine = next(p for p in tracer_points if p["samples"] == engine_samples)
+    result = {
+        "note": __doc__, "blender": bpy.app.version_string, "device": first_stats["device"],
+        "machine": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(),
+        "load_avg_before": load_before, "load_avg_after": load_after, "size": [SIZE, SIZE], "pixels": pixels,
+        "spheres": at_engine["spheres"], **settings_record(renders.props, engine_samples, max_depth, scene.render.threads),
+        "converged": {"samples": CONVERGED_SAMPLES, "wall_s": converged_wall, "cache": CACHE.name},
+        "tracer": tracer_points, "tracer_warm_up": warm_up, "tracer_direct_sphereflake4": direct, "cycles": cycles_points,
+        "cycles_fit": fit,
+        "tracer_error_floor_64spp": next(p["error"] for p in tracer_points if p["samples"] == 64),
+        "equal_quality": equal_quality(at_engine, cycles_points, engine_samples, fit),
+    }
+    add_equal_quality(tracer_points, cycles_points)
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "cycles_sphereflake.json").write_text(json.dumps(result, indent=1) + "\n")
     chart(result, tracer_images[engine_samples], cycles_images, converged, RESULTS / "cycles_sphereflake.png")
