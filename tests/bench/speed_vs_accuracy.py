@@ -53,6 +53,7 @@ import statistics
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -376,9 +377,135 @@ def _timed_tracer(renderer, scene, settings_list):
     return images, times
 
 
+class CyclesReferences(NamedTuple):
+    """Cycles' renders the errors are measured against or budgeted with."""
+    as_blend: np.ndarray          # the .blend as it is (coarse meshes, the world lighting rough glossy lobes)
+    fine_full_world: np.ndarray   # fine meshes, the full world, at BUDGET_SAMPLES
+    converged: np.ndarray         # fine meshes, the Whitted world, at CONVERGED_SAMPLES (TRUTH_VARIANT)
+    converged_wall: float
+    cache: Path                   # where `converged` is cached
+    truth_budget: np.ndarray      # as `converged`, at BUDGET_SAMPLES
+
+
+def _blend_as_is(name: str, bpy, bu, scene) -> np.ndarray:
+    """The .blend as it is, for the budget: cached."""
+    blend_cache = RESULTS / f"speed_vs_accuracy_{name}_blend_cycles.npz"
+    if blend_cache.exists() and np.load(blend_cache)["image"].shape[1] == WIDTH:
+        return np.load(blend_cache)["image"]
+    as_blend, wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
+    np.savez_compressed(blend_cache, image=as_blend.astype(np.float32), wall_s=wall, samples=CONVERGED_SAMPLES,
+                        variant="the .blend as it is", blender=bpy.app.version_string)
+    return as_blend
+
+
+def _converged_cycles(name: str, bpy, bu, scene, log) -> tuple[np.ndarray, float, Path]:
+    """Cycles at CONVERGED_SAMPLES of TRUTH_VARIANT and its wall time, cached, and the cache's path."""
+    cache = RESULTS / f"speed_vs_accuracy_{name}_cycles.npz"
+    cached = np.load(cache) if cache.exists() else None
+    if (cached is not None and cached["image"].shape[1] == WIDTH and "variant" in cached
+            and str(cached["variant"]) == TRUTH_VARIANT and int(cached["samples"]) == CONVERGED_SAMPLES):
+        return cached["image"], float(cached["wall_s"]), cache
+    log(f"  {name}: converged Cycles, {CONVERGED_SAMPLES} samples")
+    converged_cycles, converged_wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
+    np.savez_compressed(cache, image=converged_cycles.astype(np.float32), wall_s=converged_wall,
+                        samples=CONVERGED_SAMPLES, variant=TRUTH_VARIANT, blender=bpy.app.version_string)
+    return converged_cycles, converged_wall, cache
+
+
+def cycles_references(name: str, bpy, bu, scene, log) -> CyclesReferences:
+    """Cycles' references, in this order: the .blend as it is, then with fine spheres, then the Whitted world."""
+    as_blend = _blend_as_is(name, bpy, bu, scene)
+    refine_spheres(bpy)
+    fine_full_world, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
+    whitted_world(scene)
+    converged, converged_wall, cache = _converged_cycles(name, bpy, bu, scene, log)
+    truth_budget, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
+    return CyclesReferences(as_blend, fine_full_world, converged, converged_wall, cache, truth_budget)
+
+
+def model_truth(name: str, tracer_scene, defaults, log):
+    """The float64 reference at MODEL_WIDTH: its settings (before MODEL_TRUTH), its image and its time."""
+    from tracer import with_settings
+    from tracer.reference import render_reference
+    model_settings = with_settings(defaults, width=MODEL_WIDTH, height=round(MODEL_WIDTH * defaults.height / defaults.width))
+    start = time.perf_counter()
+    model = render_reference(tracer_scene, with_settings(model_settings, **MODEL_TRUTH)).image
+    model_truth_s = time.perf_counter() - start
+    log(f"  {name}: model truth {model_truth_s:.1f} s")
+    return model_settings, model, model_truth_s
+
+
+def tracer_points_of(renderer, tracer_scene, settings_list, model_settings, physical, model):
+    """Every setting timed at full size (error against the physical truth) and at the model truth's size
+    (error against it): the points, and the full-size images."""
+    from tracer import with_settings
+    images, times = _timed_tracer(renderer, tracer_scene, settings_list)
+    small_list = [(f, v, with_settings(s, width=model_settings.width, height=model_settings.height))
+                  for f, v, s in settings_list]
+    small_images, small_times = _timed_tracer(renderer, tracer_scene, small_list)
+    tracer_points = []
+    for i, (field, value, settings) in enumerate(settings_list):
+        e = errors(images[i], physical=physical)
+        m = errors(small_images[i], model=model)
+        tracer_points.append({"sweep": field, "value": value, **times[i], **e, **m,
+                              "model_wall_s": small_times[i]["wall_s"], "model_cpu_s": small_times[i]["cpu_s"],
+                              "settings": {k: getattr(settings, k) for k in ("spp", "max_depth", "min_contribution",
+                                                                             "shadow_samples", "specular")}})
+    return tracer_points, images
+
+
+def cycles_curve(bpy, bu, scene, renderer, tracer_scene, defaults, physical) -> tuple[list[dict], list[dict]]:
+    """Cycles' curve (median times, the first run's errors); a tracer-defaults run beside every Cycles run."""
+    cycles_runs = {s: [] for s in CYCLES_SAMPLES}
+    paired = []
+    for repeat in range(CYCLES_REPEATS):
+        for samples in CYCLES_SAMPLES:
+            if repeat and samples > 64:
+                continue
+            image, wall, cpu = _cycles(bpy, bu, scene, samples)
+            stats = renderer.render(tracer_scene, defaults).stats
+            cycles_runs[samples].append((image, wall, cpu))
+            paired.append({"samples": samples, "cycles_wall_s": wall, "cycles_cpu_s": cpu,
+                           "tracer_wall_s": stats["render_ms"] / 1e3, "tracer_cpu_s": stats["cpu_ms"] / 1e3})
+    cycles_points = []
+    for samples, runs in cycles_runs.items():
+        cycles_points.append({"samples": samples, "wall_s": statistics.median(r[1] for r in runs),
+                              "cpu_s": statistics.median(r[2] for r in runs), **errors(runs[0][0], physical=physical)})
+    return cycles_points, paired
+
+
+def defaults_vs_cycles(tracer_points, cycles_points, paired, error_front) -> dict:
+    """The engine's defaults against Cycles at 16 and 64 samples, and the speed-ups at equal quality."""
+    default = tracer_points[0]
+    c16 = next(p for p in cycles_points if p["samples"] == 16)
+    c64 = next(p for p in cycles_points if p["samples"] == 64)
+    pairs16 = [p for p in paired if p["samples"] == 16]
+    ratio16 = statistics.median(p["cycles_wall_s"] / p["tracer_wall_s"] for p in pairs16)
+    ratio16_cpu = statistics.median(p["cycles_cpu_s"] / p["tracer_cpu_s"] for p in pairs16)
+    return {
+        "error": default["error"], "flip": default["flip"], "wall_s": default["wall_s"], "cpu_s": default["cpu_s"],
+        "cycles_16": {k: c16[k] for k in ("error", "flip", "wall_s", "cpu_s")},
+        "cycles_64": {k: c64[k] for k in ("error", "flip", "wall_s", "cpu_s")},
+        "beats_cycles_16_error": default["error"] < c16["error"],
+        "beats_cycles_16_flip": default["flip"] < c16["flip"],
+        "cycles16_time_over_tracer_time_paired": {"wall": ratio16, "cpu": ratio16_cpu},
+        "under_1_50_of_cycles16_time": ratio16 > 50,
+        "equal_quality_speedup": {"relative_mse": _speedup(default, cycles_points, "error"),
+                                  "flip": _speedup(default, cycles_points, "flip")},
+        "equal_quality_speedup_on_front": [
+            {"sweep": tracer_points[i]["sweep"], "value": tracer_points[i]["value"],
+             "error": tracer_points[i]["error"], "wall_s": tracer_points[i]["wall_s"],
+             **{f"speedup_{t}": v for t, v in _speedup(tracer_points[i], cycles_points, "error").items()}}
+            for i in error_front],
+        "equal_quality_note": "Cycles' time to the tracer's error / the tracer's time; lower_bound: the "
+                              "tracer's error is below Cycles' whole 1..1024-sample curve (Cycles' 1024 "
+                              "samples' time over the tracer's); None: above it",
+    }
+
+
 def measure_scene(name: str, bpy, bu, mi, log) -> dict:
-    from tracer import Renderer, with_settings
-    from tracer.reference import SINGULAR_ALPHA2, render_reference
+    from tracer import Renderer
+    from tracer.reference import SINGULAR_ALPHA2
 
     scene = _open(bpy, bu, name)
     exported = _export(bpy)
@@ -387,84 +514,21 @@ def measure_scene(name: str, bpy, bu, mi, log) -> dict:
     tints = metal_tints(bpy)
     bu.use_cycles_whitted(scene, defaults.max_depth)
     with Renderer() as renderer:
-
-        # The .blend as it is (coarse meshes, the world lighting rough glossy lobes), for the budget: cached.
-        blend_cache = RESULTS / f"speed_vs_accuracy_{name}_blend_cycles.npz"
-        if blend_cache.exists() and np.load(blend_cache)["image"].shape[1] == WIDTH:
-            as_blend = np.load(blend_cache)["image"]
-        else:
-            as_blend, wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
-            np.savez_compressed(blend_cache, image=as_blend.astype(np.float32), wall_s=wall, samples=CONVERGED_SAMPLES,
-                                variant="the .blend as it is", blender=bpy.app.version_string)
-        refine_spheres(bpy)
-        fine_full_world, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
-        whitted_world(scene)
-        cache = RESULTS / f"speed_vs_accuracy_{name}_cycles.npz"
-        cached = np.load(cache) if cache.exists() else None
-        if (cached is not None and cached["image"].shape[1] == WIDTH and "variant" in cached
-                and str(cached["variant"]) == TRUTH_VARIANT and int(cached["samples"]) == CONVERGED_SAMPLES):
-            converged_cycles, converged_wall = cached["image"], float(cached["wall_s"])
-        else:
-            log(f"  {name}: converged Cycles, {CONVERGED_SAMPLES} samples")
-            converged_cycles, converged_wall, _ = _cycles(bpy, bu, scene, CONVERGED_SAMPLES)
-            np.savez_compressed(cache, image=converged_cycles.astype(np.float32), wall_s=converged_wall,
-                                samples=CONVERGED_SAMPLES, variant=TRUTH_VARIANT, blender=bpy.app.version_string)
-        truth_budget, _, _ = _cycles(bpy, bu, scene, BUDGET_SAMPLES)
+        cycles = cycles_references(name, bpy, bu, scene, log)
         start = time.perf_counter()
         physical = analytic_truth(mi, tracer_scene, defaults)
         physical_wall = time.perf_counter() - start
         log(f"  {name}: Mitsuba truth {physical_wall:.1f} s")
-
-        # Model truth, small.
-        model_settings = with_settings(defaults, width=MODEL_WIDTH, height=round(MODEL_WIDTH * defaults.height / defaults.width))
-        start = time.perf_counter()
-        model = render_reference(tracer_scene, with_settings(model_settings, **MODEL_TRUTH)).image
-        model_truth_s = time.perf_counter() - start
-        log(f"  {name}: model truth {model_truth_s:.1f} s")
-
-        settings_list = _settings_list(defaults)
-        images, times = _timed_tracer(renderer, tracer_scene, settings_list)
-        small_list = [(f, v, with_settings(s, width=model_settings.width, height=model_settings.height))
-                      for f, v, s in settings_list]
-        small_images, small_times = _timed_tracer(renderer, tracer_scene, small_list)
-        tracer_points = []
-        for i, (field, value, settings) in enumerate(settings_list):
-            e = errors(images[i], physical=physical)
-            m = errors(small_images[i], model=model)
-            tracer_points.append({"sweep": field, "value": value, **times[i], **e, **m,
-                                  "model_wall_s": small_times[i]["wall_s"], "model_cpu_s": small_times[i]["cpu_s"],
-                                  "settings": {k: getattr(settings, k) for k in ("spp", "max_depth", "min_contribution",
-                                                                                 "shadow_samples", "specular")}})
-
-        # Cycles' curve; a tracer-defaults run beside every Cycles run.
-        cycles_runs = {s: [] for s in CYCLES_SAMPLES}
-        paired = []
-        for repeat in range(CYCLES_REPEATS):
-            for samples in CYCLES_SAMPLES:
-                if repeat and samples > 64:
-                    continue
-                image, wall, cpu = _cycles(bpy, bu, scene, samples)
-                stats = renderer.render(tracer_scene, defaults).stats
-                cycles_runs[samples].append((image, wall, cpu))
-                paired.append({"samples": samples, "cycles_wall_s": wall, "cycles_cpu_s": cpu,
-                               "tracer_wall_s": stats["render_ms"] / 1e3, "tracer_cpu_s": stats["cpu_ms"] / 1e3})
-        cycles_points = []
-        for samples, runs in cycles_runs.items():
-            cycles_points.append({"samples": samples, "wall_s": statistics.median(r[1] for r in runs),
-                                  "cpu_s": statistics.median(r[2] for r in runs), **errors(runs[0][0], physical=physical)})
+        model_settings, model, model_truth_s = model_truth(name, tracer_scene, defaults, log)
+        tracer_points, images = tracer_points_of(renderer, tracer_scene, _settings_list(defaults), model_settings,
+                                                 physical, model)
+        cycles_points, paired = cycles_curve(bpy, bu, scene, renderer, tracer_scene, defaults, physical)
         log(f"  {name}: Cycles curve done")
-
-        budget_result = budget(name, bpy, bu, scene, renderer, tracer_scene, defaults, converged_cycles, truth_budget,
-                               as_blend, fine_full_world, images[0], tints, SINGULAR_ALPHA2)
-
+        budget_result = budget(name, bpy, bu, scene, renderer, tracer_scene, defaults, cycles.converged,
+                               cycles.truth_budget, cycles.as_blend, cycles.fine_full_world, images[0], tints,
+                               SINGULAR_ALPHA2)
         fronts = {key: _pareto(tracer_points, key) for key in ("error", "flip")}
         fronts.update({key: _pareto(tracer_points, key, "model_wall_s") for key in ("error_model", "flip_model")})
-        default = tracer_points[0]
-        c16 = next(p for p in cycles_points if p["samples"] == 16)
-        c64 = next(p for p in cycles_points if p["samples"] == 64)
-        pairs16 = [p for p in paired if p["samples"] == 16]
-        ratio16 = statistics.median(p["cycles_wall_s"] / p["tracer_wall_s"] for p in pairs16)
-        ratio16_cpu = statistics.median(p["cycles_cpu_s"] / p["tracer_cpu_s"] for p in pairs16)
         return {
             "scene": name, "resolution": list(physical.shape[1::-1]), "model_resolution": [model_settings.width, model_settings.height],
             "spheres": len(tracer_scene.spheres),
@@ -475,32 +539,14 @@ def measure_scene(name: str, bpy, bu, mi, log) -> dict:
                                "integrator": "whitted_bench (tests/bench/mitsuba_whitted.py)",
                                "spp_per_subpixel": TRUTH_SPP, "supersample": SUPERSAMPLE, "margin_px": MARGIN,
                                "pixel_filter": [defaults.pixel_filter, defaults.filter_width], "wall_s": physical_wall},
-            "converged_cycles": {"samples": CONVERGED_SAMPLES, "variant": TRUTH_VARIANT, "wall_s": converged_wall,
-                                 "cache": cache.name},
-            "converged_cycles_vs_physical_truth": {"error": relative_mse(converged_cycles, physical),
-                                                   "flip": mean_flip(converged_cycles, physical)},
+            "converged_cycles": {"samples": CONVERGED_SAMPLES, "variant": TRUTH_VARIANT, "wall_s": cycles.converged_wall,
+                                 "cache": cycles.cache.name},
+            "converged_cycles_vs_physical_truth": {"error": relative_mse(cycles.converged, physical),
+                                                   "flip": mean_flip(cycles.converged, physical)},
             "model_truth": {**MODEL_TRUTH, "wall_s": model_truth_s},
             "cycles": cycles_points, "tracer": tracer_points, "pareto_front": fronts, "paired_runs": paired,
             "error_budget": budget_result,
-            "defaults_vs_cycles": {
-                "error": default["error"], "flip": default["flip"], "wall_s": default["wall_s"], "cpu_s": default["cpu_s"],
-                "cycles_16": {k: c16[k] for k in ("error", "flip", "wall_s", "cpu_s")},
-                "cycles_64": {k: c64[k] for k in ("error", "flip", "wall_s", "cpu_s")},
-                "beats_cycles_16_error": default["error"] < c16["error"],
-                "beats_cycles_16_flip": default["flip"] < c16["flip"],
-                "cycles16_time_over_tracer_time_paired": {"wall": ratio16, "cpu": ratio16_cpu},
-                "under_1_50_of_cycles16_time": ratio16 > 50,
-                "equal_quality_speedup": {"relative_mse": _speedup(default, cycles_points, "error"),
-                                          "flip": _speedup(default, cycles_points, "flip")},
-                "equal_quality_speedup_on_front": [
-                    {"sweep": tracer_points[i]["sweep"], "value": tracer_points[i]["value"],
-                     "error": tracer_points[i]["error"], "wall_s": tracer_points[i]["wall_s"],
-                     **{f"speedup_{t}": v for t, v in _speedup(tracer_points[i], cycles_points, "error").items()}}
-                    for i in fronts["error"]],
-                "equal_quality_note": "Cycles' time to the tracer's error / the tracer's time; lower_bound: the "
-                                      "tracer's error is below Cycles' whole 1..1024-sample curve (Cycles' 1024 "
-                                      "samples' time over the tracer's); None: above it",
-            },
+            "defaults_vs_cycles": defaults_vs_cycles(tracer_points, cycles_points, paired, fronts["error"]),
         }
 
 
