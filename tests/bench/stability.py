@@ -337,17 +337,10 @@ def _shadow_verdict64(p: np.ndarray, l: np.ndarray, sphere: np.ndarray) -> tuple
     return blocked, clear
 
 
-def offset_samples(scale: float, elevation_deg: float, seed: int) -> dict:
-    """Float32 camera rays (origin, direction, sun direction) at points on the ball (n.l log-uniform in
-    1e-6..1) and on the ground around the contact (distance 1e-3..30 ball radii, log-uniform), viewed
-    from 0.5..5 ball radii at incidences down to cos = 0.01; with their float64 ground truth."""
-    rng = np.random.default_rng(seed)
-    spheres = contact_scene(scale)
+def _surface_points(scale: float, sun: np.ndarray, spheres: np.ndarray, rng) -> tuple:
+    """4 x BALL_SAMPLES points on the ball, then 4 x GROUND_SAMPLES on the ground: the points, their
+    normals, the sphere each is on (1: the ball, 0: the ground), and the contact point."""
     ground, ball = spheres
-    e = math.radians(elevation_deg)
-    azimuth = rng.uniform(0.0, 2.0 * math.pi)
-    sun = np.array([math.cos(e) * math.cos(azimuth), math.cos(e) * math.sin(azimuth), math.sin(e)])
-
     # Ball points: normal at angle arccos(mu) from the sun, mu log-uniform (the terminator is grazing).
     mu = 10.0 ** rng.uniform(-6.0, 0.0, size=4 * BALL_SAMPLES)
     around = _perpendicular(np.broadcast_to(sun, (len(mu), 3)), rng)
@@ -360,9 +353,20 @@ def offset_samples(scale: float, elevation_deg: float, seed: int) -> dict:
     radial = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=1)
     n_ground = _unit(contact + rho[:, None] * radial - ground[:3])
     p_ground = ground[:3] + ground[3] * n_ground
-    points = np.concatenate([p_ball, p_ground])
-    normals = np.concatenate([n_ball, n_ground])
     on = np.concatenate([np.ones(len(p_ball), int), np.zeros(len(p_ground), int)])
+    return np.concatenate([p_ball, p_ground]), np.concatenate([n_ball, n_ground]), on, contact
+
+
+def offset_samples(scale: float, elevation_deg: float, seed: int) -> dict:
+    """Float32 camera rays (origin, direction, sun direction) at points on the ball (n.l log-uniform in
+    1e-6..1) and on the ground around the contact (distance 1e-3..30 ball radii, log-uniform), viewed
+    from 0.5..5 ball radii at incidences down to cos = 0.01; with their float64 ground truth."""
+    rng = np.random.default_rng(seed)
+    spheres = contact_scene(scale)
+    e = math.radians(elevation_deg)
+    azimuth = rng.uniform(0.0, 2.0 * math.pi)
+    sun = np.array([math.cos(e) * math.cos(azimuth), math.cos(e) * math.sin(azimuth), math.sin(e)])
+    points, normals, on, contact = _surface_points(scale, sun, spheres, rng)
     view = _hemisphere(normals, rng, 0.01)
     distance = scale * rng.uniform(0.5, 5.0, size=len(points))
     origin = (points + distance[:, None] * view).astype(np.float32)
@@ -400,6 +404,36 @@ def offset_samples(scale: float, elevation_deg: float, seed: int) -> dict:
             "blocked": blocked, "clear": clear, "chord": chord, "rho": np.linalg.norm((p64 - contact)[:, :2], axis=1) / scale}
 
 
+def offsets_row(scale: float, elevation: float, seed: int) -> dict:
+    """The counts of measure_offsets for one scale and sun elevation, every method."""
+    s = offset_samples(scale, elevation, seed)
+    methods = len(OFFSET_METHODS) + 1
+    both = run_test_shader("stability_offsets.glsl", s["records"], 2 * methods,
+                           {"u_spheres": s["spheres"], "u_control_offset": np.float32(2.5 * scale)},
+                           "#define N_SCENE_SPHERES 2\n")
+    gpu, inner = both[:, :methods], both[:, methods:, 0]
+    if np.isnan(gpu).any():
+        raise RuntimeError("the offsets shader left results unwritten (NaN poison survived)")
+    same_hit = gpu[:, 0, 0] == s["on"]      # float32 and float64 agree on the sphere seen
+    gate = (gpu[:, 0, 1] > 0.5) & same_hit
+    lit = gate & s["lit_side"]
+    contact = gate & s["blocked"]
+    row = {"scale": scale, "sun_elevation_deg": elevation, "samples": int(same_hit.sum()),
+           "lit_samples": int(lit.sum()), "contact_shadow_samples": int(contact.sum()),
+           "lit_ground_samples": int((gate & s["clear"] & (s["on"] == 0)).sum())}
+    for m, name in enumerate(OFFSET_METHODS + [CONTROL_METHOD]):
+        self_blocked = gpu[:, m, 2] > 0.5
+        other_blocked = gpu[:, m, 3] > 0.5
+        row[name] = {"acne": int((lit & self_blocked).sum()),
+                     "leaks": int((contact & ~self_blocked & ~other_blocked).sum()),
+                     "false_shadow": int((gate & s["clear"] & other_blocked).sum()),
+                     # the refracted ray hits its own entry (well short of the far side) or nothing
+                     "refraction_self_hits": int((same_hit & (inner[:, m] >= 0)
+                                                  & (inner[:, m] < 0.5 * s["chord"])).sum()),
+                     "refraction_lost": int((same_hit & (inner[:, m] < 0)).sum())}
+    return row
+
+
 def measure_offsets(scales=SCALES, elevations=SUN_ELEVATIONS_DEG, seed: int = 6) -> dict:
     """Acne and leak counts per method, scale and sun elevation.
 
@@ -410,35 +444,8 @@ def measure_offsets(scales=SCALES, elevations=SUN_ELEVATIONS_DEG, seed: int = 6)
     other sphere (an origin pushed into the ball near the contact). refraction_self_hits / _lost
     (reported): the refracted ray, started inside by the method, hits its own entry point (t under half
     the float64 path through the sphere) or finds no hit at all."""
-    rows = []
-    for si, scale in enumerate(scales):
-        for ei, elevation in enumerate(elevations):
-            s = offset_samples(scale, elevation, seed * 1000 + si * 10 + ei)
-            methods = len(OFFSET_METHODS) + 1
-            both = run_test_shader("stability_offsets.glsl", s["records"], 2 * methods,
-                                   {"u_spheres": s["spheres"], "u_control_offset": np.float32(2.5 * scale)},
-                                   "#define N_SCENE_SPHERES 2\n")
-            gpu, inner = both[:, :methods], both[:, methods:, 0]
-            if np.isnan(gpu).any():
-                raise RuntimeError("the offsets shader left results unwritten (NaN poison survived)")
-            same_hit = gpu[:, 0, 0] == s["on"]      # float32 and float64 agree on the sphere seen
-            gate = (gpu[:, 0, 1] > 0.5) & same_hit
-            lit = gate & s["lit_side"]
-            contact = gate & s["blocked"]
-            row = {"scale": scale, "sun_elevation_deg": elevation, "samples": int(same_hit.sum()),
-                   "lit_samples": int(lit.sum()), "contact_shadow_samples": int(contact.sum()),
-                   "lit_ground_samples": int((gate & s["clear"] & (s["on"] == 0)).sum())}
-            for m, name in enumerate(OFFSET_METHODS + [CONTROL_METHOD]):
-                self_blocked = gpu[:, m, 2] > 0.5
-                other_blocked = gpu[:, m, 3] > 0.5
-                row[name] = {"acne": int((lit & self_blocked).sum()),
-                             "leaks": int((contact & ~self_blocked & ~other_blocked).sum()),
-                             "false_shadow": int((gate & s["clear"] & other_blocked).sum()),
-                             # the refracted ray hits its own entry (well short of the far side) or nothing
-                             "refraction_self_hits": int((same_hit & (inner[:, m] >= 0)
-                                                          & (inner[:, m] < 0.5 * s["chord"])).sum()),
-                             "refraction_lost": int((same_hit & (inner[:, m] < 0)).sum())}
-            rows.append(row)
+    rows = [offsets_row(scale, elevation, seed * 1000 + si * 10 + ei)
+            for si, scale in enumerate(scales) for ei, elevation in enumerate(elevations)]
     totals = {name: {kind: {f"{scale:g}": sum(r[name][kind] for r in rows if r["scale"] == scale)
                             for scale in scales} for kind in ("acne", "leaks", "false_shadow", "refraction_self_hits",
                                                 "refraction_lost")}
