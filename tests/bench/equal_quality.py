@@ -228,16 +228,16 @@ def chart(points: list[dict], defaults: dict, targets: dict, path: Path) -> None
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(figsize=(7.5, 5.2))
     styles = {"tracer": ("tab:blue", "o"), "mitsuba": ("tab:green", "s"), "cycles": ("tab:red", "^")}
-    for renderer, (colour, marker) in styles.items():
+    for renderer, (color, marker) in styles.items():
         curve = [p for p in points if p["renderer"] == renderer and p["settings_name"] != "defaults"
                  and p["settings_name"] not in TRACER_ADAPTIVE]
         if not curve:
             continue
-        ax.plot([p["cpu_s"] for p in curve], [p["rmse"] for p in curve], "-" + marker, color=colour, ms=4,
+        ax.plot([p["cpu_s"] for p in curve], [p["rmse"] for p in curve], "-" + marker, color=color, ms=4,
                 label={"tracer": "tracer (llvmpipe)", "mitsuba": "Mitsuba 3, Whitted integrator",
                        "cycles": "Cycles (CPU), JSON-matched materials"}.get(renderer, renderer))
         for p in curve:
-            ax.annotate(str(p["spp"]), (p["cpu_s"], p["rmse"]), fontsize=7, color=colour,
+            ax.annotate(str(p["spp"]), (p["cpu_s"], p["rmse"]), fontsize=7, color=color,
                         textcoords="offset points", xytext=(3, 3))
     adaptive = [p for p in points if p["renderer"] == "tracer" and p["settings_name"] in TRACER_ADAPTIVE]
     ax.scatter([p["cpu_s"] for p in adaptive], [p["rmse"] for p in adaptive], marker="D", s=28, color="tab:purple",

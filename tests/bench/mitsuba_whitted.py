@@ -94,8 +94,8 @@ def scene_dict(mi, scene, width: int, height: int) -> dict:
                      "pixel_format": "rgb", "component_format": "float32", "sample_border": False},
         },
     }
-    for i, (centre, radius) in enumerate(zip(scene.spheres.centers, scene.spheres.radii)):
-        data[f"sphere_{i:03d}"] = {"type": "sphere", "center": centre.tolist(), "radius": float(radius)}
+    for i, (center, radius) in enumerate(zip(scene.spheres.centers, scene.spheres.radii)):
+        data[f"sphere_{i:03d}"] = {"type": "sphere", "center": center.tolist(), "radius": float(radius)}
     # No emitters: the lights (every kind the tracer has) are evaluated by the integrator itself
     # (WhittedIntegrator.configure, light_sample), as tracer/reference.py samples them; none is visible.
     return data

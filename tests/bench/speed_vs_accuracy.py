@@ -235,8 +235,8 @@ def refine_spheres(bpy, segments: int = 192, cap_segments: int = 512, cap_rings:
         co = np.empty(n * 3)
         mesh.vertices.foreach_get("co", co)
         co = co.reshape(-1, 3)
-        centre = 0.5 * (co.min(axis=0) + co.max(axis=0))
-        distance = np.linalg.norm(co - centre, axis=1)
+        center = 0.5 * (co.min(axis=0) + co.max(axis=0))
+        distance = np.linalg.norm(co - center, axis=1)
         radius = float(distance.max())
         if radius <= 0.0 or distance.min() < 0.99 * radius:
             continue
@@ -246,7 +246,7 @@ def refine_spheres(bpy, segments: int = 192, cap_segments: int = 512, cap_rings:
             verts, faces = _uv_sphere(radius, segments, segments // 2)
         materials = list(mesh.materials)
         mesh.clear_geometry()
-        mesh.from_pydata([tuple(v) for v in verts + centre], [], faces)
+        mesh.from_pydata([tuple(v) for v in verts + center], [], faces)
         mesh.polygons.foreach_set("use_smooth", [True] * len(mesh.polygons))
         mesh.update()
         mesh.materials.clear()
@@ -616,7 +616,7 @@ def chart(results: list[dict], path: Path) -> None:
             ("error_model", "model_wall_s", "relative MSE vs float64 reference"),
             ("flip_model", "model_wall_s", "mean FLIP vs float64 reference")]
     fig, axes = plt.subplots(len(rows), len(results), figsize=(5.2 * len(results), 3.6 * len(rows)), squeeze=False)
-    colours = {"defaults": "black", "max_depth": "tab:blue", "min_contribution": "tab:orange", "spp": "tab:green",
+    colors = {"defaults": "black", "max_depth": "tab:blue", "min_contribution": "tab:orange", "spp": "tab:green",
                "shadow_samples": "tab:purple", "specular": "tab:brown", "spp x shadow": "tab:olive"}
     for column, result in enumerate(results):
         for row, (key, time_key, label) in enumerate(rows):
@@ -628,11 +628,11 @@ def chart(results: list[dict], path: Path) -> None:
                         label="Cycles 1..1024 samples")
                 for p in cyc:
                     ax.annotate(str(p["samples"]), (p["wall_s"], p[key]), fontsize=6, color="tab:red")
-            for sweep, colour in colours.items():
+            for sweep, color in colors.items():
                 chosen = [p for p in points if p["sweep"] == sweep]
                 if chosen:
                     ax.scatter([p[time_key] for p in chosen], [max(p[key], 1e-9) for p in chosen], s=12 if sweep != "defaults" else 40,
-                               color=colour, marker="o" if sweep != "defaults" else "*", label=f"tracer: {sweep}", zorder=3)
+                               color=color, marker="o" if sweep != "defaults" else "*", label=f"tracer: {sweep}", zorder=3)
             front = sorted((points[i] for i in result["pareto_front"][key]), key=lambda p: p[time_key])
             ax.plot([p[time_key] for p in front], [max(p[key], 1e-9) for p in front], "--", color="grey", lw=1,
                     label="tracer Pareto front")

@@ -117,7 +117,7 @@ def intersection_queries(seed: int = 4) -> dict:
     for ratio in DISTANCE_RATIOS:
         for radius in RADII:
             count = RAYS_ACROSS + RAYS_SILHOUETTE
-            centre = radius * rng.uniform(-1.0, 1.0, size=(count, 3))
+            center = radius * rng.uniform(-1.0, 1.0, size=(count, 3))
             u = _unit(rng.normal(size=(count, 3)))           # from the centre toward the origin
             w = _perpendicular(u, rng)
             distance = ratio * radius
@@ -126,11 +126,11 @@ def intersection_queries(seed: int = 4) -> dict:
             impact = np.concatenate([across, radius * (1.0 + delta)])
             sin_a = np.minimum(impact / distance, 1.0)         # ratio 1: the origin is on the sphere
             direction = -np.sqrt(1.0 - sin_a ** 2)[:, None] * u + sin_a[:, None] * w
-            origin = centre + distance * u
+            origin = center + distance * u
             keep = impact < distance                            # a ray from the sphere cannot pass outside it
             block = np.zeros((count, 3, 4))
             block[:, 0, :3], block[:, 1, :3] = origin, _unit(direction)
-            block[:, 2, :3], block[:, 2, 3] = centre, radius
+            block[:, 2, :3], block[:, 2, 3] = center, radius
             records.append(block[keep])
             ratio_of += [ratio] * int(keep.sum())
             radius_of += [radius] * int(keep.sum())
@@ -258,17 +258,17 @@ def intersection_chart(result: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (ax_t, ax_d) = plt.subplots(1, 2, figsize=(11, 4.2))
-    colours = {"geometric": "tab:red", "quadratic": "tab:orange", "tracer": "tab:blue"}
+    colors = {"geometric": "tab:red", "quadratic": "tab:orange", "tracer": "tab:blue"}
     for name in INTERSECTION_METHODS:
         rows = result["methods"][name]
         x = [r["distance_over_radius"] for r in rows]
         worst = [r["max_relative_error_t"] or np.nan for r in rows]
         median = [r["median_relative_error_t"] or np.nan for r in rows]
-        ax_t.loglog(x, np.maximum(worst, 1e-9), "-o", ms=3, color=colours[name], label=f"{name} (max)")
-        ax_t.loglog(x, np.maximum(median, 1e-9), ":", color=colours[name], label=f"{name} (median)")
+        ax_t.loglog(x, np.maximum(worst, 1e-9), "-o", ms=3, color=colors[name], label=f"{name} (max)")
+        ax_t.loglog(x, np.maximum(median, 1e-9), ":", color=colors[name], label=f"{name} (median)")
         ax_d.semilogx(x, [100 * r["decision_error_rate_silhouette"] for r in rows], "-o", ms=3,
-                      color=colours[name], label=f"{name}: near silhouette")
-        ax_d.semilogx(x, [100 * r["decision_error_rate_across"] for r in rows], "--", color=colours[name],
+                      color=colors[name], label=f"{name}: near silhouette")
+        ax_d.semilogx(x, [100 * r["decision_error_rate_across"] for r in rows], "--", color=colors[name],
                       label=f"{name}: across the sphere")
     ax_t.axhline(1e-5, color="grey", lw=0.8, ls="--")
     ax_t.text(1.2, 1.3e-5, "1e-5 bound", color="grey", fontsize=8)
@@ -381,9 +381,9 @@ def offset_samples(scale: float, elevation_deg: float, seed: int) -> dict:
     chosen = np.concatenate([np.flatnonzero(keep & (on == 1))[:BALL_SAMPLES],
                              np.flatnonzero(keep & (on == 0))[:GROUND_SAMPLES]])
     o64, d64, t, on = o64[chosen], d64[chosen], t[chosen], on[chosen]
-    centre = spheres[on, :3]
-    n64 = _unit(o64 + t[:, None] * d64 - centre)
-    p64 = centre + spheres[on, 3][:, None] * n64
+    center = spheres[on, :3]
+    n64 = _unit(o64 + t[:, None] * d64 - center)
+    p64 = center + spheres[on, 3][:, None] * n64
     sun32 = np.broadcast_to(sun.astype(np.float32), (len(chosen), 3))
     lit_side = n64 @ sun.astype(np.float32).astype(np.float64) > 0.0
     other = spheres[1 - on]
@@ -397,7 +397,7 @@ def offset_samples(scale: float, elevation_deg: float, seed: int) -> dict:
     cos_i = -np.einsum("ij,ij->i", d64, n64)
     cos_t = np.sqrt(1.0 - (1.0 - cos_i ** 2) / 1.5 ** 2)
     refracted = d64 / 1.5 + (cos_i / 1.5 - cos_t)[:, None] * n64
-    chord = -2.0 * np.einsum("ij,ij->i", p64 - centre, _unit(refracted))
+    chord = -2.0 * np.einsum("ij,ij->i", p64 - center, _unit(refracted))
     records = np.zeros((len(chosen), 3, 4), dtype=np.float32)
     records[:, 0, :3], records[:, 1, :3], records[:, 2, :3] = origin[chosen], direction[chosen], sun32
     return {"records": records, "spheres": spheres.astype(np.float32), "on": on, "lit_side": lit_side,

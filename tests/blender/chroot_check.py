@@ -122,8 +122,8 @@ def render_mean(scene):
     return value
 
 
-def sphere(scene, centre, radius, material, segments):
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=segments // 2, radius=radius, location=centre)
+def sphere(scene, center, radius, material, segments):
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=segments, ring_count=segments // 2, radius=radius, location=center)
     obj = bpy.context.object
     obj.data.materials.append(material)
     for polygon in obj.data.polygons:
