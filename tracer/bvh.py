@@ -157,11 +157,14 @@ def _reaches(origin: np.ndarray, offset: np.ndarray, plane: np.ndarray, upward: 
 def _sphere_boxes(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """float64 sphere bounds rounded outward to float32, so that float32 boxes still contain the spheres
     (a min or max of rounded bounds is the rounded min or max: unions need no more rounding)."""
-    lo, hi = centers - radii[:, None], centers + radii[:, None]
-    lo32, hi32 = lo.astype(np.float32), hi.astype(np.float32)
-    lo32 = np.where(lo32 > lo, np.nextafter(lo32, np.float32(-np.inf)), lo32)
-    hi32 = np.where(hi32 < hi, np.nextafter(hi32, np.float32(np.inf)), hi32)
-    return lo32, hi32
+    bounds = []
+    for sign, outward in ((-1.0, -np.inf), (1.0, np.inf)):
+        exact = centers + sign * radii[:, None]
+        rounded = exact.astype(np.float32)
+        inside = rounded < exact if sign > 0 else rounded > exact
+        np.nextafter(rounded, np.float32(outward), out=rounded, where=inside)
+        bounds.append(rounded)
+    return bounds[0], bounds[1]
 
 
 def _area(extent: np.ndarray) -> np.ndarray:
@@ -243,40 +246,63 @@ def _clustered_sizes(run_size: np.ndarray, rounds: list[np.ndarray]) -> np.ndarr
     return sizes
 
 
-def _cluster(lo: np.ndarray, hi: np.ndarray) -> list[np.ndarray]:
-    """Parallel locally-ordered clustering (Meister & Bittner 2018) of boxes in Morton order: each round,
-    every cluster finds the neighbour within SEARCH_RADIUS whose union with it has the least surface area,
-    and mutual pairs merge. Returns each round's merges as (pairs, 2) cluster numbers; the boxes are numbered
-    0.. and each round's new clusters after all earlier ones. ``lo`` and ``hi`` are consumed."""
-    ids = np.arange(len(lo))
-    next_id, rounds = len(lo), []
+def _cluster(boxes: np.ndarray) -> list[np.ndarray]:
+    """Parallel locally-ordered clustering (Meister & Bittner 2018) of boxes in Morton order (``boxes``:
+    (6, k) float32 rows min x, y, z, max x, y, z; consumed): each round, every cluster finds the neighbour
+    within SEARCH_RADIUS whose union with it has the least surface area, and mutual pairs merge. Returns
+    each round's merges as (pairs, 2) cluster numbers; the boxes are numbered 0.. and each round's new
+    clusters after all earlier ones."""
+    ids = np.arange(boxes.shape[1])
+    next_id, rounds = len(ids), []
     while len(ids) > 1:
+        nearest = _nearest_neighbours(boxes)
         k = len(ids)
-        best, nearest = np.full(k, np.inf, dtype=lo.dtype), np.arange(k)
-        for distance in range(1, min(SEARCH_RADIUS, k - 1) + 1):
-            area = _area(np.maximum(hi[:-distance], hi[distance:]) - np.minimum(lo[:-distance], lo[distance:]))
-            closer = area < best[:-distance]   # the right-hand neighbour
-            best[:-distance][closer], nearest[:-distance][closer] = area[closer], np.flatnonzero(closer) + distance
-            closer = area <= best[distance:]   # the left-hand one (ties go left: mutual pairs stay mutual)
-            best[distance:][closer], nearest[distance:][closer] = area[closer], np.flatnonzero(closer)
         left = np.flatnonzero((nearest[nearest] == np.arange(k)) & (np.arange(k) < nearest))
         right = nearest[left]
         rounds.append(np.stack([ids[left], ids[right]], 1))
-        lo[left], hi[left] = np.minimum(lo[left], lo[right]), np.maximum(hi[left], hi[right])
+        boxes[:3, left] = np.minimum(boxes[:3, left], boxes[:3, right])
+        boxes[3:, left] = np.maximum(boxes[3:, left], boxes[3:, right])
         ids[left] = np.arange(next_id, next_id + len(left))
         next_id += len(left)
         kept = np.ones(k, dtype=bool)
         kept[right] = False
-        ids, lo, hi = ids[kept], lo[kept], hi[kept]
+        ids, boxes = ids[kept], boxes[:, kept]
     return rounds
 
 
-def _breadth_first(children: np.ndarray, sizes: np.ndarray, run_first: np.ndarray, morton_order: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _nearest_neighbours(boxes: np.ndarray) -> np.ndarray:
+    """For each box, the index of the box within SEARCH_RADIUS places whose union with it has the least
+    surface area (ties go to the left one, so that mutual pairs stay mutual). Written with out= buffers:
+    the loop runs over millions of boxes."""
+    k = boxes.shape[1]
+    places = np.arange(k)
+    best, nearest = np.full(k, np.inf, dtype=np.float32), places.copy()
+    extent, area, sum_yz, closer = np.empty((3, k), np.float32), np.empty(k, np.float32), np.empty(k, np.float32), \
+        np.empty(k, bool)
+    for distance in range(1, min(SEARCH_RADIUS, k - 1) + 1):
+        n = k - distance
+        e, a, yz, c = extent[:, :n], area[:n], sum_yz[:n], closer[:n]
+        np.maximum(boxes[3:, :n], boxes[3:, distance:], out=e)
+        e -= np.minimum(boxes[:3, :n], boxes[:3, distance:])
+        np.add(e[1], e[2], out=yz)
+        np.multiply(e[0], yz, out=a)
+        np.multiply(e[1], e[2], out=yz)
+        a += yz
+        np.less(a, best[:n], out=c)   # box i's right-hand neighbour i + distance
+        np.copyto(best[:n], a, where=c)
+        np.copyto(nearest[:n], places[distance:], where=c)
+        np.less_equal(a, best[distance:], out=c)   # box i + distance's left-hand one
+        np.copyto(best[distance:], a, where=c)
+        np.copyto(nearest[distance:], places[:n], where=c)
+    return nearest
+
+
+def _breadth_first(children: np.ndarray, sizes: np.ndarray, run_first: np.ndarray) -> tuple[np.ndarray, ...]:
     """A tree over the runs (``children``: runs first, the root last) laid out breadth-first, nodes of at
-    most MAX_LEAF spheres as leaves, each leaf's spheres contiguous: (count, link, order, level_starts) as
-    BVH holds them. Nodes under a leaf are walked only to place their spheres. Raises ValueError where the
+    most MAX_LEAF spheres as leaves, each leaf's spheres contiguous: (count, link, level_starts) as BVH
+    holds them, and each sphere slot's place in Morton order. Nodes under a leaf are walked only to place their spheres. Raises ValueError where the
     tree is deeper than MAX_DEPTH."""
-    order = np.empty(len(morton_order), dtype=np.int64)
+    slot_places = np.empty(sizes[-1], dtype=np.int64)
     node, first, emitted = np.array([len(children) - 1]), np.array([0]), np.array([True])
     counts, links = [], []
     base = 0
@@ -292,7 +318,7 @@ def _breadth_first(children: np.ndarray, sizes: np.ndarray, run_first: np.ndarra
         run = node < len(run_first)
         span = sizes[node[run]]
         within = np.arange(span.sum()) - np.repeat(np.cumsum(span) - span, span)
-        order[np.repeat(first[run], span) + within] = morton_order[np.repeat(run_first[node[run]], span) + within]
+        slot_places[np.repeat(first[run], span) + within] = np.repeat(run_first[node[run]], span) + within
         parent = ~run
         pair = children[node[parent]]
         first = np.stack([first[parent], first[parent] + sizes[pair[:, 0]]], 1).ravel()
@@ -300,8 +326,8 @@ def _breadth_first(children: np.ndarray, sizes: np.ndarray, run_first: np.ndarra
         node = pair.ravel()
         shown_first = np.argsort(~emitted, kind="stable")   # links count the emitted children first
         node, first, emitted = node[shown_first], first[shown_first], emitted[shown_first]
-    return (np.concatenate(counts), np.concatenate(links), order,
-            np.cumsum([0] + [len(level) for level in counts]))
+    return (np.concatenate(counts), np.concatenate(links), np.cumsum([0] + [len(level) for level in counts]),
+            slot_places)
 
 
 def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
@@ -313,16 +339,18 @@ def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
     morton_order = np.argsort(codes)
     codes = codes[morton_order]
     run_first, linear, linear_sizes = _linear_tree(codes)
-    box_lo, box_hi = _sphere_boxes(centers[morton_order], radii[morton_order])
-    rounds = _cluster(np.minimum.reduceat(box_lo, run_first, axis=0), np.maximum.reduceat(box_hi, run_first, axis=0))
+    box_lo, box_hi = _sphere_boxes(centers, radii)
+    box_lo, box_hi = box_lo[morton_order], box_hi[morton_order]
+    runs = np.concatenate([np.minimum.reduceat(box_lo, run_first, axis=0).T,
+                           np.maximum.reduceat(box_hi, run_first, axis=0).T])
+    rounds = _cluster(runs)
     clustered = np.concatenate([np.full((len(run_first), 2), -1)] + rounds)
-    sizes = _clustered_sizes(linear_sizes[:len(run_first)], rounds)
     try:
-        layout = _breadth_first(clustered, sizes, run_first, morton_order)
+        count, link, level_starts, places = _breadth_first(
+            clustered, _clustered_sizes(linear_sizes[:len(run_first)], rounds), run_first)
     except ValueError:
-        layout = _breadth_first(linear, linear_sizes, run_first, morton_order)
-    unbounded = np.zeros((len(layout[0]), 3), dtype=np.float32)
-    tree = refit_bvh(BVH(unbounded, unbounded, *layout), centers, radii)
+        count, link, level_starts, places = _breadth_first(linear, linear_sizes, run_first)
+    tree = _fitted(count, link, morton_order[places], level_starts, box_lo[places], box_hi[places])
     tree.build_ms = (time.perf_counter() - start) * 1000.0
     return tree
 
@@ -333,16 +361,23 @@ def refit_bvh(bvh: BVH, centers: np.ndarray, radii: np.ndarray) -> BVH:
     gets worse as spheres move away from where it was built (compare :attr:`BVH.cost`)."""
     start = time.perf_counter()
     box_lo, box_hi = _sphere_boxes(centers[bvh.order], radii[bvh.order])
-    lo, hi = np.empty((bvh.node_count, 3), dtype=np.float32), np.empty((bvh.node_count, 3), dtype=np.float32)
-    leaves = np.flatnonzero(bvh.count > 0)
-    leaves = leaves[np.argsort(bvh.link[leaves])]   # the leaves' slot ranges tile the sphere order
-    lo[leaves] = np.minimum.reduceat(box_lo, bvh.link[leaves], axis=0)
-    hi[leaves] = np.maximum.reduceat(box_hi, bvh.link[leaves], axis=0)
-    for first, end in zip(bvh.level_starts[-2::-1], bvh.level_starts[:0:-1]):   # deepest level first
-        nodes = np.arange(first, end)
-        nodes = nodes[bvh.count[nodes] == 0]
-        left = bvh.link[nodes]
+    tree = _fitted(bvh.count, bvh.link, bvh.order, bvh.level_starts, box_lo, box_hi)
+    tree.build_ms = (time.perf_counter() - start) * 1000.0
+    return tree
+
+
+def _fitted(count: np.ndarray, link: np.ndarray, order: np.ndarray, level_starts: np.ndarray,
+            box_lo: np.ndarray, box_hi: np.ndarray) -> BVH:
+    """The tree with its boxes: leaves bound their spheres (``box_lo``, ``box_hi``: float32, in slot
+    order), interior nodes their children, deepest level first."""
+    lo, hi = np.empty((len(count), 3), dtype=np.float32), np.empty((len(count), 3), dtype=np.float32)
+    leaves = np.flatnonzero(count > 0)
+    leaves = leaves[np.argsort(link[leaves])]   # the leaves' slot ranges tile the sphere order
+    lo[leaves] = np.minimum.reduceat(box_lo, link[leaves], axis=0)
+    hi[leaves] = np.maximum.reduceat(box_hi, link[leaves], axis=0)
+    for first, end in zip(level_starts[-2::-1], level_starts[:0:-1]):
+        nodes = first + np.flatnonzero(count[first:end] == 0)
+        left = link[nodes]
         lo[nodes] = np.minimum(lo[left], lo[left + 1])
         hi[nodes] = np.maximum(hi[left], hi[left + 1])
-    return BVH(lo=lo, hi=hi, count=bvh.count, link=bvh.link, order=bvh.order, level_starts=bvh.level_starts,
-               build_ms=(time.perf_counter() - start) * 1000.0)
+    return BVH(lo=lo, hi=hi, count=count, link=link, order=order, level_starts=level_starts)
