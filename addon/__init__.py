@@ -1,7 +1,8 @@
 """whitted-gl's Blender add-on: the Whitted GL render engine (WHITTED_GL).
 
-Split as BlendLuxCore: ``engine`` (``render_scene`` and the RenderEngine), ``export`` (depsgraph ->
-scene model), ``materials`` (shader node trees -> tracer materials and the world's background),
+Split as BlendLuxCore: ``engine`` (``render_scene`` and the RenderEngine), ``export`` (the package:
+depsgraph -> scene model), ``viewport`` (Rendered mode in a 3D view), ``renderers`` (the renderers'
+lifetime), ``materials`` (shader node trees -> tracer materials and the world's background),
 ``properties`` (scene settings), ``ui`` (panels).
 Importable from the project root as the package ``addon``; packaged as the extension ``whitted_gl``.
 """
@@ -18,7 +19,9 @@ bl_info = {  # for Blender's legacy add-on loader; extensions use blender_manife
 
 # The add-on's modules, each after those it imports: Blender's Reload Scripts re-executes this file
 # only, so it re-executes them here in this order (``register`` below imports them on first use).
-SUBMODULES = ("tracer_link", "report", "materials", "unmodelled", "passes", "preview", "export", "pixels", "view", "viewport", "engine", "properties", "ui")
+SUBMODULES = ("tracer_link", "report", "renderers", "materials", "unmodelled", "passes", "preview", "export.meshes",
+              "export.objects", "export.points", "export.lights", "export.camera", "export.settings", "export.result",
+              "export.reader", "export.exporter", "export", "pixels", "view", "viewport", "engine", "properties", "ui")
 
 
 def _reload_submodules() -> None:
@@ -47,7 +50,5 @@ def register():
 def unregister():
     for module in reversed(_registered_modules()):
         module.unregister()
-    from .tracer_link import tracer
-    from .viewport import release_viewport_renderer
-    tracer.release_shared_renderer()   # its OpenGL context and compiled programs
-    release_viewport_renderer()
+    from . import renderers
+    renderers.release()   # their OpenGL contexts and compiled programs

@@ -8,7 +8,6 @@ before each GPU call. Errors end up in the render's status and in the reports, n
 
 from __future__ import annotations
 
-import threading
 import time
 import traceback
 import weakref
@@ -19,11 +18,10 @@ import numpy as np
 
 import bpy
 
-from . import export, passes as render_passes, pixels, report, viewport
+from . import export, passes as render_passes, pixels, renderers, report, viewport
 from .tracer_link import tracer
 
 
-_shared_renderer_lock = threading.Lock()
 REDRAW_RETRY_S = 0.25   # how often a view whose scene changed asks again to be redrawn
 
 
@@ -68,7 +66,7 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
                  finished: Callable[[np.ndarray, dict], None] | None = None,
                  preview: bool = False) -> tuple[export.Export, dict]:
     """Export what ``depsgraph`` (evaluated) shows through ``camera_object`` (evaluated; default: the
-    scene's camera), or through one ``eye`` of it, and render it with the shared renderer.
+    scene's camera), or through one ``eye`` of it, and render it on the add-on's final renderer.
 
     ``warn(message)`` hears each export warning before the render starts, ``progress(tile)`` each
     :class:`FinishedTile`, ``finished(pixels, passes)`` the whole region's Combined and render passes in
@@ -94,9 +92,8 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
     on_tile = None if progress is None else _tiles_for_blender(progress, exported,
                                                                 bool(scene.render.film_transparent))
     try:
-        with _shared_renderer_lock:   # F12 and material previews run in job threads, maybe together
-            result = tracer.shared_renderer().render(exported.scene, exported.settings, progress=on_tile,
-                                                     should_cancel=should_cancel)
+        with renderers.final_renderer() as renderer:
+            result = renderer.render(exported.scene, exported.settings, progress=on_tile, should_cancel=should_cancel)
     except (tracer.RenderError, tracer.SceneError) as error:
         raise RenderFailed(in_blender_terms(error)) from error
     if finished is not None and result.passes:
@@ -109,32 +106,6 @@ def render_scene(depsgraph, camera_object=None, progress: Callable[[FinishedTile
     stats["cancelled"] = result.cancelled
     stats["warnings"] = len(exported.warnings)
     return exported, stats
-
-
-class ReportedWarnings:
-    """The warnings reported in the render under way. Blender makes a new engine for each frame of an
-    animation, so the record lives in the module: an animation reports each warning on the first frame
-    that has it; a still render, or an animation started again from its first frame, reports afresh."""
-
-    def __init__(self):
-        self.last_animation_frame: tuple[str, int] | None = None    # (scene, frame)
-        self.messages: set[str] = set()
-
-    def start(self, scene, is_animation: bool) -> None:
-        frame = scene.frame_current
-        continuing = (is_animation and self.last_animation_frame is not None and frame != scene.frame_start
-                      and self.last_animation_frame[0] == scene.name_full and self.last_animation_frame[1] < frame)
-        if not continuing:
-            self.messages = set()
-        self.last_animation_frame = (scene.name_full, frame) if is_animation else None
-
-    def is_new(self, message: str) -> bool:
-        new = message not in self.messages
-        self.messages.add(message)
-        return new
-
-
-_reported_warnings = ReportedWarnings()
 
 
 class WhittedGLRenderEngine(bpy.types.RenderEngine):
@@ -156,7 +127,7 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         except ReferenceError:   # Blender freed the engine's struct first (an interrupted render)
             return
         if render is not None:
-            viewport.release_later(render)
+            renderers.release_later(render)
 
     def render(self, depsgraph):
         self.update_stats("", "Whitted GL | exporting")
@@ -165,7 +136,7 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         camera = camera.evaluated_get(depsgraph) if camera is not None else None
         layer = depsgraph.view_layer.name
         if not self.is_preview:
-            _reported_warnings.start(scene, self.is_animation)
+            renderers.reported_warnings().start(scene, self.is_animation)
         for view in render_views(scene.render):   # each eye of a stereo render, as Cycles renders them
             try:
                 eye = None
@@ -210,13 +181,12 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
     def view_draw(self, context, depsgraph):
         scene = depsgraph.scene
         try:
-            if self.viewport is None or self.viewport.content is None:
+            if self.viewport is None or not self.viewport.synced:
                 self.view_update(context, depsgraph)
             view = viewport.view_parameters(context, scene, self.get_preview_pixel_size(scene))
             camera = scene.camera.evaluated_get(depsgraph) if view.in_camera else None
             self.viewport.update(scene, view, camera)
             frame = self.viewport.advance(view)
-            self.viewport.drawn_version = self.viewport.content_version
         except ReferenceError:
             return
         except Exception as error:
@@ -238,11 +208,11 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         The timer holds only a weak reference to this view's render (never the engine, whose __del__
         releases it) and tags the 3D views."""
         self.tag_redraw()
-        render, version = weakref.ref(self.viewport), self.viewport.content_version
+        render = weakref.ref(self.viewport)
 
         def retry():
             live = render()
-            if live is None or live.drawn_version >= version:
+            if live is None or not live.waiting_to_draw:
                 return None
             for window in bpy.context.window_manager.windows:
                 for area in window.screen.areas:
@@ -260,8 +230,7 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
             message = in_blender_terms(error)
         self.frame_texture = None
         if self.viewport is not None:
-            self.viewport.close()
-            self.viewport.content = None   # read the scene again at the next redraw
+            self.viewport.close()   # and read the scene again at the next redraw
         self.update_stats("", f"Whitted GL: {message}")
         print(f"Whitted GL: viewport: {message}")
 
@@ -302,7 +271,7 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
         return self.test_break()
 
     def warn(self, message: str) -> None:
-        if not _reported_warnings.is_new(message):   # reported on an earlier frame of this animation
+        if not renderers.reported_warnings().is_new(message):   # reported on an earlier frame of this animation
             return
         print(f"Whitted GL: warning: {message}")
         self.report({"WARNING"}, f"Whitted GL: {message}")

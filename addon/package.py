@@ -79,6 +79,8 @@ def stage(directory: Path, wheels: list[Path]) -> None:
             continue
         if source.is_file():
             shutil.copy2(source, directory / source.name)
+        else:   # a sub-package (export/)
+            shutil.copytree(source, directory / source.name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     shutil.copytree(ROOT / "tracer", directory / "tracer", ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     shutil.copytree(ROOT / "shaders", directory / "shaders")
     (directory / "wheels").mkdir()

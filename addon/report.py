@@ -47,3 +47,27 @@ def left_out_summary(left_out: dict[str, str]) -> str:
 def left_out_message(left_out: dict[str, str]) -> str:
     return (f"left out {counted(len(left_out), 'object')} it cannot model (only spheres are rendered): "
             f"{left_out_summary(left_out)}")
+
+
+class ReportedWarnings:
+    """The warnings reported in the render under way. Blender makes a new engine for each frame of an
+    animation, so the record outlives engines (renderers.reported_warnings): an animation reports each
+    warning on the first frame that has it; a still render, or an animation started again from its first
+    frame, reports afresh."""
+
+    def __init__(self):
+        self.last_animation_frame: tuple[str, int] | None = None    # (scene, frame)
+        self.messages: set[str] = set()
+
+    def start(self, scene, is_animation: bool) -> None:
+        frame = scene.frame_current
+        continuing = (is_animation and self.last_animation_frame is not None and frame != scene.frame_start
+                      and self.last_animation_frame[0] == scene.name_full and self.last_animation_frame[1] < frame)
+        if not continuing:
+            self.messages = set()
+        self.last_animation_frame = (scene.name_full, frame) if is_animation else None
+
+    def is_new(self, message: str) -> bool:
+        new = message not in self.messages
+        self.messages.add(message)
+        return new

@@ -1,27 +1,25 @@
 """Rendered mode in a 3D view: a :class:`ViewportRender` per view region keeps the exported scene and a
 render session between redraws and refines the image a time slice per ``view_draw``.
 
-Blender calls ``view_update`` after depsgraph changes (:meth:`ViewportRender.sync`: only what changed is
-read again, see :func:`needed_export`) and ``view_draw`` on every redraw, navigation included
-(:meth:`ViewportRender.advance`: the view, the settings and the scene go to the session, which sends the
-GPU only what differs and starts the samples over only when something the tracer models changed).
-Every view renders on one renderer of its own (its own OpenGL context, used on the main thread only),
-never the one F12 and material previews use from their job threads. Drawing (:class:`FrameTexture`)
-uses only the ``gpu`` module, so it is the same on OpenGL, Vulkan and Metal.
+Blender calls ``view_update`` after depsgraph changes (:meth:`ViewportRender.sync`: the exporter reads
+again only what changed and says what did, export.exporter) and ``view_draw`` on every redraw,
+navigation included (:meth:`ViewportRender.update`: the view and the settings, compared by value with the
+last, add what changed to the exporter's ``tracer.Change``, and the session acts on that; then
+:meth:`ViewportRender.advance`). Every view renders on the viewport renderer (renderers.py), never the one
+F12 and material previews use from their job threads. Drawing (:class:`FrameTexture`) uses only the
+``gpu`` module, so it is the same on OpenGL, Vulkan and Metal.
 """
 
 from __future__ import annotations
 
 import copy
-import os
-import pickle
-import threading
 import time
 from typing import NamedTuple
 
 import numpy as np
 
-from . import export, pixels as blender_pixels, view as view_math
+from . import export, pixels as blender_pixels, renderers, view as view_math
+from .export import camera as export_camera, settings as export_settings
 from .tracer_link import tracer
 
 VIEWPORT_TILE = 32         # pixels per tile side: a tile's GPU call is a fraction of a view_draw slice
@@ -29,75 +27,16 @@ KEEP_REFINING = 65536      # samples for Viewport Samples 0
 DRAW_BUDGET_MS = 20.0      # rendering per view_draw; the frame's conversion and upload come on top
 FRAME_INTERVAL_MS = 100.0  # a pass's partial image is shown at most this often (each costs a copy)
 HALF_FLOAT_MAX = 65504.0   # Blender draws the frame from a half-float texture: larger values draw black
-
-# Updated IDs that change nothing the tracer models, or only what every sync reads again anyway
-# (the scene's settings and world, the camera): they need no export.
-NO_EXPORT_TYPES = {"Scene", "World", "Camera", "Screen", "WindowManager", "Workspace", "Image", "Text"}
+MOVED = tracer.Change.SPHERES | tracer.Change.TRANSFORMS   # changes that may move the clip range
 
 
-def needed_export(updates) -> tuple[bool, set[str]]:
-    """From ``depsgraph.updates``: (whether every object must be read again, the names of objects
-    whose transform alone changed). A Scene update with no flags is a selection or a visibility
-    change: :meth:`ViewportRender.sync` compares the set of objects to tell them apart."""
-    moved, full = set(), False
-    types = {update.id.__class__.__name__ for update in updates}
-    for update in updates:
-        kind = update.id.__class__.__name__
-        if kind == "Object":
-            if update.is_updated_geometry or update.is_updated_shading:
-                full = True
-            elif update.is_updated_transform:
-                moved.add(update.id.original.name if update.id.original is not None else update.id.name)
-        elif kind == "Scene":
-            full = full or update.is_updated_geometry
-        elif kind == "ShaderNodeTree":   # a node group's edit, unless a material's or world's own tree
-            full = full or not types & {"Material", "World"}
-        elif kind not in NO_EXPORT_TYPES:
-            full = True
-    return full, moved
-
-
-_renderer = None
-
-
-def viewport_renderer():
-    """The renderer all 3D views share (main thread only); it refits the BVH when spheres move."""
-    global _renderer
-    if _renderer is None or _renderer.closed:
-        _renderer = tracer.Renderer(os.environ.get("WHITTED_GL_PATH", "auto"), refit_bvh=True)
-    return _renderer
-
-
-def release_viewport_renderer() -> None:
-    global _renderer
-    release_pending()
-    if _renderer is not None and not _renderer.closed:
-        _renderer.close()
-    _renderer = None
-
-
-_pending_release: list = []
-
-
-def release_later(render: "ViewportRender") -> None:
-    """Close a view's render (from its engine's ``__del__``, which may run on any thread): at once on
-    the main thread, else at the next main-thread use of the viewport renderer, whose context must not
-    be current on two threads."""
-    if threading.current_thread() is threading.main_thread():
-        render.close()
-    else:
-        _pending_release.append(render)
-
-
-def release_pending() -> None:
-    while _pending_release:
-        _pending_release.pop().close()
-
-
-def same_placement(a: export.SceneContent, b: export.SceneContent) -> bool:
-    """Whether two exports of the same objects place their spheres and lights alike."""
-    return (np.array_equal(a.spheres.centers, b.spheres.centers) and np.array_equal(a.spheres.radii, b.spheres.radii)
-            and pickle.dumps(a.lights) == pickle.dumps(b.lights))
+def for_session(scene: "tracer.Scene", camera: "tracer.Camera") -> "tracer.Scene":
+    """The exported ``scene`` seen by ``camera``, copied for the session, whose validation (it normalises
+    directions) then leaves the export and the view as they were made: the next ones are compared with
+    them by value."""
+    return tracer.Scene(camera=copy.copy(camera), spheres=copy.copy(scene.spheres),
+                        materials=[copy.copy(material) for material in scene.materials],
+                        lights=[copy.copy(light) for light in scene.lights], world=copy.copy(scene.world))
 
 
 class ViewportFrame(NamedTuple):
@@ -112,81 +51,83 @@ class ViewportRender:
     """One 3D view's Rendered mode, without Blender's drawing (tested headless)."""
 
     def __init__(self):
-        self.exporter: export.SceneExporter | None = None
-        self.content: export.SceneContent | None = None
-        self.object_names: frozenset = frozenset()
         self.session = None
-        self.exports = 0            # full exports, for tests and the benchmark
-        self.content_version = 0    # counts the changes sync() saw; view_draw notes the one it drew
-        self.drawn_version = 0
-        self._inputs = None         # what the session was last updated with
-        self._clip_key, self._clip = None, (0.0, None)   # see _clip_range
         self._transparent = False
+        self._version = 0               # counts the updates that changed the image
         self._shown, self._shown_at = None, 0.0   # the state of the last frame handed out, and when
+        self._forget_scene()
+
+    def _forget_scene(self) -> None:
+        self.exporter = export.SceneExporter()
+        self._changed = tracer.Change.ALL   # what the session has not been told yet
+        self._camera = self._settings = None   # as the session was last updated with
+        self._clip_inputs, self._clip = None, (0.0, None)   # see _clip_range
 
     def close(self) -> None:
+        """Release the session and forget the export: the next sync reads the scene again."""
         if self.session is not None and not self.session.renderer.closed:
             self.session.close()
         self.session = None
+        self._forget_scene()
+
+    @property
+    def synced(self) -> bool:
+        """Whether the scene has been read (sync) since the render was made or closed."""
+        return self.exporter.exported is not None
+
+    @property
+    def waiting_to_draw(self) -> bool:
+        """Whether a change that sync saw has not reached the session yet (no view_draw since)."""
+        return bool(self._changed)
 
     # ---- view_update ------------------------------------------------------------------------------
 
-    def sync(self, depsgraph) -> bool:
-        """Bring the exported scene up to date with ``depsgraph`` (from ``view_update``); whether
-        anything the tracer models changed."""
-        full, moved = needed_export(depsgraph.updates) if self.exporter is not None else (True, set())
-        names = frozenset(obj.name for obj in depsgraph.objects)
-        unexplained = not full and not moved and self.content is not None
-        if unexplained:
-            # A selection, or an edit whose update flags another evaluation took (F12 started just after
-            # it): look at every object seen as itself, and go on only if something moved.
-            moved = set(self.exporter.own_spheres) | set(self.exporter.own_light)
-        if full or names != self.object_names or (moved and not self.exporter.move(depsgraph, moved)):
-            self.exporter = export.SceneExporter()
-            self.exporter.collect(depsgraph)
-            self.exports += 1
-        content = self.exporter.content(depsgraph.scene)
-        if unexplained and names == self.object_names and same_placement(content, self.content):
-            return False
-        self.object_names, self.content = names, content
-        self.content_version += 1
-        return True
+    def sync(self, depsgraph) -> "tracer.Change":
+        """Bring the export up to date with ``depsgraph`` (from ``view_update``); what changed in what
+        the tracer models (falsy, Change.NONE, where nothing did)."""
+        change = self.exporter.sync(depsgraph)
+        self._changed |= change
+        return change
 
     # ---- view_draw --------------------------------------------------------------------------------
 
     def update(self, scene, view: view_math.ViewParameters, camera_object=None) -> None:
         """Hand the session the scene seen from ``view`` (``camera_object``: the scene camera, evaluated,
-        in camera view: its depth of field and clip range apply) with the scene's viewport settings."""
-        camera = view_math.view_camera(view)
+        in camera view: its depth of field and clip range apply) with the scene's viewport settings, and
+        what changed since the last update."""
         settings = viewport_settings(scene, view)
+        camera = view_math.view_camera(view)
         if view.in_camera and camera_object is not None:   # as F12 sees it: depth of field, the clip range
-            if camera_object.data.dof.use_dof and camera.projection == "perspective":
-                forward = camera.basis()[2]
-                camera.aperture_radius, camera.focus_distance = export.depth_of_field(
-                    camera_object, camera.position, forward, [])
+            export_camera.apply_depth_of_field(camera_object, camera, [])
             camera.clip_start, camera.clip_end = self._clip_range(camera_object, camera, settings.width,
                                                                   settings.height)
-        self._transparent = bool(scene.render.film_transparent)
-        inputs = (self.content_version, self._transparent, pickle.dumps((vars(camera), vars(settings))))
-        if inputs == self._inputs:
+        change = self._changed
+        if camera != self._camera:
+            change |= tracer.Change.CAMERA
+        if settings != self._settings:
+            change |= tracer.Change.SETTINGS
+        transparent = bool(scene.render.film_transparent)
+        if transparent != self._transparent:   # only the drawing changes: the frame is shown again
+            self._transparent = transparent
+            self._version += 1
+        if not change:
             return
-        content = self.content
-        release_pending()
+        renderer = renderers.viewport_renderer()
         if self.session is None:
-            self.session = viewport_renderer().session()
-        self.session.update(tracer.Scene(camera=camera, spheres=content.spheres, materials=content.materials,
-                                         lights=content.lights, world=content.world), settings)
-        self._inputs = inputs
+            self.session = renderer.session()
+        self.session.update(for_session(self.exporter.exported.scene, camera), copy.copy(settings), change)
+        self._camera, self._settings, self._changed = camera, settings, tracer.Change.NONE
+        self._version += 1
 
     def _clip_range(self, camera_object, camera, width: int, height: int) -> tuple[float, float | None]:
-        """The camera's clip range as F12 exports it (export.clip_where_it_cuts), worked out once per scene
-        version and view: it looks at every sphere, and update() runs at every redraw."""
+        """The camera's clip range as F12 exports it (export.camera.clip_range), worked out again only
+        where the camera, its clip range, the frame or the spheres changed: it looks at every sphere, and
+        update() runs at every redraw."""
         data = camera_object.data
-        key = (self.content_version, pickle.dumps(vars(camera)), data.clip_start, data.clip_end, width, height)
-        if key != self._clip_key:
-            probe = copy.copy(camera)
-            export.clip_where_it_cuts(data, probe, width, height, self.content.spheres)
-            self._clip_key, self._clip = key, (probe.clip_start, probe.clip_end)
+        inputs = (copy.copy(camera), data.clip_start, data.clip_end, width, height)
+        if inputs != self._clip_inputs or self._changed & MOVED:
+            self._clip = export_camera.clip_range(data, camera, width, height, self.exporter.exported.scene.spheres)
+            self._clip_inputs = inputs
         return self._clip
 
     @property
@@ -195,7 +136,7 @@ class ViewportRender:
         return self.session is not None and (not self.session.converged or self._shown != self._state())
 
     def _state(self) -> tuple:
-        return self._inputs, self.session.samples
+        return self._version, self.session.samples
 
     def advance(self, view: view_math.ViewParameters, budget_ms: float = DRAW_BUDGET_MS) -> ViewportFrame | None:
         """Refine for ``budget_ms``; a new frame to draw when a pass completed (or FRAME_INTERVAL_MS
@@ -209,7 +150,7 @@ class ViewportRender:
         self._shown, self._shown_at = self._state(), now
         settings = session.settings
         x, y, width, height = settings.window()
-        pixels = blender_pixels.to_blender_pixels(session.image, self.content.world.background, self._transparent)
+        pixels = blender_pixels.to_blender_pixels(session.image, session.scene.world.background, self._transparent)
         np.nan_to_num(pixels, copy=False, nan=0.0, posinf=HALF_FLOAT_MAX)   # NaN: not rendered yet
         np.clip(pixels, -HALF_FLOAT_MAX, HALF_FLOAT_MAX, out=pixels)
         origin = (x * view.pixel_size, (settings.height - y - height) * view.pixel_size)
@@ -221,7 +162,7 @@ def viewport_settings(scene, view: view_math.ViewParameters) -> "tracer.RenderSe
     pass (progressive refinement takes its place), tiles small enough for a time slice."""
     width, height = view.frame_size()
     samples = int(scene.whitted_gl.viewport_samples) or KEEP_REFINING
-    return tracer.with_settings(export.render_settings(scene, width, height), spp=samples, adaptive_spp=0,
+    return tracer.with_settings(export_settings.render_settings(scene, width, height), spp=samples, adaptive_spp=0,
                                 tile_size=VIEWPORT_TILE, region=view_math.border_region(view))
 
 

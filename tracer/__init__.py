@@ -3,6 +3,7 @@ reference of the same model. Knows nothing of Blender."""
 
 from . import interrupt
 from .changes import Change
+from .clipping import clip_where_it_cuts
 from .frame import LoopLimitError, RenderError, RenderResult
 from .outputs import check_writable, replaced_when_complete, with_view
 from .renderer import Renderer, release_shared_renderer, shared_renderer
@@ -16,4 +17,5 @@ __all__ = [
     "RenderSession", "Renderer", "Scene", "SceneError", "Spheres", "SpotLight", "SunLight", "World", "load_scene",
     "release_shared_renderer", "PASSES", "VISIBILITY_BITS", "VISIBLE_TO_ALL",
     "replaced_when_complete", "save_scene", "scene_from_dict", "scene_to_dict", "shared_renderer", "sphere_tags_or_none", "with_settings", "with_view",
+    "clip_where_it_cuts",
 ]

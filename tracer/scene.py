@@ -90,8 +90,27 @@ def _colour(value, where: str) -> np.ndarray:
     return colour
 
 
-@dataclass
-class Camera:
+def _same(a, b) -> bool:
+    """Whether two field values are equal, numpy arrays by shape and values."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return a is not None and b is not None and np.shape(a) == np.shape(b) and bool(np.array_equal(a, b))
+    return bool(a == b)
+
+
+class _ComparedByValue:
+    """``==`` field by field, arrays by value (a dataclass's own ``==`` cannot compare numpy arrays): how
+    an exporter tells what changed between two exports of a scene."""
+
+    def __eq__(self, other):
+        if type(other) is not type(self):
+            return NotImplemented
+        return all(_same(getattr(self, f.name), getattr(other, f.name)) for f in fields(self))
+
+    __hash__ = None
+
+
+@dataclass(eq=False)
+class Camera(_ComparedByValue):
     """Pinhole or thin-lens camera. ``fov_deg`` spans ``fov_axis`` ('auto' = the image's longer side,
     as Blender's sensor fit). ``shift`` is in units of the longer image side, as Blender's lens shift.
     Orthographic cameras use ``ortho_scale`` (view extent along the fit axis) instead of the field of view."""
@@ -166,8 +185,8 @@ class Camera:
         return np.broadcast_to(self.position, d.shape).copy(), d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
-@dataclass
-class Material:
+@dataclass(eq=False)
+class Material(_ComparedByValue):
     """The seed's coefficients. ``color`` is C (diffuse and transmission tint), ``specular_color`` Cs
     (tints highlights and mirror reflection; F0 for conductors). ``shininess`` is the Phong exponent,
     ``roughness`` the GGX roughness (alpha = roughness^2). ``fresnel`` picks Fr: 'dielectric' (exact,
@@ -204,8 +223,8 @@ class Material:
             raise SceneError(f"{w}.pass_index: an integer from 0 to {MAX_PASS_INDEX}, got {self.pass_index!r}")
 
 
-@dataclass
-class Spheres:
+@dataclass(eq=False)
+class Spheres(_ComparedByValue):
     """All spheres as arrays: ``centers`` (N, 3), ``radii`` (N,), ``materials`` (N,) material indices;
     ``visibility`` (N,) sums of VISIBILITY_BITS (None: visible to every ray) and ``holdout`` (N,) bools
     (None: none), where camera rays that meet the sphere leave the pixel transparent and black. Read them
@@ -280,8 +299,8 @@ class Spheres:
                              f"(scene has {material_count} materials)")
 
 
-@dataclass
-class PointLight:
+@dataclass(eq=False)
+class PointLight(_ComparedByValue):
     """Isotropic point light; ``radius`` > 0 makes it a disc facing the shaded point (soft shadows)."""
     position: np.ndarray
     color: np.ndarray = field(default_factory=lambda: np.ones(3))
@@ -295,8 +314,8 @@ class PointLight:
         self.radius = _num(self.radius, f"{w}.radius", 0.0)
 
 
-@dataclass
-class SpotLight:
+@dataclass(eq=False)
+class SpotLight(_ComparedByValue):
     """Point light masked to a cone of full angle ``spot_angle_deg``; ``blend`` softens the edge as in
     Blender (the smooth part spans blend * (1 - cos(half angle)) in cosine)."""
     position: np.ndarray
@@ -317,8 +336,8 @@ class SpotLight:
         self.blend = _num(self.blend, f"{w}.blend", 0.0, 1.0)
 
 
-@dataclass
-class SunLight:
+@dataclass(eq=False)
+class SunLight(_ComparedByValue):
     """Directional light shining along ``direction``; ``angle_deg`` is the sun's angular diameter."""
     direction: np.ndarray
     color: np.ndarray = field(default_factory=lambda: np.ones(3))
@@ -332,8 +351,8 @@ class SunLight:
         self.angle_deg = _num(self.angle_deg, f"{w}.angle_deg", 0.0, 179.0)
 
 
-@dataclass
-class AreaLight:
+@dataclass(eq=False)
+class AreaLight(_ComparedByValue):
     """One-sided planar emitter centred at ``position`` emitting along ``direction``: a rectangle or a
     disk (an ellipse when the sizes differ) of full extents ``size`` along ``axis_u`` and direction x axis_u."""
     position: np.ndarray
@@ -368,8 +387,8 @@ Light = Union[PointLight, SpotLight, SunLight, AreaLight]
 LIGHT_TYPES: dict[str, type] = {"point": PointLight, "spot": SpotLight, "sun": SunLight, "area": AreaLight}
 
 
-@dataclass
-class World:
+@dataclass(eq=False)
+class World(_ComparedByValue):
     """``background`` is the radiance seen by rays that leave the scene; ``ambient`` is Ia. The mist
     pass rises from 0 at ``mist_start`` (distance from the camera) over ``mist_depth`` to 1, as
     ((distance - start) / depth) ** ``mist_falloff`` (Blender's Quadratic 2, Linear 1, Inverse Quadratic 0.5)."""

@@ -38,7 +38,7 @@ def linux_zip() -> Path:
 
 def test_zip_contents():
     names = set(zipfile.ZipFile(linux_zip()).namelist())
-    for required in ("blender_manifest.toml", "__init__.py", "engine.py", "export.py", "materials.py",
+    for required in ("blender_manifest.toml", "__init__.py", "engine.py", "export/__init__.py", "export/reader.py", "materials.py",
                      "tracer/__init__.py", "tracer/program.py", "shaders/trace.glsl"):
         assert required in names, required
     wheels = [n for n in names if n.startswith("wheels/")]

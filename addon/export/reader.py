@@ -1,0 +1,264 @@
+"""One read of a depsgraph's object instances: the spheres (from meshes, point clouds, metaballs and,
+in a preview, stand-ins), their materials, the lights, and what was left out."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+
+from .. import materials as material_mapping, preview
+from ..tracer_link import tracer
+from .lights import convert_light
+from .meshes import mesh_spheres, read
+from .objects import ObjectTags, matrix_of, object_material, object_materials, slot_material, uniform_scales
+from .points import MetaballObject, metaball_family, point_cloud_points
+from .result import Export
+
+IGNORED_TYPES = {"CAMERA", "EMPTY", "LIGHT_PROBE", "SPEAKER", "ARMATURE", "LATTICE"}
+
+
+class SceneReader:
+    """What a depsgraph's object instances give the tracer: :meth:`collect` reads every one (once per
+    reader), :meth:`move` takes only new transforms, :meth:`export` gives the scene read. It keeps no Blender
+    data (a depsgraph lives for one call): just names and what was read from them."""
+
+    def __init__(self, preview_camera: np.ndarray | None = None):
+        self.preview_camera = preview_camera   # a preview's camera position: stand-ins for other shapes
+        self.warnings: list[str] = []
+        self.left_out: dict[str, str] = {}
+        self.materials: list = []
+        self.material_index: dict[str, int] = {}
+        self.slot_index: dict[tuple[int, int], int] = {}   # (object pointer, slot) -> material index
+        self.mesh_cache: dict[int, object] = {}
+        # Spheres as placed: each one's instance matrix, local centre and radius, material and object name;
+        # placed (and checked for a uniform scale) together at the end.
+        self.matrices, self.local_centers, self.local_radii, self.sphere_materials, self.sphere_names = [], [], [], [], []
+        self.sphere_tags: list[ObjectTags] = []
+        # Point clouds' spheres, placed when read (a point cloud is never moved in place: not_movable), as
+        # (world centres (n, 3), radii (n,), material indices (n,), tags) per cloud: too many to place one
+        # by one.
+        self.placed_points: list[tuple[np.ndarray, np.ndarray, np.ndarray, ObjectTags]] = []
+        self.metaball_objects: list[MetaballObject] = []   # added per family once all are read
+        self.lights: list = []
+        # For move(): the sphere rows and the light of each object seen as itself (not as an instance),
+        # and the objects that are instanced or instance others (moving them moves other objects' spheres).
+        self.own_spheres: dict[str, list[int]] = {}
+        self.own_light: dict[str, int] = {}
+        self.not_movable: set[str] = set()
+        self._placed: tuple | None = None   # placed_spheres(), until move() moves spheres
+
+    def material(self, blender_material) -> int:
+        key = blender_material.name_full if blender_material is not None else ""
+        if key not in self.material_index:
+            self.material_index[key] = len(self.materials)
+            self.materials.append(material_mapping.convert_material(blender_material, self.warnings))
+        return self.material_index[key]
+
+    def leave_out(self, name: str, reason: str) -> None:
+        self.left_out.setdefault(name, reason)
+
+    def slot_materials(self, obj, slots: np.ndarray) -> np.ndarray:
+        """The material indices of the object's material ``slots`` (an array), each converted once; an
+        object's slots are looked up once too (the instances of one object share them)."""
+        def index(slot: int) -> int:
+            key = (obj.as_pointer(), slot)
+            if key not in self.slot_index:
+                self.slot_index[key] = self.material(slot_material(obj, slot))
+            return self.slot_index[key]
+
+        if len(slots) == 1:   # one piece: most meshes
+            return np.array([index(int(slots[0]))], dtype=np.int64)
+        distinct, inverse = np.unique(slots, return_inverse=True)
+        return np.array([index(int(slot)) for slot in distinct], dtype=np.int64)[inverse.reshape(-1)]
+
+    def add_mesh(self, obj, name: str, matrix: np.ndarray, tags: ObjectTags) -> None:
+        mesh = obj.data
+        key = mesh.as_pointer()
+        if key not in self.mesh_cache:
+            self.mesh_cache[key] = mesh_spheres(mesh)
+        spheres = self.mesh_cache[key]
+        if isinstance(spheres, str):
+            if spheres and not self.add_stand_in(obj, name, matrix, tags):
+                self.leave_out(name, spheres)   # an empty mesh (an instancer's own geometry) shows nothing
+            return
+        if spheres.mixed and len({m.name_full for m in object_materials(obj) if m is not None}) > 1:
+            self.warnings.append(f"object {name!r}: several materials on one sphere; the first is used")
+        for center, radius, material in zip(spheres.centers, spheres.radii, self.slot_materials(obj, spheres.slots)):
+            self.add_sphere(matrix, center, float(radius), int(material), name, tags)
+
+    def add_stand_in(self, obj, name: str, matrix: np.ndarray, tags: ObjectTags) -> bool:
+        """In a preview only: a floor plane as the floor sphere, any other shape as its bounding sphere
+        (preview.py). False where there is no preview or no stand-in."""
+        if self.preview_camera is None:
+            return False
+        material = object_material(obj)
+        floor = None
+        if obj.type == "MESH":
+            co = read(obj.data.attributes["position"].data, "vector", np.float32, 3).astype(np.float64)
+            floor = preview.floor_sphere(co @ matrix[:3, :3].T + matrix[:3, 3], self.preview_camera)
+        if floor is not None:
+            tags = ObjectTags(preview.floor_tags(material), tags.holdout, tags.pass_index)
+        sphere = floor or preview.bounding_sphere(obj, matrix)
+        if sphere is None:
+            return False
+        self.add_sphere(np.eye(4), sphere[0], sphere[1], self.material(material), name, tags)
+        return True
+
+    def add_sphere(self, matrix: np.ndarray, center, radius: float, material: int, name: str,
+                   tags: ObjectTags) -> None:
+        self.sphere_tags.append(tags)
+        self.matrices.append(matrix)
+        self.local_centers.append(center)
+        self.local_radii.append(radius)
+        self.sphere_materials.append(material)
+        self.sphere_names.append(name)
+
+    def add_point_cloud(self, obj, name: str, matrix: np.ndarray, tags: ObjectTags) -> None:
+        """Every point of a point cloud as a sphere of its radius and the object's first material, as
+        Cycles renders it (which ignores a material_index attribute there); points of radius 0 show
+        nothing and are dropped."""
+        if len(obj.data.points) == 0:
+            return
+        positions, radii = point_cloud_points(obj.data)
+        scale = uniform_scales(matrix[None])[0]
+        if not scale > 0:   # 0, or NaN: not a uniform scale
+            self.leave_out(name, "point cloud at scale 0" if scale == 0 else "point cloud under a non-uniform scale")
+            return
+        shown = radii > 0
+        material = self.material(object_material(obj))
+        self.placed_points.append((positions[shown] @ matrix[:3, :3].T + matrix[:3, 3], radii[shown] * scale,
+                                   np.full(int(shown.sum()), material, dtype=np.int64), tags))
+
+    def placed_spheres(self) -> tuple["tracer.Spheres", list]:
+        """World-space spheres and the materials they use; spheres under a non-uniform scale or at scale 0
+        (which Cycles renders as nothing) are left out."""
+        matrices = np.array(self.matrices, dtype=np.float64).reshape(-1, 4, 4)
+        scales = uniform_scales(matrices)
+        keep = scales > 0
+        names = np.array(self.sphere_names, dtype=object)
+        for name in names[np.isnan(scales)]:
+            self.leave_out(name, "sphere under a non-uniform scale")
+        for name in names[scales == 0]:
+            self.leave_out(name, "sphere at scale 0")
+        centers = np.array(self.local_centers, dtype=np.float64).reshape(-1, 3)
+        world = np.einsum("nij,nj->ni", matrices[:, :3, :3], centers) + matrices[:, :3, 3]
+        radii = np.array(self.local_radii, dtype=np.float64) * scales
+        materials = np.array(self.sphere_materials, dtype=np.int64)
+        tags = [np.array([getattr(t, name) for t in self.sphere_tags], dtype=dtype)
+                for name, dtype in (("visibility", np.int64), ("holdout", bool), ("pass_index", np.int64))]
+        placed = [(world[keep], radii[keep], materials[keep], *(column[keep] for column in tags))]
+        placed += [(c, r, m, np.full(len(r), t.visibility), np.full(len(r), t.holdout), np.full(len(r), t.pass_index))
+                   for c, r, m, t in self.placed_points]
+        columns = [np.concatenate(column) for column in zip(*placed)]
+        used, materials = np.unique(columns[2], return_inverse=True)
+        spheres = tracer.Spheres(columns[0], columns[1], materials.reshape(-1),
+                                 *tracer.sphere_tags_or_none(*columns[3:]))
+        return spheres, [self.materials[i] for i in used]
+
+    def add_metaballs(self) -> None:
+        """The metaball objects read, family by family (:func:`metaball_family`)."""
+        families: dict[str, list[MetaballObject]] = {}
+        for member in self.metaball_objects:
+            families.setdefault(metaball_family(member.name)[0], []).append(member)
+        for members in families.values():
+            basis = min(members, key=lambda member: metaball_family(member.name)[1])
+            material = self.material(basis.material)
+            for member in members:
+                self.add_metaball(member, basis.threshold, material)
+            notes = []
+            others = Counter(kind for member in members for kind in member.others)
+            if others:
+                notes.append(", ".join(f"{count} {kind} element{'s' * (count > 1)}" for kind, count in
+                                       sorted(others.items())) + " not modelled (only balls are)")
+            if sum(len(member.balls) for member in members) > 1:
+                notes.append("balls are rendered as separate spheres (no blending)")
+            if notes:   # one line for the family, whatever it holds
+                self.warnings.append(f"metaball {basis.name!r}: {'; '.join(notes)}")
+
+    def add_metaball(self, member: MetaballObject, threshold: float, material: int) -> None:
+        if np.isnan(uniform_scales(member.matrix[None]))[0]:
+            self.leave_out(member.name, "metaball under a non-uniform scale")
+            return
+        if not member.balls:
+            self.leave_out(member.name, "metaball without ball elements")
+            return
+        for center, radius, stiffness in member.balls:
+            if stiffness > threshold:
+                # An isolated ball's field s (1 - d^2/R^2)^3 equals the threshold at this distance.
+                surface = radius * math.sqrt(1.0 - (threshold / stiffness) ** (1.0 / 3.0))
+                self.add_sphere(member.matrix, center, surface, material, member.name, member.tags)
+
+    def collect(self, depsgraph) -> None:
+        """Read every object instance ``depsgraph`` shows (after :meth:`__init__`: once per exporter)."""
+        for instance in depsgraph.object_instances:
+            self.add_instance(instance)
+        self.add_metaballs()
+
+    def add_instance(self, instance) -> None:
+        obj = instance.object
+        kind = obj.type
+        if kind in IGNORED_TYPES or (hasattr(instance, "show_self") and not instance.show_self):
+            return
+        original = obj.original if obj.original is not None else obj
+        name = original.name
+        if instance.is_instance:
+            self.not_movable.update((name, instance.parent.original.name))
+        elif kind not in ("MESH", "LIGHT"):
+            self.not_movable.add(name)
+        matrix = matrix_of(instance.matrix_world)
+        tags = ObjectTags.of(obj, instance.parent) if instance.is_instance else ObjectTags.of(obj)
+        if kind == "LIGHT":
+            light = convert_light(obj.data, matrix, name, self.warnings)
+            if light is None:
+                self.not_movable.add(name)   # moved, it may light again: collect it again
+            else:
+                if not instance.is_instance:
+                    self.own_light[name] = len(self.lights)
+                self.lights.append(light)
+        elif kind == "META":
+            self.metaball_objects.append(MetaballObject.read(obj, name, matrix, tags))
+        elif kind == "MESH" and original.type == "META":
+            self.not_movable.add(name)   # a metaball family's surface: its objects' balls are the spheres
+        elif kind == "MESH":
+            first = len(self.matrices)
+            self.add_mesh(obj, name, matrix, tags)
+            if len(self.matrices) > first and not instance.is_instance:
+                self.own_spheres.setdefault(name, []).extend(range(first, len(self.matrices)))
+        elif kind == "POINTCLOUD":
+            self.add_point_cloud(obj, name, matrix, tags)
+        elif not self.add_stand_in(obj, name, matrix, tags):
+            self.leave_out(name, kind.lower().replace("_", " "))
+
+    def move(self, depsgraph, names) -> bool:
+        """Take the new transforms of the objects ``names`` (each seen as itself: a sphere or a light);
+        False, with nothing changed, when one of them is not such an object, or is a light that its new
+        transform leaves out (collect again)."""
+        objects = {name: depsgraph.objects.get(name) for name in names}
+        if any(obj is None or name in self.not_movable or obj.is_instancer for name, obj in objects.items()):
+            return False
+        matrices = {name: matrix_of(obj.matrix_world) for name, obj in objects.items()}
+        lights = {name: convert_light(objects[name].data, matrices[name], name, [])
+                  for name in matrices if name in self.own_light}
+        if None in lights.values():
+            return False
+        for name, matrix in matrices.items():
+            for row in self.own_spheres.get(name, ()):
+                self.matrices[row] = matrix
+                self._placed = None
+        for name, light in lights.items():
+            self.lights[self.own_light[name]] = light
+        return True
+
+    def export(self, scene) -> Export:
+        """The scene read, with ``scene``'s world; without a camera (the caller's view gives one)."""
+        world_warnings: list[str] = []
+        world = tracer.World(background=material_mapping.world_background(scene.world, world_warnings),
+                             **material_mapping.world_mist(scene.world))
+        if self._placed is None:
+            self._placed = self.placed_spheres()
+        spheres, materials = self._placed
+        return Export(tracer.Scene(camera=None, spheres=spheres, materials=materials, lights=list(self.lights),
+                                   world=world),
+                      found=self.warnings + world_warnings, left_out_reasons=dict(self.left_out))
