@@ -91,10 +91,10 @@ class ViewportRender:
 
     # ---- view_draw --------------------------------------------------------------------------------
 
-    def update(self, scene, view: view_math.ViewParameters, camera_object=None) -> None:
+    def update(self, scene, view: view_math.ViewParameters, camera_object=None) -> "tracer.Change":
         """Hand the session the scene seen from ``view`` (``camera_object``: the scene camera, evaluated,
         in camera view: its depth of field and clip range apply) with the scene's viewport settings, and
-        what changed since the last update."""
+        what changed since the last update, which it returns."""
         settings = viewport_settings(scene, view)
         camera = view_math.view_camera(view)
         if view.in_camera and camera_object is not None:   # as F12 sees it: depth of field, the clip range
@@ -111,13 +111,14 @@ class ViewportRender:
             self._transparent = transparent
             self._version += 1
         if not change:
-            return
+            return change
         renderer = renderers.viewport_renderer()
         if self.session is None:
             self.session = renderer.session()
         self.session.update(for_session(self.exporter.exported.scene, camera), copy.copy(settings), change)
         self._camera, self._settings, self._changed = camera, settings, tracer.Change.NONE
         self._version += 1
+        return change
 
     def _clip_range(self, camera_object, camera, width: int, height: int) -> tuple[float, float | None]:
         """The camera's clip range as F12 exports it (export.camera.clip_range), worked out again only

@@ -22,6 +22,8 @@ def what_to_read(updates) -> tuple[bool, set[str]]:
     for update in updates:
         kind = update.id.__class__.__name__
         if kind == "Object":
+            if update.id.type == "CAMERA":   # the view reads it at each redraw
+                continue
             if update.is_updated_geometry or update.is_updated_shading:
                 everything = True
             elif update.is_updated_transform:

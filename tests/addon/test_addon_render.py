@@ -13,14 +13,16 @@ import pytest
 import bpy
 
 import blender_util as bu
-from addon import engine, export
+from addon import engine, export, renderers
+from addon.export import meshes
 import tracer
-from tracer import shared_renderer, with_settings
+from tracer import with_settings
 
 
 def direct_render(exported):
     """The tracer's render of an export, as Blender stores it (rows top first as read back)."""
-    return shared_renderer().render(exported.scene, exported.settings).image
+    with renderers.final_renderer() as renderer:
+        return renderer.render(exported.scene, exported.settings).image
 
 
 def small_whitted(percentage=25):
@@ -315,7 +317,7 @@ def test_panels_and_settings():
 
 
 def test_panel_settings_reach_the_tracer():
-    from addon.export import render_settings
+    from addon.export.settings import render_settings
     scene = bpy.context.scene
     props = scene.whitted_gl
     saved = (props.samples, props.adaptive_samples, props.adaptive_threshold, props.max_depth)
@@ -330,15 +332,14 @@ def test_panel_settings_reach_the_tracer():
 
 def test_unregister_removes_the_engine_and_panels_and_releases_the_renderer():
     import addon
-    import tracer.renderer
     scene = small_whitted(percentage=10)
     bu.render(scene)
-    assert tracer.renderer._shared is not None
+    assert renderers._held.final is not None
     addon.unregister()
     try:
         assert "WHITTED_GL" not in bpy.types.RENDER_PT_format.COMPAT_ENGINES
         assert not hasattr(bpy.types.Scene, "whitted_gl")
-        assert tracer.renderer._shared is None          # its OpenGL context released
+        assert renderers._held.final is None          # its OpenGL context released
     finally:
         addon.register()
     assert "WHITTED_GL" in bpy.types.RENDER_PT_format.COMPAT_ENGINES
@@ -351,12 +352,12 @@ def test_reload_scripts_reloads_the_addons_modules():
 
     import addon
     from addon import materials, properties, ui
-    before = {module: vars(module).copy() for module in (materials, export, engine, properties, ui)}
-    export.SPHERE_TOLERANCE = 0.5                       # a stale value that a reload must reset
+    before = {module: vars(module).copy() for module in (materials, meshes, export, engine, properties, ui)}
+    meshes.SPHERE_TOLERANCE = 0.5                       # a stale value that a reload must reset
     addon.unregister()                                  # what Reload Scripts does: unregister,
     importlib.reload(addon)                             # re-execute the package, register
     addon.register()
-    assert export.SPHERE_TOLERANCE == 1e-3
+    assert meshes.SPHERE_TOLERANCE == 1e-3
     for module, old in before.items():
         functions = [name for name, value in old.items() if callable(value)
                      and getattr(value, "__module__", None) == module.__name__]

@@ -8,7 +8,7 @@ import numpy as np
 import bpy
 
 import blender_util as bu
-from tracer import shared_renderer
+from addon import renderers
 from tracer.sphereflake import sphereflake
 
 SPHERES = 7381
@@ -50,7 +50,8 @@ def test_sphereflake_blend_renders_7381_spheres_with_the_bvh_equal_to_the_direct
     assert float(np.concatenate(distance).max()) < 1e-6
     assert len(np.unique(np.concatenate(nearest))) == SPHERES
 
-    reference = shared_renderer().render(exported.scene, exported.settings)
+    with renderers.final_renderer() as renderer:
+        reference = renderer.render(exported.scene, exported.settings)
     assert reference.stats["accel"] == "bvh"
     assert image.shape == (64, 64, 4)
     np.testing.assert_allclose(image[..., :3], reference.image[..., :3], atol=1e-6)

@@ -14,6 +14,7 @@ from mathutils import Matrix, Vector
 
 import blender_util as bu
 from addon import engine, export
+from addon.export.reader import SceneReader
 
 
 def exported():
@@ -178,15 +179,15 @@ def test_the_copies_of_an_array_modifier_are_spheres_that_move_with_their_object
     obj = arrayed(subdivided(bu.add_bmesh_object(scene, "Row", uv_sphere(radius=0.5), location=(0, 0, 1),
                                                  material=bu.diffuse_material("row")), levels), 3, (2, 0, 0))
     radius = 0.5 if levels == 0 else surface_radius(obj) / math.sqrt(3)   # three spheres share the area
-    exporter = export.SceneExporter()
-    exporter.collect(bpy.context.evaluated_depsgraph_get())
-    spheres = exporter.content(scene).spheres
+    reader = SceneReader()
+    reader.collect(bpy.context.evaluated_depsgraph_get())
+    spheres = reader.export(scene).scene.spheres
     np.testing.assert_allclose(sorted(spheres.centers.tolist()), [(0, 0, 1), (2, 0, 1), (4, 0, 1)], atol=1e-5)
     np.testing.assert_allclose(spheres.radii, radius, rtol=1e-5)
     obj.location = (0, 1, 1)     # seen as itself: the viewport moves its spheres without exporting
     bpy.context.view_layer.update()
-    assert exporter.move(bpy.context.evaluated_depsgraph_get(), {"Row"})
-    np.testing.assert_allclose(sorted(exporter.content(scene).spheres.centers.tolist()),
+    assert reader.move(bpy.context.evaluated_depsgraph_get(), {"Row"})
+    np.testing.assert_allclose(sorted(reader.export(scene).scene.spheres.centers.tolist()),
                                [(0, 1, 1), (2, 1, 1), (4, 1, 1)], atol=1e-5)
 
 

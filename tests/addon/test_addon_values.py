@@ -12,6 +12,7 @@ import bpy
 
 import blender_util as bu
 from addon import engine, export
+from addon.export.reader import SceneReader
 
 
 def sphere_scene():
@@ -145,16 +146,16 @@ def test_a_scaled_camera_still_sees():
 def test_a_light_moved_to_scale_0_makes_the_viewport_collect_again():
     scene = sphere_scene()
     lamp = add_light(scene, "SPOT", energy=100.0)
-    exporter = export.SceneExporter()
-    exporter.collect(bpy.context.evaluated_depsgraph_get())
+    reader = SceneReader()
+    reader.collect(bpy.context.evaluated_depsgraph_get())
     lamp.scale = (0, 0, 0)
-    assert exporter.move(bpy.context.evaluated_depsgraph_get(), ["Lamp"]) is False
-    assert exporter.lights[0].spot_angle_deg == pytest.approx(math.degrees(lamp.data.spot_size))   # unchanged
+    assert reader.move(bpy.context.evaluated_depsgraph_get(), ["Lamp"]) is False
+    assert reader.lights[0].spot_angle_deg == pytest.approx(math.degrees(lamp.data.spot_size))   # unchanged
     lamp.scale = (1, 0, 1)               # a light left out is collected again once it moves
-    exporter = export.SceneExporter()
-    exporter.collect(bpy.context.evaluated_depsgraph_get())
+    reader = SceneReader()
+    reader.collect(bpy.context.evaluated_depsgraph_get())
     lamp.location.x += 1.0
-    assert exporter.move(bpy.context.evaluated_depsgraph_get(), ["Lamp"]) is False
+    assert reader.move(bpy.context.evaluated_depsgraph_get(), ["Lamp"]) is False
 
 
 def test_a_scene_of_every_odd_value_renders_with_one_warning_each():

@@ -13,8 +13,10 @@ from bpy_extras import view3d_utils
 from mathutils import Matrix, Vector
 
 import blender_util as bu
-from addon import export, viewport
+from addon import renderers, viewport
+from addon.export.settings import frame_size
 from addon.view import ViewParameters, border_region, view_camera
+from tracer import Change
 
 
 def look_at_matrix(eye, target) -> np.ndarray:
@@ -102,7 +104,7 @@ def test_the_render_border_is_a_region_of_the_frame():
 def camera_view(scene, pixel_size=1) -> ViewParameters:
     """The view through the scene camera with its frame filling the region exactly (Blender's camera
     view at 1:1 zoom, centred)."""
-    width, height = export.frame_size(scene.render)
+    width, height = frame_size(scene.render)
     region = (width * pixel_size, height * pixel_size)
     camera = scene.camera
     window = camera_view_matrix(camera, region, 1.0, (0.0, 0.0))
@@ -149,10 +151,19 @@ class Recorder:
 
     def __init__(self, render):
         self.render = render
+        self.synced = Change.NONE   # what the syncs since the last changes() said
         bpy.app.handlers.depsgraph_update_post.append(self)
 
     def __call__(self, scene, depsgraph):
-        self.render.sync(depsgraph)
+        self.synced |= self.render.sync(depsgraph)
+
+    def changes(self, change) -> tuple:
+        """Apply ``change``: (what the exporter said changed, what the view then told the session)."""
+        self.synced = Change.NONE
+        change()
+        bpy.context.view_layer.update()
+        scene = bpy.context.scene
+        return self.synced, self.render.update(scene, camera_view(scene), scene.camera)
 
     def edit(self, change) -> set:
         """Apply ``change``, let the depsgraph see it, and hand the session the result: what it sent."""
@@ -181,13 +192,13 @@ def test_edits_send_only_what_changed_and_selection_sends_nothing():
         converged(render, view)
         spheres = {obj.name: obj for obj in scene.objects if obj.type == "MESH"}
         red, mirror = spheres["Sphere.03 red"], spheres["Sphere.01 mirror"]
-        exports = render.exports
+        exports = render.exporter.exports
 
         assert recorder.edit(lambda: red.select_set(not red.select_get())) == set()
-        assert render.session.converged and render.exports == exports   # samples kept, nothing read
+        assert render.session.converged and render.exporter.exports == exports   # samples kept, nothing read
 
         assert recorder.edit(lambda: setattr(red, "location", red.location + Vector((0.3, 0, 0)))) == {"spheres"}
-        assert render.exports == exports and not render.session.converged   # moved, not exported again
+        assert render.exporter.exports == exports and not render.session.converged   # moved, not exported again
 
         key = scene.objects["Key"]
         assert recorder.edit(lambda: setattr(key, "location", key.location + Vector((0, 0, 1)))) == {"lights"}
@@ -195,7 +206,7 @@ def test_edits_send_only_what_changed_and_selection_sends_nothing():
         bsdf = next(n for n in mirror.active_material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
         assert recorder.edit(lambda: setattr(bsdf.inputs["Base Color"], "default_value", (0.2, 0.9, 0.2, 1))) \
             == {"materials"}
-        assert render.exports == exports + 1
+        assert render.exporter.exports == exports + 1
 
         camera = scene.camera
         assert recorder.edit(lambda: setattr(camera, "location", camera.location + Vector((0.2, 0, 0)))) == set()
@@ -225,13 +236,63 @@ def test_moving_a_sphere_in_the_sphereflake_refits_without_exporting_again():
     try:
         render.sync(bpy.context.evaluated_depsgraph_get())
         render.update(scene, camera_view(scene), scene.camera)
-        exports = render.exports
+        exports = render.exporter.exports
         assert recorder.edit(lambda: extra.select_set(not extra.select_get())) == set()
         sent = recorder.edit(lambda: setattr(extra, "location", (0.1, 0.0, 3.0)))
         assert sent <= {"spheres", "BVH nodes"} and "spheres" in sent
-        assert render.exports == exports
-        assert len(render.content.spheres) == 7382
-        cached = viewport.viewport_renderer()._bvh_cache
+        assert render.exporter.exports == exports
+        assert len(render.exporter.exported.scene.spheres) == 7382
+        cached = renderers.viewport_renderer()._bvh_cache
         assert cached.bvh.cost != cached.built_cost   # the tree was refitted, not built again
+    finally:
+        recorder.close()
+
+
+def principled(obj):
+    return next(n for n in obj.active_material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+
+
+def moved(obj, offset):
+    return lambda: setattr(obj, "location", obj.location + Vector(offset))
+
+
+def test_each_kind_of_edit_reports_exactly_its_change():
+    """The exporter's change (from the depsgraph's updates, compared by value) and the view's (camera and
+    settings by value) for each kind of edit: exactly the expected flags, nothing for a selection; and
+    which edits read every object again (not a move, nor the view's own inputs)."""
+    scene = bu.open_blend("whitted")
+    bu.set_resolution(scene, 32, 24)
+    scene.whitted_gl.viewport_samples = 1
+    render = viewport.ViewportRender()
+    recorder = Recorder(render)
+    objects = scene.objects
+    red, key, camera = objects["Sphere.03 red"], objects["Key"], scene.camera
+    edits = [
+        ("select", lambda: red.select_set(not red.select_get()), Change.NONE, Change.NONE, 0),
+        ("move a sphere", moved(red, (0.3, 0, 0)), Change.TRANSFORMS, Change.TRANSFORMS, 0),
+        ("scale a sphere", lambda: setattr(red, "scale", (1.5, 1.5, 1.5)), Change.TRANSFORMS, Change.TRANSFORMS, 0),
+        ("move a light", moved(key, (0, 0, 1)), Change.LIGHTS, Change.LIGHTS, 0),
+        ("light power", lambda: setattr(key.data, "energy", key.data.energy * 2), Change.LIGHTS, Change.LIGHTS, 1),
+        ("material colour", lambda: setattr(principled(red).inputs["Base Color"], "default_value", (0.2, 0.9, 0.2, 1)),
+         Change.MATERIALS, Change.MATERIALS, 1),
+        ("world colour", lambda: setattr(scene.world.node_tree.nodes["Background"].inputs["Color"], "default_value",
+                                         (0.1, 0.2, 0.3, 1)), Change.WORLD, Change.WORLD, 0),
+        ("hide a sphere", lambda: setattr(objects["Sphere.04 blue"], "hide_viewport", True),
+         Change.SPHERES | Change.MATERIALS, Change.SPHERES | Change.MATERIALS, 1),
+        ("add a sphere of a shared material",
+         lambda: bu.add_sphere(scene, (0.0, 3.0, 0.5), 0.4, material=red.active_material, name="Extra"),
+         Change.SPHERES, Change.SPHERES, 1),
+        ("move the camera", moved(camera, (0.2, 0, 0)), Change.NONE, Change.CAMERA, 0),
+        ("camera clip end", lambda: setattr(camera.data, "clip_end", 9.0), Change.NONE, Change.CAMERA, 0),
+        ("max depth", lambda: setattr(scene.whitted_gl, "max_depth", 3), Change.NONE, Change.SETTINGS, 0),
+        ("film transparent", lambda: setattr(scene.render, "film_transparent", True), Change.NONE, Change.NONE, 0),
+    ]
+    try:
+        render.sync(bpy.context.evaluated_depsgraph_get())
+        assert render.update(scene, camera_view(scene), scene.camera) == Change.ALL
+        for name, edit, synced, sent, reads in edits:   # reads: 1 where every object is read again
+            exports = render.exporter.exports
+            assert recorder.changes(edit) == (synced, sent), name
+            assert render.exporter.exports == exports + reads, name
     finally:
         recorder.close()

@@ -1,12 +1,14 @@
 """Scene model: validation names the element and the problem; JSON round-trips."""
 
+import copy
 import json
 import math
 
 import numpy as np
 import pytest
 
-from tracer import SceneError, load_scene, save_scene, scene_from_dict, scene_to_dict
+from tracer import (VISIBLE_TO_ALL, PointLight, SceneError, SpotLight, load_scene, save_scene, scene_from_dict,
+                    scene_to_dict)
 
 
 def base() -> dict:
@@ -115,3 +117,27 @@ def test_camera_extent_follows_the_fit_axis():
     assert math.isclose(hx, 1.0) and math.isclose(hy, 0.5)
     hx, hy = scene.camera.half_extent(100, 200)
     assert math.isclose(hy, 1.0) and math.isclose(hx, 0.5)
+
+
+def test_scene_types_compare_by_value():
+    """The exporter tells what changed by ``==``: arrays by value, a field of another value or shape
+    differs, None differs from an array, another type is never equal, and none of them hash."""
+    first, _ = scene_from_dict(base())
+    second, _ = scene_from_dict(json.loads(json.dumps(base())))
+    assert first == second and first.camera == second.camera and first.materials == second.materials
+    assert first.spheres == second.spheres and first.lights == second.lights and first.world == second.world
+    moved = copy.deepcopy(first.camera)
+    moved.position = moved.position + [0.0, 0.0, 1e-12]
+    assert moved != first.camera
+    second.spheres.visibility = np.full(2, VISIBLE_TO_ALL)   # the same rays, spelt out: a different value
+    assert second.spheres != first.spheres
+    second.spheres.visibility = None
+    second.spheres.centers = first.spheres.centers[:1]
+    assert second.spheres != first.spheres
+    tinted = copy.deepcopy(first.materials)
+    tinted[1].color = tinted[1].color * 0.5
+    assert tinted != first.materials and tinted[0] == first.materials[0]
+    assert PointLight(position=[0, 0, 1]) != SpotLight(position=[0, 0, 1], direction=[0, 0, -1])
+    assert first.camera != None   # noqa: E711 (the comparison under test)
+    with pytest.raises(TypeError):
+        hash(first.camera)
