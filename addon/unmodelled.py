@@ -3,7 +3,7 @@ setting is silently ignored (issue 13). The export calls these once per render.
 
 Light linking, motion blur and the render passes addon/passes.py does not render: Cycles honours all of
 them; the tracer renders as if each had its default. (Ray visibility, holdout, Cast Shadow, the camera's clip range and
-stereo views are modelled: addon/export.py, addon/engine.py.)
+stereo views are modelled: addon/export/, addon/engine.py.)
 """
 
 from __future__ import annotations

@@ -87,7 +87,7 @@ def first_frame_after_moves(scene, obj, pixel_size: int) -> dict:
     viewport = Viewport(scene)
     try:
         viewport.draw_until(view, lambda session: session.converged)   # warm: compiled, converged
-        exports, runs = viewport.render.exports, []
+        exports, runs = viewport.render.exporter.exports, []
         for run in range(RUNS + 1):
             step = 0.05 if run % 2 == 0 else -0.05
             edit_wall, edit_cpu = viewport.edit(lambda: setattr(obj, "location", obj.location + type(obj.location)((step, 0, 0))))
@@ -96,8 +96,8 @@ def first_frame_after_moves(scene, obj, pixel_size: int) -> dict:
                 runs.append({**drawn, "wall_ms": drawn["wall_ms"] + edit_wall, "cpu_ms": drawn["cpu_ms"] + edit_cpu,
                              "sync_ms": edit_wall})
             viewport.draw_until(view, lambda session: session.converged)
-        return {**summary(runs), "full_exports": viewport.render.exports - exports,
-                "frame": list(view.frame_size()), "spheres": len(viewport.render.content.spheres)}
+        return {**summary(runs), "full_exports": viewport.render.exporter.exports - exports,
+                "frame": list(view.frame_size()), "spheres": len(viewport.render.exporter.exported.scene.spheres)}
     finally:
         viewport.close()
 
@@ -142,7 +142,7 @@ def main() -> None:
     import bpy
     sys.path.insert(0, str(ROOT / "tests" / "addon"))
     import blender_util as bu
-    from addon import viewport
+    from addon import renderers
 
     results = {"region": list(REGION), "targets": TARGETS, "blender": bpy.app.version_string}
     scene = bu.open_blend("whitted")
@@ -153,7 +153,7 @@ def main() -> None:
     scene.whitted_gl.viewport_samples = 16
     extra = bu.add_sphere(scene, (0.0, 0.0, 3.0), 0.2, name="Extra")
     results["flake_edit"] = first_frame_after_moves(scene, extra, 2)
-    results["device"] = viewport.viewport_renderer().device
+    results["device"] = renderers.viewport_renderer().device
     RESULTS.mkdir(exist_ok=True)
     (RESULTS / "viewport.json").write_text(json.dumps(results, indent=1) + "\n")
     rows = [("Whitted: move a sphere -> first frame, 480x270 (pixel size 2)", results["whitted_edit"], "edit_ms"),
