@@ -191,7 +191,7 @@ class SceneReader:
                 self.add_sphere(member.matrix, center, surface, material, member.name, member.tags)
 
     def collect(self, depsgraph) -> None:
-        """Read every object instance ``depsgraph`` shows (after :meth:`__init__`: once per exporter)."""
+        """Read every object instance ``depsgraph`` shows (after :meth:`__init__`: once per reader)."""
         for instance in depsgraph.object_instances:
             self.add_instance(instance)
         self.add_metaballs()

@@ -334,17 +334,21 @@ def test_unregister_removes_the_engine_and_panels_and_releases_the_renderer():
     import addon
     scene = small_whitted(percentage=10)
     bu.render(scene)
-    assert renderers._held.final is not None
+    with renderers.final_renderer() as used:   # the one the render made
+        pass
+    viewport_renderer = renderers.viewport_renderer()
     addon.unregister()
     try:
         assert "WHITTED_GL" not in bpy.types.RENDER_PT_format.COMPAT_ENGINES
         assert not hasattr(bpy.types.Scene, "whitted_gl")
-        assert renderers._held.final is None          # its OpenGL context released
+        assert used.closed and viewport_renderer.closed   # their OpenGL contexts released
     finally:
         addon.register()
     assert "WHITTED_GL" in bpy.types.RENDER_PT_format.COMPAT_ENGINES
     image, exported, _ = bu.render_recorded(scene)     # a new renderer
     np.testing.assert_allclose(image[..., :3], direct_render(exported)[..., :3], atol=1e-6)
+    with renderers.final_renderer() as renderer:
+        assert renderer is not used and not renderer.closed
 
 
 def test_reload_scripts_reloads_the_addons_modules():

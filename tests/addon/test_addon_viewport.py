@@ -3,6 +3,7 @@ image against F12, and what an edit exports and sends (the drawing itself is che
 make test-blender)."""
 
 import math
+import threading
 from types import SimpleNamespace
 
 import numpy as np
@@ -296,3 +297,22 @@ def test_each_kind_of_edit_reports_exactly_its_change():
             assert render.exporter.exports == exports + reads, name
     finally:
         recorder.close()
+
+
+def test_a_view_released_from_another_thread_closes_at_the_next_main_thread_use():
+    """An engine's __del__ may run on any thread: its view's session is closed on the main thread, at
+    the next use of the viewport renderer, whose context must not be current on two threads."""
+    scene = bu.open_blend("whitted")
+    bu.set_resolution(scene, 16, 12)
+    scene.whitted_gl.viewport_samples = 1
+    render = viewport.ViewportRender()
+    render.sync(bpy.context.evaluated_depsgraph_get())
+    render.update(scene, camera_view(scene), scene.camera)
+    session = render.session
+    worker = threading.Thread(target=renderers.release_later, args=(render,))
+    worker.start()
+    worker.join()
+    assert render.session is session   # not on that thread
+    renderers.viewport_renderer()
+    assert render.session is None and not render.synced   # closed, the export forgotten
+    assert session.renderer is renderers.viewport_renderer() and not session.renderer.closed
