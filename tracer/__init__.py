@@ -3,9 +3,9 @@ reference of the same model. Knows nothing of Blender."""
 
 from . import interrupt
 from .changes import Change
-from .frame import LoopLimitError, RenderError, RenderResult
 from .outputs import check_writable, replaced_when_complete, with_view
-from .renderer import Renderer, release_shared_renderer, shared_renderer
+from .renderer import Renderer
+from .results import LoopLimitError, RenderError, RenderResult
 from .session import RenderSession
 from .scene import (PASSES, VISIBILITY_BITS, VISIBLE_TO_ALL, AreaLight, Camera, Material, PointLight, RenderSettings,
                     Scene, SceneError, Spheres, SpotLight, SunLight, World, load_scene, save_scene, scene_from_dict,
@@ -14,6 +14,6 @@ from .scene import (PASSES, VISIBILITY_BITS, VISIBLE_TO_ALL, AreaLight, Camera, 
 __all__ = [
     "AreaLight", "Camera", "Change", "interrupt", "check_writable", "LoopLimitError", "Material", "PointLight", "RenderError", "RenderResult", "RenderSettings",
     "RenderSession", "Renderer", "Scene", "SceneError", "Spheres", "SpotLight", "SunLight", "World", "load_scene",
-    "release_shared_renderer", "PASSES", "VISIBILITY_BITS", "VISIBLE_TO_ALL",
-    "replaced_when_complete", "save_scene", "scene_from_dict", "scene_to_dict", "shared_renderer", "sphere_tags_or_none", "with_settings", "with_view",
+    "PASSES", "VISIBILITY_BITS", "VISIBLE_TO_ALL",
+    "replaced_when_complete", "save_scene", "scene_from_dict", "scene_to_dict", "sphere_tags_or_none", "with_settings", "with_view",
 ]

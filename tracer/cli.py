@@ -8,8 +8,9 @@ import sys
 
 from . import interrupt
 from .images import FORMATS, check_output, write_image
-from .renderer import RenderError, Renderer
 from .nff import SPD_RULES, load_nff
+from .renderer import Renderer
+from .results import RenderError
 from .scene import SceneError, load_scene, save_scene, with_settings
 from .sphereflake import FLOOR_NOTE, sphereflake
 

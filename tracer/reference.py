@@ -13,7 +13,8 @@ import time
 import numpy as np
 
 from . import sampling
-from .frame import RenderResult, differs_from_neighbours, ordered_lights
+from .frame import ordered_lights
+from .results import RenderResult, differs_from_neighbours
 from .scene import FIRST_SAMPLE_PASSES, PASSES, VISIBILITY_BITS, AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
 
 UNIT_ROUNDOFF = 2.0 ** -53

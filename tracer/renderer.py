@@ -1,5 +1,6 @@
 """The GPU renderer: one moderngl standalone context, programs cached by specialisation, BVHs cached by
-geometry; renders go through a RenderSession (tracer/session.py).
+geometry, and the textures scene data goes in; it knows no scene's layout. Renders go through a
+RenderSession (tracer/session.py), which keeps a scene on the GPU (tracer/residency.py).
 
 The same tracing code runs as a compute shader (GL 4.3+) or as a fragment shader (GL 3.3+, e.g. macOS),
 writing per-pixel sums into an RGBA32F texture and ray counts into an R32UI texture the size of the
@@ -9,9 +10,7 @@ call runs long; a caller sees progress after each tile and can cancel between ca
 
 from __future__ import annotations
 
-import atexit
 import hashlib
-import os
 import sys
 import time
 from contextlib import contextmanager
@@ -22,10 +21,10 @@ import numpy as np
 
 from . import program
 from .bvh import BVH, build_bvh, refit_bvh
-from .frame import LoopLimitError, RenderError, RenderResult
 from .glstate import preserve_host_context
+from .results import RenderError, RenderResult
 from .scene import RenderSettings, Scene
-from .session import ProgressCallback, RenderSession, SceneTexture
+from .session import ProgressCallback, RenderSession
 
 
 # A refitted tree is kept while its surface-area cost stays within this factor of the cost its tree
@@ -128,7 +127,7 @@ class Renderer:
 
     # ---- data -------------------------------------------------------------------------------------
 
-    def _bvh(self, centers: np.ndarray, radii: np.ndarray) -> tuple[BVH, float]:
+    def bvh(self, centers: np.ndarray, radii: np.ndarray) -> tuple[BVH, float]:
         """The BVH over these spheres and its build time (0 when the geometry is unchanged). With
         ``refit_bvh``, spheres that only moved refit the last tree while it stays within REFIT_COST_LIMIT
         of the cost it was built with."""
@@ -152,53 +151,16 @@ class Renderer:
         self._bvh_cache = _CachedBVH(digest, bvh, built_cost)
         return bvh, bvh.build_ms
 
-    def scene_textures(self, scene: Scene, spec: program.Specialisation, split: program.SphereSplit,
-                       object_indices: bool = False) -> tuple[list[SceneTexture], dict]:
-        """What the program reads (``object_indices``: the object_index pass's too), and the stats of the
-        acceleration structure."""
-        table = split.table
-        bvh, bvh_build_ms = (self._bvh(scene.spheres.centers[table], scene.spheres.radii[table])
-                             if spec.accel == "bvh" else (None, 0.0))
-        order = table if bvh is None else table[bvh.order]   # the spheres in the table's texel order
-        geometry, sphere_materials = program.pack_spheres(scene, spec, order)
-        textures = [
-            SceneTexture(sphere_materials, spec.sphere_texture_width, "sphere materials", "i4",
-                         "u_sphere_material", "SPHERE_MATERIAL_IMAGE_UNIT"),
-            SceneTexture(program.pack_materials(scene), spec.material_texture_width, "materials", "f4",
-                         "u_materials", "MATERIAL_IMAGE_UNIT"),
-            SceneTexture(program.pack_lights(scene), spec.light_texture_width, "lights", "f4", "u_lights",
-                         "LIGHT_IMAGE_UNIT"),
-            SceneTexture(geometry, spec.sphere_texture_width, "spheres", "f4", "u_spheres", "SPHERE_IMAGE_UNIT")]
-        if object_indices:
-            textures.append(SceneTexture(scene.spheres.object_indices()[order].astype(np.int32)[:, None],
-                                         spec.sphere_texture_width, "object indices", "i4", "u_object_index", None))
-        if spec.large:
-            textures.append(SceneTexture(program.pack_large_spheres(scene, spec, split),
-                                         program.LARGE_TEXELS * spec.large,
-                                         "large spheres", "f4", "u_large_spheres", None))
-        if bvh is not None:
-            textures.append(SceneTexture(bvh.records, program.MAX_TEXTURE_WIDTH, "BVH nodes", "u4", "u_bvh",
-                                         "BVH_IMAGE_UNIT"))
-        stats = {"accel": spec.accel, "large_spheres": spec.large, "bvh_build_ms": round(bvh_build_ms, 3),
-                 "bvh_nodes": 0 if bvh is None else bvh.node_count,
-                 "gpu_scene_bytes": sum(texture.texels.nbytes for texture in textures)}
-        return textures, stats
-
-    def texture(self, data: SceneTexture) -> moderngl.Texture:
-        rows = program.as_texture_rows(data.texels, data.width)
+    def texture(self, texels: np.ndarray, width: int, dtype: str, what: str) -> moderngl.Texture:
+        """A texture of ``texels`` (n, channels) laid out ``width`` to a row (``what``: for the error
+        when they need more rows than the GPU allows); call with the context current."""
+        rows = program.as_texture_rows(texels, width)
         if rows.shape[0] > self.max_texture_size:
-            raise RenderError(f"{data.what}: {len(data.texels)} entries need a {data.width}x{rows.shape[0]} "
+            raise RenderError(f"{what}: {len(texels)} entries need a {width}x{rows.shape[0]} "
                               f"texture, over this GPU's GL_MAX_TEXTURE_SIZE of {self.max_texture_size}")
-        texture = self.ctx.texture((data.width, rows.shape[0]), rows.shape[2], rows.tobytes(), dtype=data.dtype)
+        texture = self.ctx.texture((width, rows.shape[0]), rows.shape[2], rows.tobytes(), dtype=dtype)
         texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
         return texture
-
-    def check_loop_limit(self, frame, accel: str) -> None:
-        """Raise if llvmpipe cut a pixel's loops short in what ``frame`` rendered (``accel``: the scene's
-        "bvh" or "none")."""
-        truncated, frame.truncated = frame.truncated, 0
-        if truncated:
-            raise LoopLimitError(truncated, frame.image.shape[0] * frame.image.shape[1], self.device, accel)
 
     # ---- rendering --------------------------------------------------------------------------------
 
@@ -217,23 +179,3 @@ class Renderer:
             raise RenderError("renderer is closed")
         return RenderSession(self)
 
-
-_shared: Renderer | None = None
-
-
-def shared_renderer() -> Renderer:
-    """A process-wide renderer, so that programs compiled for one frame serve the next; released by
-    :func:`release_shared_renderer` or at exit."""
-    global _shared
-    if _shared is None:
-        _shared = Renderer(os.environ.get("WHITTED_GL_PATH", "auto"))
-    return _shared
-
-
-@atexit.register
-def release_shared_renderer() -> None:
-    """Close the process-wide renderer, if there is one (the add-on's unregister, and at exit)."""
-    global _shared
-    if _shared is not None:
-        renderer, _shared = _shared, None
-        renderer.close()
