@@ -32,9 +32,9 @@ def test_brute_force_finishes_every_sample(path, spp):
 
 @pytest.mark.parametrize("path", ["compute", "fragment"])
 def test_work_beyond_the_driver_budget_is_reported_at_its_first_call(path, monkeypatch):
-    import tracer.session
-    monkeypatch.setattr(tracer.session, "CALL_BUDGET_MS", 1e9)   # let the batches grow past the budget
-    monkeypatch.setattr(tracer.session, "MAX_BATCH", 4096)
+    import tracer.planner
+    monkeypatch.setattr(tracer.planner, "CALL_BUDGET_MS", 1e9)   # let the batches grow past the budget
+    monkeypatch.setattr(tracer.planner, "MAX_BATCH", 4096)
     scene, settings = last_sphere_fills_the_view(2000), RenderSettings(width=16, height=8, spp=4000, max_depth=1,
                                                                       accel="none", tile_size=8)
     with Renderer(path) as renderer, renderer.session() as session:

@@ -6,8 +6,8 @@ import re
 import numpy as np
 import pytest
 
-from tracer import RenderError, Renderer, load_scene, release_shared_renderer, shared_renderer, with_settings
-from tracer import bvh, program, renderer as renderer_module
+from tracer import RenderError, Renderer, load_scene, with_settings
+from tracer import bvh, program
 
 SHARED = program._shared_constants()
 
@@ -57,19 +57,6 @@ def test_a_closed_renderer_refuses_work(scenes_dir):
         renderer.render(scene, settings)
     with pytest.raises(RenderError, match="renderer is closed"):
         renderer.close()
-
-
-def test_the_shared_renderer_is_released_and_made_anew(fragment_renderer, scenes_dir):
-    scene, settings = load_scene(scenes_dir / "light_point.json")
-    settings = with_settings(settings, width=8, height=6)
-    first = shared_renderer()
-    assert shared_renderer() is first
-    release_shared_renderer()
-    assert first.closed and renderer_module._shared is None
-    release_shared_renderer()  # nothing to release: no error
-    second = shared_renderer()
-    assert second is not first
-    np.testing.assert_array_equal(second.render(scene, settings).image, fragment_renderer.render(scene, settings).image)
 
 
 def _large(scene) -> list[int]:

@@ -225,7 +225,7 @@ def test_layering_takes_the_specular_layers_albedo_from_the_base():
 def test_adaptive_sampling_adds_samples_only_where_neighbours_differ(compute_renderer, scenes_dir):
     """Unmarked pixels are the plain `spp` render bit for bit; marked ones equal a render with
     spp + adaptive_spp samples (the same sample sequence, averaged in two parts)."""
-    from tracer.frame import differs_from_neighbours
+    from tracer.results import differs_from_neighbours
     scene, settings = load(scenes_dir, "whitted", width=64, height=48, spp=2, shadow_samples=1)
     base = compute_renderer.render(scene, settings)
     dense = compute_renderer.render(scene, with_settings(settings, spp=8))

@@ -2,11 +2,12 @@
 by pass give the one-shot render's image bit for bit."""
 
 import copy
+from collections import Counter
 
 import numpy as np
 import pytest
 
-from tracer import RenderError, load_scene, with_settings
+from tracer import Change, RenderError, load_scene, with_settings
 
 SMALL = dict(width=40, height=30, tile_size=16)
 
@@ -32,7 +33,7 @@ def test_samples_added_pass_by_pass_equal_the_one_shot_render(renderer, scenes_d
         assert np.isnan(calls[0].image).any() and not np.isnan(calls[tiles - 1].image).any()
         np.testing.assert_array_equal(calls[-1].image, one_shot.image)
         assert calls[-1].stats["rays"] == one_shot.stats["rays"]
-        session.update(scene, with_settings(settings, spp=7))  # the same inputs: the samples stay
+        assert session.update(scene, settings, Change.NONE) == set()   # nothing changed: the samples stay
         assert session.samples == 7
         assert session.advance(1e6).stats["samples"] == 7      # nothing left to add
 
@@ -64,59 +65,121 @@ def test_a_pass_left_unfinished_resumes_after_another_session_used_the_program(c
     np.testing.assert_array_equal(image, compute_renderer.render(scene, settings).image)
 
 
-def test_updates_send_only_what_changed(compute_renderer, scenes_dir):
+def changed_copy(scene, edit):
+    edited = copy.deepcopy(scene)
+    edit(edited)
+    return edited
+
+
+def move_camera(scene):
+    scene.camera.position = scene.camera.position + [0.1, 0.0, 0.0]
+
+
+def recolor(scene):
+    scene.materials[0].color = np.array([0.9, 0.1, 0.1])
+
+
+def move_sphere(scene):
+    scene.spheres.centers[1] += [0.0, 0.0, 0.25]
+
+
+def brighten(scene):
+    scene.lights[0].strength *= 2.0
+
+
+def add_mist(scene):
+    scene.world.mist_start += 1.0
+
+
+def make_emissive(scene):
+    scene.materials[3].emission = np.array([2.0, 0.5, 0.5])
+
+
+SPHERE_TABLE = {"spheres", "sphere materials"}
+
+
+@pytest.mark.parametrize("accel", ["none", "bvh"])
+@pytest.mark.parametrize("edit, changed, sent", [
+    (move_camera, Change.CAMERA, set()),                     # uniforms only
+    (add_mist, Change.WORLD, set()),
+    (recolor, Change.MATERIALS, {"materials"}),
+    (make_emissive, Change.MATERIALS, {"materials", "program", "frame"}),   # a new specialisation
+    (brighten, Change.LIGHTS, {"lights"}),
+    (move_sphere, Change.TRANSFORMS, SPHERE_TABLE),
+    (move_sphere, Change.SPHERES, SPHERE_TABLE),
+])
+def test_an_update_sends_what_the_change_feeds_and_starts_the_samples_over(compute_renderer, scenes_dir, accel,
+                                                                           edit, changed, sent):
+    scene, settings = load(scenes_dir, "whitted", spp=2, accel=accel)
+    bvh = {"BVH nodes"} if accel == "bvh" else set()
+    edited = changed_copy(scene, edit)
+    with compute_renderer.session() as session:
+        assert session.update(scene, settings) == {"program", "materials", "lights", "frame"} | SPHERE_TABLE | bvh
+        session.advance(1e6)
+        before = session.uploads.copy()
+        expected = sent | (bvh if sent >= SPHERE_TABLE else set())   # the BVH goes with the sphere table
+        assert session.update(edited, settings, changed) == expected
+        assert session.uploads - before == Counter(expected)
+        assert session.samples == 0 and not session.converged
+        np.testing.assert_array_equal(session.advance(1e6).image, compute_renderer.render(edited, settings).image)
+
+
+def test_an_update_with_no_change_sends_nothing_and_keeps_the_samples(compute_renderer, scenes_dir):
     scene, settings = load(scenes_dir, "whitted", spp=2)
     with compute_renderer.session() as session:
-        first = session.update(scene, settings)
-        assert {"program", "spheres", "sphere materials", "materials", "lights", "frame"} <= first
-        session.advance(1e6)
-        assert session.update(scene, settings) == set() and session.samples == 2
+        session.update(scene, settings)
+        image = session.advance(1e6).image
+        uploads = session.uploads.copy()
+        # What it is handed is not looked at: the caller said nothing changed.
+        assert session.update(changed_copy(scene, recolor), with_settings(settings, spp=9), Change.NONE) == set()
+        assert session.samples == 2 and session.converged and session.uploads == uploads
+        assert session.scene is scene and session.settings.spp == 2
+        np.testing.assert_array_equal(session.advance(1e6).image, image)
 
-        moved_camera = copy.deepcopy(scene)
-        moved_camera.camera.position = moved_camera.camera.position + [0.1, 0.0, 0.0]
-        assert session.update(moved_camera, settings) == set()     # uniforms only ...
-        assert session.samples == 0                                 # ... but the samples start over
-        np.testing.assert_array_equal(session.advance(1e6).image,
-                                      compute_renderer.render(moved_camera, settings).image)
 
-        misty = copy.deepcopy(moved_camera)   # a uniform that once was set but not digested
-        misty.world.mist_start += 1.0
-        session.advance(1e6)
-        assert session.update(misty, settings) == set() and session.samples == 0
-
-        edited = copy.deepcopy(moved_camera)
-        edited.materials[0].color = np.array([0.9, 0.1, 0.1])
-        assert session.update(edited, settings) == {"materials"}
-
-        moved_sphere = copy.deepcopy(edited)
-        moved_sphere.spheres.centers[1] += [0.0, 0.0, 0.25]
-        assert session.update(moved_sphere, settings) == {"spheres"}
-
-        relit = copy.deepcopy(moved_sphere)
-        relit.lights[0].strength *= 2.0
-        assert session.update(relit, settings) == {"lights"}
-        np.testing.assert_array_equal(session.advance(1e6).image, compute_renderer.render(relit, settings).image)
+def test_a_change_left_unreported_is_not_looked_for(compute_renderer, scenes_dir):
+    """The session trusts the change it is told: materials edited behind a camera change stay as they were
+    on the GPU (the camera's move shows), until a MATERIALS change sends them."""
+    scene, settings = load(scenes_dir, "whitted", spp=1)
+    moved = changed_copy(scene, move_camera)
+    both = changed_copy(moved, recolor)
+    with compute_renderer.session() as session:
+        session.update(scene, settings)
+        assert session.update(both, settings, Change.CAMERA) == set()
+        np.testing.assert_array_equal(session.advance(1e6).image, compute_renderer.render(moved, settings).image)
+        assert session.update(both, settings, Change.MATERIALS) == {"materials"}
+        np.testing.assert_array_equal(session.advance(1e6).image, compute_renderer.render(both, settings).image)
     assert session.uploads["materials"] == 2 and session.uploads["program"] == 1
+
+
+def test_a_large_sphere_is_sent_again_when_the_camera_moves(compute_renderer, scenes_dir):
+    """A large sphere is framed at its point nearest the rest of the scene, the camera included."""
+    scene, settings = load(scenes_dir, "ground_contact", spp=1)
+    moved = changed_copy(scene, move_camera)
+    with compute_renderer.session() as session:
+        assert "large spheres" in session.update(scene, settings)
+        assert session.update(moved, settings, Change.CAMERA) == {"large spheres"}
+        np.testing.assert_array_equal(session.advance(1e6).image, compute_renderer.render(moved, settings).image)
 
 
 def test_a_changed_specialisation_recompiles_and_rebuilds_the_frame(compute_renderer, scenes_dir):
     scene, settings = load(scenes_dir, "whitted", spp=1)
     with compute_renderer.session() as session:
         session.update(scene, settings)
-        sent = session.update(scene, with_settings(settings, accel="bvh"))
-        assert {"program", "frame", "BVH nodes"} <= sent
-        back = session.update(scene, settings)
-        assert "BVH nodes" not in session._textures and "program" in back
+        sent = session.update(scene, with_settings(settings, accel="bvh"), Change.SETTINGS)
+        assert sent == {"program", "frame", "spheres", "sphere materials", "BVH nodes"}
+        back = session.update(scene, settings, Change.SETTINGS)
+        assert "BVH nodes" not in session._residency.held and "program" in back
         np.testing.assert_array_equal(session.advance(1e6).image, compute_renderer.render(scene, settings).image)
 
 
 @pytest.mark.parametrize("overrides", [{}, {"adaptive_spp": 5, "adaptive_threshold": 0.02}])
 def test_one_shot_renders_in_calls_of_bounded_samples_and_cancels_between_them(compute_renderer, scenes_dir,
                                                                                monkeypatch, overrides):
-    import tracer.session
+    import tracer.planner
     scene, settings = load(scenes_dir, "whitted", spp=6, **overrides)
     expected = compute_renderer.render(scene, settings)
-    monkeypatch.setattr(tracer.session, "CALL_BUDGET_MS", 0.0)   # every call a single sample
+    monkeypatch.setattr(tracer.planner, "CALL_BUDGET_MS", 0.0)   # every call a single sample
     asked = []
     with compute_renderer.session() as session:
         session.update(scene, settings)
@@ -146,3 +209,19 @@ def test_a_frame_wider_than_a_texture_renders_in_tile_sized_targets(renderer, sc
             session.step(10.0)
         with pytest.raises(RenderError, match="adaptive samples need the 20000x6 region in one texture"):
             session.update(scene, with_settings(settings, adaptive_spp=2))
+
+
+def test_render_passes_go_into_frames_of_their_own(compute_renderer, scenes_dir):
+    scene, settings = load(scenes_dir, "whitted", spp=3)
+    with_passes = with_settings(settings, passes=("normal", "albedo"))
+    with compute_renderer.session() as session:
+        session.update(scene, with_passes)
+        frame = session._frame
+        result = session.render()
+        assert session._frame is frame and result.image is frame.image and set(result.passes) == {"normal", "albedo"}
+        one_shot = result.image.copy()
+        np.testing.assert_array_equal(one_shot, compute_renderer.render(scene, settings).image)
+        assert session.samples == 0   # the image's frame goes on to progressive refinement, from the start
+        while not session.converged:
+            session.advance(1e6)
+        np.testing.assert_array_equal(session.image, one_shot)
