@@ -1,7 +1,7 @@
 """Benchmark (issue 14): how long one GPU call of a one-shot render runs, and how long Esc waits.
 
 A one-shot render sends each tile's samples in calls of a batch each, sized from the calls before so
-that one takes about CALL_BUDGET_MS (tracer/session.py). Measured on the Whitted scene (tests/scenes) in
+that one takes about CALL_BUDGET_MS (tracer/planner.py). Measured on the Whitted scene (tests/scenes) in
 the two settings that ran long before batches: 1024-px tiles at 16 samples (one call was 4.5 s) and
 128-px tiles at 256 samples (3.1 s). For each: every call's length (RenderSession.calls), and the wait
 for a cancel: ``should_cancel`` turns True at a random moment, and the time until render() returns is
@@ -43,7 +43,7 @@ def measure(renderer, scene, settings) -> dict:
 
 def main() -> None:
     from tracer import Renderer, load_scene, with_settings
-    from tracer.session import CALL_BUDGET_MS
+    from tracer.planner import CALL_BUDGET_MS
     scene, settings = load_scene(ROOT / "tests" / "scenes" / "whitted.json")
     results = {"call_budget_ms": CALL_BUDGET_MS, "cases": []}
     with Renderer() as renderer:

@@ -81,7 +81,7 @@ def _log_interp(x: float, xs: list[float], ys: list[float]) -> float:
 def measure() -> dict:
     bpy, bu = sva._blender()
     from addon import engine
-    from tracer import shared_renderer
+    from tracer import Renderer
     from tracer.sphereflake import sphereflake
 
     load_before = os.getloadavg()
@@ -169,9 +169,9 @@ def measure() -> dict:
 
     # The CLI's own sphereflake(4) (the tracer's material, Phong, 512x512, depth 5): the tracer alone.
     flake, flake_settings = sphereflake(4)
-    renderer = shared_renderer()
-    renderer.render(flake, flake_settings)
-    direct = [renderer.render(flake, flake_settings).stats for _ in range(REPEATS)]
+    with Renderer() as renderer:
+        renderer.render(flake, flake_settings)
+        direct = [renderer.render(flake, flake_settings).stats for _ in range(REPEATS)]
     direct_render_s = statistics.median(s["render_ms"] for s in direct) / 1e3
     tracer_direct = {"width": flake_settings.width, "height": flake_settings.height, "spp": flake_settings.spp,
                      "max_depth": flake_settings.max_depth, "specular": flake_settings.specular,
