@@ -80,7 +80,7 @@ class TiledFrame:
                               f"{limit} px a side and {FRAME_TARGET_BYTES >> 20} MiB): render without them, "
                               "or in parts (a border region)")
         self.marked = self.first_pass = None   # adaptive sampling: its refine mask, the first pass
-        self.rays = self._truncated = 0   # since they were last taken
+        self._rays = self._truncated = 0   # since they were last taken
         self._owned = ExitStack()
         try:
             self._create(*((size, size) if self.per_tile else (width, height)), settings.adaptive_spp > 0)
@@ -182,7 +182,7 @@ class TiledFrame:
         if self.listing():   # the unlisted pixels hold counts of earlier calls
             rays = rays[self.marked[y:y + h, x:x + w]]
         self._truncated += int((rays >= LOOP_LIMIT_FLAG).sum())
-        self.rays += int((rays & ~LOOP_LIMIT_FLAG).sum(dtype=np.uint64))
+        self._rays += int((rays & ~LOOP_LIMIT_FLAG).sum(dtype=np.uint64))
         return rgba
 
     @property
@@ -190,7 +190,7 @@ class TiledFrame:
         return self.image.shape[0] * self.image.shape[1]
 
     def take_rays(self) -> int:
-        rays, self.rays = self.rays, 0
+        rays, self._rays = self._rays, 0
         return rays
 
     def take_truncated(self) -> int:
@@ -201,8 +201,8 @@ class TiledFrame:
     def begin_pass(self, first_sample: int, samples: int, divisor: int, continue_sums: bool, base: int = 0) -> None:
         """Start a pass of ``samples`` samples from ``first_sample``: its tiles' image pixels get the
         sums over ``divisor``; ``continue_sums`` adds them to the sums of the earlier passes. ``base`` is
-        where the sums began: 0, or settings.spp for adaptive refinement, whose average is blended with
-        the first pass's image where the mask marks a pixel."""
+        where the sums began: 0, or for adaptive refinement the samples of the first pass (settings.spp),
+        with whose image its average is blended, weighted by samples, where the mask marks a pixel."""
         self.writing = 1 - self.latest if continue_sums else self.latest
         self.current_pass = (first_sample, samples, divisor, continue_sums, base)
         self._configure_pass()
