@@ -1,4 +1,4 @@
-"""What the GPU renderer and the float64 reference share: a render's result (or its error) and the pixels
+"""What the GPU renderer and the float64 reference share: a render's result or its error, and the pixels
 adaptive supersampling refines."""
 
 from __future__ import annotations
@@ -27,6 +27,13 @@ class LoopLimitError(RenderError):
         return (f"{self.truncated} of {self.pixels} pixels needed more loop iterations than this OpenGL "
                 f"driver allows one pixel ({self.device}: llvmpipe stops after 65,535), so the image would "
                 f"be incomplete")
+
+
+def check_loop_limit(truncated: int, pixels: int, device: str, accel: str) -> None:
+    """Raise LoopLimitError if the driver cut ``truncated`` pixels' loops short (``accel``: the scene's
+    "bvh" or "none")."""
+    if truncated:
+        raise LoopLimitError(truncated, pixels, device, accel)
 
 
 @dataclass
