@@ -277,13 +277,13 @@ def _nearest_neighbours(boxes: np.ndarray) -> np.ndarray:
     k = boxes.shape[1]
     places = np.arange(k)
     best, nearest = np.full(k, np.inf, dtype=np.float32), places.copy()
-    extent, area, sum_yz, closer = np.empty((3, k), np.float32), np.empty(k, np.float32), np.empty(k, np.float32), \
-        np.empty(k, bool)
+    extent, low = np.empty((3, k), np.float32), np.empty((3, k), np.float32)
+    area, sum_yz, closer = np.empty(k, np.float32), np.empty(k, np.float32), np.empty(k, bool)
     for distance in range(1, min(SEARCH_RADIUS, k - 1) + 1):
         n = k - distance
         e, a, yz, c = extent[:, :n], area[:n], sum_yz[:n], closer[:n]
         np.maximum(boxes[3:, :n], boxes[3:, distance:], out=e)
-        e -= np.minimum(boxes[:3, :n], boxes[:3, distance:])
+        e -= np.minimum(boxes[:3, :n], boxes[:3, distance:], out=low[:, :n])
         np.add(e[1], e[2], out=yz)
         np.multiply(e[0], yz, out=a)
         np.multiply(e[1], e[2], out=yz)
