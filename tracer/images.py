@@ -62,7 +62,7 @@ def _write(path: Path, rgba: np.ndarray) -> None:
     suffix = path.suffix.lower()
     if suffix == ".png":
         srgb = np.round(linear_to_srgb(rgba[..., :3]) * 255.0).astype(np.uint8)
-        Image.fromarray(srgb, "RGB").save(path)
+        Image.fromarray(srgb).save(path)
     elif suffix == ".exr":
         openexr = _openexr()
         header = {"compression": openexr.ZIP_COMPRESSION, "type": openexr.scanlineimage}

@@ -52,6 +52,7 @@ class SceneResidency:
         self.scene: Scene | None = None
         self.settings: RenderSettings | None = None
         self._groups: dict[str, _HeldGroup] = {}
+        self._texel_order: np.ndarray | None = None   # scene sphere of each sphere-table texel, as held
         self._bvh_build_ms = 0.0   # at the last update (0: the BVH was held or cached)
         self._bvh_nodes = 0
 
@@ -61,10 +62,8 @@ class SceneResidency:
         split = program.split_spheres(scene)
         spec = program.specialise(scene, settings, self.renderer.path, split)
         object_indices = "object_index" in settings.passes
+        table_layout = (spec.accel, spec.sphere_texture_width, spec.large, spec.visibility, spec.holdout)
         groups = {   # what each group is packed from: the changes that make it stale, and its layout
-            "sphere table": (SPHERE_CHANGES, (spec.accel, spec.sphere_texture_width, spec.large, spec.visibility,
-                                              spec.holdout, object_indices),
-                             lambda: self._sphere_table(scene, spec, split, object_indices)),
             "large spheres": (LARGE_SPHERE_CHANGES, (spec.large, spec.visibility, spec.holdout),
                               lambda: _large_sphere_textures(scene, spec, split)),
             "materials": (Change.MATERIALS, (spec.material_texture_width,), lambda: [_material_texture(scene, spec)]),
@@ -79,11 +78,30 @@ class SceneResidency:
                 sent.add("program")
             else:
                 self.compile_ms = 0.0
+            sent |= self._update_sphere_table(scene, spec, split, changed, table_layout, object_indices)
             for name, (feeds, layout, pack) in groups.items():
-                held = self._groups.get(name)
-                if held is None or held.layout != layout or changed & feeds:
+                if self._stale(name, layout) or changed & feeds:
                     sent |= self._upload(name, layout, pack())
         self.scene, self.settings = scene, settings
+        return sent
+
+    def _stale(self, name: str, layout: tuple) -> bool:
+        held = self._groups.get(name)
+        return held is None or held.layout != layout
+
+    def _update_sphere_table(self, scene: Scene, spec: program.Specialisation, split: program.SphereSplit,
+                             changed: Change, layout: tuple, object_indices: bool) -> set[str]:
+        """The table's geometry (and BVH) when spheres changed or moved; their materials (and object indices)
+        when spheres changed or the texel order did (a BVH built again), not when they only moved."""
+        if not (changed & SPHERE_CHANGES or self._stale("sphere geometry", layout)
+                or self._stale("sphere attributes", layout + (object_indices,))):
+            return set()
+        geometry, attributes, order = self._sphere_table(scene, spec, split, object_indices)
+        sent = self._upload("sphere geometry", layout, geometry)
+        if (changed & Change.SPHERES or self._stale("sphere attributes", layout + (object_indices,))
+                or not np.array_equal(order, self._texel_order)):
+            sent |= self._upload("sphere attributes", layout + (object_indices,), attributes)
+        self._texel_order = order
         return sent
 
     def pass_program(self, aux: int):
@@ -93,8 +111,9 @@ class SceneResidency:
         return compiled
 
     def _sphere_table(self, scene: Scene, spec: program.Specialisation, split: program.SphereSplit,
-                      object_indices: bool) -> list[SceneTexture]:
-        """The table's spheres, their materials (and object indices) in its texel order, and its BVH."""
+                      object_indices: bool) -> tuple[list[SceneTexture], list[SceneTexture], np.ndarray]:
+        """The table's spheres and its BVH; their materials (and object indices); and the scene sphere of
+        each texel."""
         table = split.table
         bvh = None
         if spec.accel == "bvh":
@@ -103,16 +122,16 @@ class SceneResidency:
         order = table if bvh is None else table[bvh.order]
         geometry, sphere_materials = program.pack_spheres(scene, spec, order)
         width = spec.sphere_texture_width
-        textures = [SceneTexture(sphere_materials, width, "sphere materials", "i4", "u_sphere_material",
-                                 "SPHERE_MATERIAL_IMAGE_UNIT"),
-                    SceneTexture(geometry, width, "spheres", "f4", "u_spheres", "SPHERE_IMAGE_UNIT")]
-        if object_indices:   # the object_index pass's
-            textures.append(SceneTexture(scene.spheres.object_indices()[order].astype(np.int32)[:, None], width,
-                                         "object indices", "i4", "u_object_index", None))
+        geometry = [SceneTexture(geometry, width, "spheres", "f4", "u_spheres", "SPHERE_IMAGE_UNIT")]
         if bvh is not None:
-            textures.append(SceneTexture(bvh.records, program.MAX_TEXTURE_WIDTH, "BVH nodes", "u4", "u_bvh",
+            geometry.append(SceneTexture(bvh.records, program.MAX_TEXTURE_WIDTH, "BVH nodes", "u4", "u_bvh",
                                          "BVH_IMAGE_UNIT"))
-        return textures
+        attributes = [SceneTexture(sphere_materials, width, "sphere materials", "i4", "u_sphere_material",
+                                   "SPHERE_MATERIAL_IMAGE_UNIT")]
+        if object_indices:   # the object_index pass's
+            attributes.append(SceneTexture(scene.spheres.object_indices()[order].astype(np.int32)[:, None], width,
+                                           "object indices", "i4", "u_object_index", None))
+        return geometry, attributes, order
 
     def _upload(self, name: str, layout: tuple, textures: list[SceneTexture]) -> set[str]:
         """Replace group ``name``'s textures with ``textures``; their names."""

@@ -7,7 +7,8 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from tracer import Change, RenderError, load_scene, with_settings
+from tracer import Change, RenderError, load_scene, program, with_settings
+from tracer.bvh import build_bvh
 
 SMALL = dict(width=40, height=30, tile_size=16)
 
@@ -105,7 +106,7 @@ SPHERE_TABLE = {"spheres", "sphere materials"}
     (recolor, Change.MATERIALS, {"materials"}),
     (make_emissive, Change.MATERIALS, {"materials", "program", "frame"}),   # a new specialisation
     (brighten, Change.LIGHTS, {"lights"}),
-    (move_sphere, Change.TRANSFORMS, SPHERE_TABLE),
+    (move_sphere, Change.TRANSFORMS, {"spheres"}),           # their materials too where a new BVH reorders them
     (move_sphere, Change.SPHERES, SPHERE_TABLE),
 ])
 def test_an_update_sends_what_the_change_feeds_and_starts_the_samples_over(compute_renderer, scenes_dir, accel,
@@ -117,11 +118,21 @@ def test_an_update_sends_what_the_change_feeds_and_starts_the_samples_over(compu
         assert session.update(scene, settings) == {"program", "materials", "lights", "frame"} | SPHERE_TABLE | bvh
         session.advance(1e6)
         before = session.uploads.copy()
-        expected = sent | (bvh if sent >= SPHERE_TABLE else set())   # the BVH goes with the sphere table
+        expected = sent | (bvh if "spheres" in sent else set())   # the BVH goes with the spheres
+        if changed == Change.TRANSFORMS and texel_order(scene, settings) != texel_order(edited, settings):
+            expected |= {"sphere materials"}
         assert session.update(edited, settings, changed) == expected
         assert session.uploads - before == Counter(expected)
         assert session.samples == 0 and not session.converged
         np.testing.assert_array_equal(session.advance(1e6).image, compute_renderer.render(edited, settings).image)
+
+
+def texel_order(scene, settings) -> list[int]:
+    """The scene sphere of each sphere-table texel: the table's, in its BVH's order when it has one."""
+    split = program.split_spheres(scene)
+    if program.specialise(scene, settings, "compute", split).accel != "bvh":
+        return split.table.tolist()
+    return split.table[build_bvh(scene.spheres.centers[split.table], scene.spheres.radii[split.table]).order].tolist()
 
 
 def test_an_update_with_no_change_sends_nothing_and_keeps_the_samples(compute_renderer, scenes_dir):
