@@ -40,8 +40,9 @@ def test_tracer_does_not_import_blender(path):
     assert not {name for name in imported_modules(path) if name.split(".")[0] in ("bpy", "mathutils")}
 
 
-def test_reference_does_not_import_the_gpu_renderer():
-    modules = imported_modules(ROOT / "tracer" / "reference.py")
+@pytest.mark.parametrize("path", sorted((ROOT / "tracer").glob("reference*.py")), ids=lambda p: p.name)
+def test_reference_does_not_import_the_gpu_renderer(path):
+    modules = imported_modules(path)
     assert not modules & {".renderer", ".program", ".glstate", "moderngl", "tracer.renderer"}, modules
 
 

@@ -15,65 +15,13 @@ import numpy as np
 from . import sampling
 from .frame import RenderResult, differs_from_neighbours
 from .layouts import ordered_lights
-from .scene import FIRST_SAMPLE_PASSES, PASSES, VISIBILITY_BITS, AreaLight, PointLight, RenderSettings, Scene, SpotLight, SunLight
+from .reference_bsdf import (dot, fresnel_dielectric, fresnel_schlick, ggx_d, is_singular, normalize, smith_g1,
+                             specular_albedo)
+from .reference_lights import is_sized, light_sampler
+from .scene import FIRST_SAMPLE_PASSES, PASSES, VISIBILITY_BITS, RenderSettings, Scene
 
 UNIT_ROUNDOFF = 2.0 ** -53
 REPROJECTION_ERROR = 8.0 * UNIT_ROUNDOFF  # the shader's bound (geometry.glsl), with float64's roundoff
-SINGULAR_ALPHA2 = 2e-10  # Cycles' BSDF_ROUGHNESS_SQ_THRESH: alpha_x * alpha_y at or under it is a delta lobe
-
-
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.einsum("ij,ij->i", a, b)
-
-
-def _normalize(v: np.ndarray) -> np.ndarray:
-    return v / np.linalg.norm(v, axis=1, keepdims=True)
-
-
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    t = np.clip(x, 0.0, 1.0)
-    return t * t * (3.0 - 2.0 * t)
-
-
-def fresnel_dielectric(cos_i: np.ndarray, eta: np.ndarray) -> np.ndarray:
-    c = np.abs(cos_i)
-    g2 = eta * eta - 1.0 + c * c
-    g = np.sqrt(np.maximum(g2, 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = (g - c) / (g + c)
-        b = (c * (g + c) - 1.0) / (c * (g - c) + 1.0)
-        f = 0.5 * a * a * (1.0 + b * b)
-    return np.where(g2 <= 0.0, 1.0, f)
-
-
-def fresnel_schlick(f0: np.ndarray, cos_i: np.ndarray) -> np.ndarray:
-    m = np.clip(1.0 - cos_i, 0.0, 1.0)[:, None]
-    return f0 + (1.0 - f0) * m ** 5
-
-
-def is_singular(roughness: np.ndarray) -> np.ndarray:
-    """A lobe Cycles treats as a delta: it evaluates no highlight from a light sample."""
-    return roughness ** 4 <= SINGULAR_ALPHA2
-
-
-def ggx_d(cos_h: np.ndarray, a2: np.ndarray) -> np.ndarray:
-    """Trowbridge-Reitz (GGX) distribution of normals at cos(n, h), alpha squared a2."""
-    denominator = cos_h * cos_h * (a2 - 1.0) + 1.0
-    return a2 / (math.pi * denominator * denominator)
-
-
-def smith_g1(cos_w: np.ndarray, a2: np.ndarray) -> np.ndarray:
-    """Smith's masking of one direction at cos(n, w), separable: G = G1(l) G1(v)."""
-    return 2.0 * cos_w / (cos_w + np.sqrt(a2 + (1.0 - a2) * cos_w * cos_w))
-
-
-def specular_albedo(cos_v: np.ndarray, roughness: np.ndarray, ior: np.ndarray) -> np.ndarray:
-    """Directional albedo of a dielectric GGX layer seen from cos_v (Karis' fit of the split-sum table,
-    Schlick Fresnel with F0 from the IOR): the part of the base that Principled's layering takes away."""
-    f0 = ((ior - 1.0) / (ior + 1.0)) ** 2
-    r = roughness[:, None] * np.array([-1.0, -0.0275, -0.572, 0.022]) + np.array([1.0, 0.0425, 1.04, -0.04])
-    a004 = np.minimum(r[:, 0] ** 2, np.exp2(-9.28 * cos_v)) * r[:, 0] + r[:, 1]
-    return np.clip(f0 * (-1.04 * a004 + r[:, 2]) + (1.04 * a004 + r[:, 3]), 0.0, 1.0)
 
 
 class _Materials:
@@ -107,12 +55,12 @@ class ReferenceRenderer:
 
     def _roots(self, o: np.ndarray, d: np.ndarray, i: int):
         f = o - self.centers[i]
-        b = _dot(f, d)
+        b = dot(f, d)
         perpendicular = f - b[:, None] * d
         r2 = self.radii[i] ** 2
-        discriminant = r2 - _dot(perpendicular, perpendicular)
+        discriminant = r2 - dot(perpendicular, perpendicular)
         valid = discriminant >= 0.0
-        c = _dot(f, f) - r2
+        c = dot(f, f) - r2
         q = -b - np.where(b >= 0.0, 1.0, -1.0) * np.sqrt(np.maximum(discriminant, 0.0))
         with np.errstate(divide="ignore", invalid="ignore"):
             t0 = np.where(q != 0.0, c / q, 0.0)
@@ -139,29 +87,29 @@ class ReferenceRenderer:
 
     def _offset(self, p: np.ndarray, n: np.ndarray, sphere: np.ndarray) -> np.ndarray:
         bound = (np.abs(self.centers[sphere]) + self.radii[sphere][:, None]) * REPROJECTION_ERROR
-        moved = p + _dot(np.abs(n), bound)[:, None] * n
+        moved = p + dot(np.abs(n), bound)[:, None] * n
         return np.nextafter(moved, moved + n)
 
     # ---- lighting ---------------------------------------------------------------------------------
 
     def _response(self, mat, n, v, l, irradiance_perp):
         m, settings = self.m, self.settings
-        cos_l = _dot(n, l)
+        cos_l = dot(n, l)
         ii = irradiance_perp / math.pi
         diffuse = (m.kd[mat] * cos_l)[:, None] * m.color[mat] * ii
         if settings.specular == "phong":
             r = 2.0 * cos_l[:, None] * n - l
-            lobe = np.maximum(_dot(r, v), 0.0) ** m.shininess[mat]
+            lobe = np.maximum(dot(r, v), 0.0) ** m.shininess[mat]
             return diffuse + (m.ks[mat] * lobe)[:, None] * m.specular_color[mat] * ii
-        cos_v = np.maximum(_dot(n, v), 1e-6)
+        cos_v = np.maximum(dot(n, v), 1e-6)
         dielectric = m.fresnel[mat] == "dielectric"
         layer = np.where(dielectric, 1.0 - m.ks[mat] * specular_albedo(cos_v, m.roughness[mat], m.ior[mat]), 1.0)
-        h = _normalize(l + v)
+        h = normalize(l + v)
         alpha = np.maximum(m.roughness[mat] ** 2, 1e-3)
         a2 = alpha * alpha
-        distribution = ggx_d(np.maximum(_dot(n, h), 0.0), a2)
+        distribution = ggx_d(np.maximum(dot(n, h), 0.0), a2)
         g_l, g_v = smith_g1(cos_l, a2), smith_g1(cos_v, a2)
-        f = self._reflectance(mat, _dot(h, v), m.ior[mat])
+        f = self._reflectance(mat, dot(h, v), m.ior[mat])
         lobe = np.where(is_singular(m.roughness[mat]), 0.0, m.ks[mat] * distribution * g_l * g_v / (4.0 * cos_v))
         specular = irradiance_perp * f * lobe[:, None]
         return diffuse * layer[:, None] + specular
@@ -183,7 +131,7 @@ class ReferenceRenderer:
     def _shadowed(self, mat, p, n, v, l, dist, irradiance_perp, active, cast_shadow):
         """Response of light samples, zero where behind the surface, inactive or blocked (a light that
         casts no shadow is never blocked, and takes no shadow rays)."""
-        facing = active & (_dot(n, l) > 0.0)
+        facing = active & (dot(n, l) > 0.0)
         out = np.zeros((len(p), 3))
         if facing.any():
             idx = np.flatnonzero(facing)
@@ -198,9 +146,9 @@ class ReferenceRenderer:
         total = np.zeros((len(p), 3))
         for light_index, light in enumerate(self.lights):
             scramble = sampling.light_scramble(seeds, code, light_index)
-            sized = _is_sized(light)
+            sized = is_sized(light)
             count = self.settings.shadow_samples if sized else 1
-            sample_light = _light_sampler(light, p)
+            sample_light = light_sampler(light, p)
             light_sum = np.zeros((len(p), 3))
             for k in range(count):
                 u = sampling.sobol_2d(sample * count + k, scramble) if sized else None
@@ -225,14 +173,14 @@ class ReferenceRenderer:
             return
         o, d, w, t, sphere, code, pixel = o[hit], d[hit], w[hit], t[hit], sphere[hit], code[hit], pixel[hit]
         m, mat = self.m, self.sphere_material[sphere]
-        centre, radius = self.centers[sphere], self.radii[sphere]
-        outward = _normalize(o + t[:, None] * d - centre)
-        p = centre + radius[:, None] * outward
-        entering = _dot(d, outward) < 0.0
+        center, radius = self.centers[sphere], self.radii[sphere]
+        outward = normalize(o + t[:, None] * d - center)
+        p = center + radius[:, None] * outward
+        entering = dot(d, outward) < 0.0
         n = np.where(entering[:, None], outward, -outward)
         v = -d
         eta = np.where(entering, m.ior[mat], 1.0 / m.ior[mat])
-        cos_i = _dot(n, v)
+        cos_i = dot(n, v)
         outside = self._offset(p, n, sphere)
         local = (m.emission[mat] + self.scene.world.ambient * (m.ka[mat][:, None] * m.color[mat])
                  + self._direct(mat, outside, n, v, seeds[pixel], sample, code))
@@ -249,7 +197,7 @@ class ReferenceRenderer:
         if go.any():
             refracted = (ratio[go, None] * d[go]
                          + (ratio[go] * cos_i[go] - np.sqrt(cos_t2[go]))[:, None] * n[go])
-            self._trace(self._offset(p[go], -n[go], sphere[go]), _normalize(refracted), refract_weight[go],
+            self._trace(self._offset(p[go], -n[go], sphere[go]), normalize(refracted), refract_weight[go],
                         depth + 1, code[go] * np.uint32(2) + np.uint32(1), pixel[go], seeds, sample,
                         radiance, coverage, np.full(go.sum(), np.inf), "transmission")
         reflect_weight = w * m.kr[mat][:, None] * self._reflectance(mat, cos_i, eta)
@@ -278,7 +226,7 @@ class ReferenceRenderer:
                                                                  sampling.hash_pair(seeds, 1)))
             o = (camera.position + (lx * camera.aperture_radius)[:, None] * right
                  + (ly * camera.aperture_radius)[:, None] * up)
-            d = _normalize(focus - o)
+            d = normalize(focus - o)
         # Clipping by depth along the view axis, as Cycles clips: start on the near plane.
         depth_per_t = d @ forward
         o = o + (camera.clip_start / depth_per_t)[:, None] * d
@@ -330,13 +278,13 @@ class ReferenceRenderer:
             o, d, t_max = self._camera_rays(px, py, seeds, sample)
             t, sphere = self._nearest(o, d, t_max, "camera")
             hit = sphere >= 0
-            centre, radius = self.centers[sphere[hit]], self.radii[sphere[hit]]
-            outward = _normalize(o[hit] + t[hit, None] * d[hit] - centre)
-            p = centre + radius[:, None] * outward
+            center, radius = self.centers[sphere[hit]], self.radii[sphere[hit]]
+            outward = normalize(o[hit] + t[hit, None] * d[hit] - center)
+            p = center + radius[:, None] * outward
             values = {name: np.zeros((len(px), channels)) for name, channels in PASSES.items()}
             values["depth"][:] = 1e10
             values["mist"][:] = 1.0
-            values["normal"][hit] = np.where((_dot(d[hit], outward) < 0.0)[:, None], outward, -outward)
+            values["normal"][hit] = np.where((dot(d[hit], outward) < 0.0)[:, None], outward, -outward)
             values["depth"][hit, 0] = (p - camera.position) @ forward
             values["position"][hit] = p
             distance = values["depth"][hit, 0] if camera.projection == "orthographic" else \
@@ -355,78 +303,6 @@ class ReferenceRenderer:
                 elif sample == 0:
                     sums[name] = values[name]
         return {name: sums[name] for name in self.settings.passes}
-
-
-def _is_sized(light) -> bool:
-    """Whether the light has a size, and so takes shadow_samples samples."""
-    return (isinstance(light, (PointLight, SpotLight)) and light.radius > 0
-            or isinstance(light, SunLight) and light.angle_deg > 0 or isinstance(light, AreaLight))
-
-
-def _light_sampler(light, p: np.ndarray):
-    """A function of a sample u (None for a light without a size) giving, at points p, the direction to
-    the light sample, its distance, its irradiance on a surface facing it, and where it counts."""
-    power = light.color * light.strength
-    if isinstance(light, SunLight):
-        return _sun_sampler(light, p, power)
-    if isinstance(light, AreaLight):
-        return _area_sampler(light, p, power)
-    return _disk_sampler(light, p, power)
-
-
-def _sun_sampler(light: SunLight, p: np.ndarray, power: np.ndarray):
-    to_sun = np.broadcast_to(-light.direction, p.shape)
-    spread = math.tan(math.radians(light.angle_deg) / 2)
-
-    def sample(u):
-        l = to_sun
-        if u is not None:
-            t, b = sampling.orthonormal_basis(to_sun)
-            dx, dy = sampling.concentric_disk(*u)
-            l = _normalize(to_sun + (dx * spread)[:, None] * t + (dy * spread)[:, None] * b)
-        return l, np.full(len(p), np.inf), np.broadcast_to(power, p.shape), np.ones(len(p), dtype=bool)
-    return sample
-
-
-def _disk_sampler(light: PointLight | SpotLight, p: np.ndarray, power: np.ndarray):
-    """Point and spot lights: a disk of the light's radius facing each point; a spot's cone as a mask."""
-    mask = np.ones(len(p))
-    if isinstance(light, SpotLight):
-        cos_half = math.cos(math.radians(light.spot_angle_deg) / 2)
-        smooth = light.blend * (1.0 - cos_half)
-        cos_axis = _dot(_normalize(p - light.position), np.broadcast_to(light.direction, p.shape))
-        mask = (_smoothstep((cos_axis - cos_half) / smooth) if smooth > 0
-                else (cos_axis > cos_half).astype(np.float64))
-
-    def sample(u):
-        if u is None:
-            q = np.broadcast_to(light.position, p.shape)
-        else:
-            t, b = sampling.orthonormal_basis(_normalize(p - light.position))
-            dx, dy = sampling.concentric_disk(*u)
-            q = light.position + (dx * light.radius)[:, None] * t + (dy * light.radius)[:, None] * b
-        to_light = q - p
-        dist = np.linalg.norm(to_light, axis=1)
-        return to_light / dist[:, None], dist, power * (mask / dist ** 2)[:, None], mask > 0.0
-    return sample
-
-
-def _area_sampler(light: AreaLight, p: np.ndarray, power: np.ndarray):
-    """A one-sided rectangle or disk (ellipse) emitting along its direction."""
-    sx, sy = light.size
-    area = sx * sy * (math.pi / 4 if light.shape == "disk" else 1.0)
-
-    def sample(u):
-        dx, dy = sampling.concentric_disk(*u)
-        lx, ly = (0.5 * dx, 0.5 * dy) if light.shape == "disk" else (u[0] - 0.5, u[1] - 0.5)
-        q = (light.position + (lx * light.size[0])[:, None] * light.axis_u
-             + (ly * light.size[1])[:, None] * light.axis_v())
-        to_light = q - p
-        dist = np.linalg.norm(to_light, axis=1)
-        l = to_light / dist[:, None]
-        cos_light = -(l @ light.direction)
-        return l, dist, power * (area * cos_light / dist ** 2)[:, None], cos_light > 0.0
-    return sample
 
 
 def render_reference(scene: Scene, settings: RenderSettings) -> RenderResult:

@@ -505,7 +505,7 @@ def defaults_vs_cycles(tracer_points, cycles_points, paired, error_front) -> dic
 
 def measure_scene(name: str, bpy, bu, mi, log) -> dict:
     from tracer import Renderer
-    from tracer.reference import SINGULAR_ALPHA2
+    from tracer.reference_bsdf import SINGULAR_ALPHA2
 
     scene = _open(bpy, bu, name)
     exported = _export(bpy)

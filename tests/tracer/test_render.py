@@ -209,7 +209,7 @@ def test_layering_takes_the_specular_layers_albedo_from_the_base():
     """Principled-like layering: the diffuse base keeps 1 - the GGX layer's directional albedo. Smooth and
     seen head-on that is F0 of the IOR; under a rough layer far less than Fresnel's F(cos_v) is taken at
     grazing angles (the old 1 - F(cos_v) darkened rough grounds far away against Cycles)."""
-    from tracer.reference import fresnel_dielectric, specular_albedo
+    from tracer.reference_bsdf import fresnel_dielectric, specular_albedo
     cos_v = np.linspace(0.02, 1.0, 50)
     for ior in (1.33, 1.5, 2.0):
         f0 = ((ior - 1) / (ior + 1)) ** 2
