@@ -129,7 +129,7 @@ class _Reader:
             return [float(v) for v in value]
         return float(value)
 
-    def colour(self, *names, default=(0.8, 0.8, 0.8)):
+    def color(self, *names, default=(0.8, 0.8, 0.8)):
         value = self.value(*names, default=list(default))
         return [max(float(v), 0.0) for v in value[:3]]
 
@@ -138,16 +138,16 @@ class _Reader:
 
 def _principled(node, name: str, warnings: list[str]) -> Material:
     r = _Reader(node, f"material {name!r}", warnings)
-    base = r.colour("Base Color")
+    base = r.color("Base Color")
     metallic = min(max(r.value("Metallic", default=0.0), 0.0), 1.0)
     roughness = min(max(r.value("Roughness", default=0.5), 0.0), 1.0)
     ior = max(r.value("IOR", default=1.5), MIN_IOR)
     transmission = min(max(r.value("Transmission Weight", "Transmission", default=0.0), 0.0), 1.0)
     level = max(r.value("Specular IOR Level", "Specular", default=0.5), 0.0)
-    tint = r.colour("Specular Tint", default=(1.0, 1.0, 1.0))
-    emission_colour = r.colour("Emission Color", "Emission", default=(0.0, 0.0, 0.0))
+    tint = r.color("Specular Tint", default=(1.0, 1.0, 1.0))
+    emission_color = r.color("Emission Color", "Emission", default=(0.0, 0.0, 0.0))
     emission_strength = max(r.value("Emission Strength", default=1.0), 0.0)
-    emission = [c * emission_strength for c in emission_colour]
+    emission = [c * emission_strength for c in emission_color]
     checks = [("Alpha", 1.0, "alpha < 1 (transparency) is not modelled: rendered opaque"),
               ("Coat Weight", 0.0, "coat is not modelled"),
               ("Sheen Weight", 0.0, "sheen is not modelled"),
@@ -193,42 +193,42 @@ def _principled(node, name: str, warnings: list[str]) -> Material:
 
 def _diffuse(node, name, warnings):
     r = _Reader(node, f"material {name!r}", warnings)
-    return Material(name=name, color=r.colour("Color"), kd=1.0, ks=0.0, roughness=0.5,
+    return Material(name=name, color=r.color("Color"), kd=1.0, ks=0.0, roughness=0.5,
                     shininess=shininess_from_roughness(0.5))
 
 
 def _glossy(node, name, warnings):
     r = _Reader(node, f"material {name!r}", warnings)
-    colour = r.colour("Color")
+    color = r.color("Color")
     roughness = min(max(r.value("Roughness", default=0.5), 0.0), 1.0)
-    return Material(name=name, color=colour, kd=0.0, ks=1.0, specular_color=colour, roughness=roughness,
+    return Material(name=name, color=color, kd=0.0, ks=1.0, specular_color=color, roughness=roughness,
                     shininess=shininess_from_roughness(roughness), kr=mirror_weight(roughness),
                     fresnel="none")
 
 
 def _glass(node, name, warnings):
     r = _Reader(node, f"material {name!r}", warnings)
-    colour = r.colour("Color", default=(1.0, 1.0, 1.0))
+    color = r.color("Color", default=(1.0, 1.0, 1.0))
     roughness = min(max(r.value("Roughness", default=0.0), 0.0), 1.0)
     if roughness > SMOOTH_ROUGHNESS:
         warnings.append(f"material {name!r}: rough glass (roughness {roughness:g}) is rendered as clear glass")
     ior = max(r.value("IOR", default=1.5), MIN_IOR)
-    return Material(name=name, color=colour, kd=0.0, ks=1.0, specular_color=[1.0, 1.0, 1.0],
+    return Material(name=name, color=color, kd=0.0, ks=1.0, specular_color=[1.0, 1.0, 1.0],
                     roughness=roughness, shininess=shininess_from_roughness(roughness), kr=1.0, kt=1.0,
                     ior=ior, fresnel="dielectric")
 
 
 def _emission(node, name, warnings):
     r = _Reader(node, f"material {name!r}", warnings)
-    colour = r.colour("Color", default=(1.0, 1.0, 1.0))
+    color = r.color("Color", default=(1.0, 1.0, 1.0))
     strength = max(r.value("Strength", default=1.0), 0.0)
-    return Material(name=name, color=[0.0, 0.0, 0.0], kd=0.0, ks=0.0, emission=[c * strength for c in colour])
+    return Material(name=name, color=[0.0, 0.0, 0.0], kd=0.0, ks=0.0, emission=[c * strength for c in color])
 
 
 def _transparent(node, name, warnings):
     warnings.append(f"material {name!r}: Transparent BSDF is not modelled; rendered as clear glass of IOR 1")
     r = _Reader(node, f"material {name!r}", warnings)
-    return Material(name=name, color=r.colour("Color", default=(1, 1, 1)), kd=0.0, ks=0.0, kt=1.0,
+    return Material(name=name, color=r.color("Color", default=(1, 1, 1)), kd=0.0, ks=0.0, kt=1.0,
                     ior=1.0001, fresnel="dielectric")
 
 
@@ -294,16 +294,16 @@ def _shader(node, name: str, warnings: list[str], depth: int = 0) -> Material:
 
 
 def _viewport(material) -> Material:
-    colour = [float(c) for c in material.diffuse_color[:3]]
+    color = [float(c) for c in material.diffuse_color[:3]]
     metallic = float(material.metallic)
     roughness = float(material.roughness)
     smooth = mirror_weight(roughness)
     if metallic >= 0.5:
-        return Material(name=material.name, color=colour, kd=0.0, ks=1.0, specular_color=colour,
+        return Material(name=material.name, color=color, kd=0.0, ks=1.0, specular_color=color,
                         roughness=roughness, shininess=shininess_from_roughness(roughness), kr=smooth,
                         fresnel="conductor")
     ks = 2.0 * float(material.specular_intensity)
-    return Material(name=material.name, color=colour, kd=1.0 - metallic, ks=ks, roughness=roughness,
+    return Material(name=material.name, color=color, kd=1.0 - metallic, ks=ks, roughness=roughness,
                     shininess=shininess_from_roughness(roughness), kr=ks * smooth, fresnel="dielectric",
                     ior=1.5)
 
@@ -381,5 +381,5 @@ def world_background(world, warnings: list[str]) -> np.ndarray:
                         f"the world colour is used")
         return np.array(world.color[:3], dtype=np.float64)
     reader = _Reader(node, f"world {world.name!r}", warnings)
-    colour = np.array(reader.colour("Color", default=(0.05, 0.05, 0.05)))
-    return colour * max(reader.value("Strength", default=1.0), 0.0)
+    color = np.array(reader.color("Color", default=(0.05, 0.05, 0.05)))
+    return color * max(reader.value("Strength", default=1.0), 0.0)

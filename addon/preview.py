@@ -30,19 +30,19 @@ def floor_sphere(world_vertices: np.ndarray, camera_position: np.ndarray) -> tup
     ``camera_position``: (centre, radius), or None where the vertices are not one plane facing the camera."""
     if len(world_vertices) < 3:
         return None
-    centre = world_vertices.mean(axis=0)
-    offsets = world_vertices - centre
+    center = world_vertices.mean(axis=0)
+    offsets = world_vertices - center
     half_diagonal = float(np.linalg.norm(offsets, axis=1).max())
     if half_diagonal == 0.0:
         return None
     normal = np.linalg.svd(offsets)[2][2]       # the direction the vertices spread least along
     if np.abs(offsets @ normal).max() > PLANE_TOLERANCE * half_diagonal:
         return None
-    side = float((camera_position - centre) @ normal)
+    side = float((camera_position - center) @ normal)
     if side == 0.0:
         return None
     radius = FLOOR_RADIUS_PER_SIZE * half_diagonal
-    return centre - np.sign(side) * normal * radius, radius
+    return center - np.sign(side) * normal * radius, radius
 
 
 def floor_tags(material) -> int:

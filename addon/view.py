@@ -46,18 +46,18 @@ def view_camera(view: ViewParameters) -> "tracer.Camera":
     focal = np.array([p[0, 0], p[1, 1]])
     half = scale / focal
     if view.is_perspective:
-        centre = (scale - 1.0 + np.array([p[0, 2], p[1, 2]])) / focal
+        center = (scale - 1.0 + np.array([p[0, 2], p[1, 2]])) / focal
         camera = tracer.Camera(position=eye, forward=forward, up=up, projection="perspective",
                                fov_deg=math.degrees(2.0 * math.atan(half[0])), fov_axis="horizontal")
     else:
-        centre = (scale - 1.0 - np.array([p[0, 3], p[1, 3]])) / focal
+        center = (scale - 1.0 - np.array([p[0, 3], p[1, 3]])) / focal
         position = eye
         if not view.in_camera:   # a free orthographic view also sees what lies behind its eye
             near = (-1.0 - p[2, 3]) / p[2, 2]   # view-space z of the near clip plane (NDC z = -1)
             position = eye - forward * near
         camera = tracer.Camera(position=position, forward=forward, up=up, projection="orthographic",
                                ortho_scale=2.0 * half[0], fov_axis="horizontal")
-    camera.shift = centre / (2.0 * half.max())
+    camera.shift = center / (2.0 * half.max())
     return camera
 
 

@@ -33,13 +33,13 @@ int light_sample_count(float size) { return size > 0.0 ? u_shadow_samples : 1; }
 #define SUN_SAMPLES(size) 1
 #endif
 
-// Point on a disk of `radius` centred at `centre`, facing `p`.
-vec3 disk_facing(vec3 centre, vec3 p, float radius, vec2 u) {
-    vec3 axis = normalize(p - centre);
+// Point on a disk of `radius` centred at `center`, facing `p`.
+vec3 disk_facing(vec3 center, vec3 p, float radius, vec2 u) {
+    vec3 axis = normalize(p - center);
     vec3 t, b;
     orthonormal_basis(axis, t, b);
     vec2 d = concentric_disk(u) * radius;
-    return centre + d.x * t + d.y * b;
+    return center + d.x * t + d.y * b;
 }
 
 // A point or spot light of intensity W/sr: `count` samples of its disk of `radius` facing the point

@@ -15,9 +15,9 @@ const int N_METHODS = 3;  // 0 geometric, 1 quadratic, 2 tracer (the order of IN
 // The seed's geometric method: t0 = (c - p0, l), d^2 = |c - p0|^2 - t0^2, then t0 -/+ sqrt(r^2 - d^2).
 // d^2 is a difference of two numbers of size |c - p0|^2: it cancels when the sphere is far away.
 bool intersect_geometric(vec3 o, vec3 d, vec4 sphere, out float t_near, out float t_far) {
-    vec3 to_centre = sphere.xyz - o;
-    float t0 = dot(to_centre, d);
-    float d2 = dot(to_centre, to_centre) - t0 * t0;
+    vec3 to_center = sphere.xyz - o;
+    float t0 = dot(to_center, d);
+    float d2 = dot(to_center, to_center) - t0 * t0;
     float r2 = sphere.w * sphere.w;
     t_near = t_far = 0.0;
     if (d2 > r2) return false;

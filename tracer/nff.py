@@ -98,13 +98,13 @@ def nff_camera(eye, at, up, angle_deg: float, width: int, hither: float) -> Came
                   fov_axis="horizontal", clip_start=hither)
 
 
-def nff_lights(positions, colours, eye, at) -> list[PointLight]:
+def nff_lights(positions, colors, eye, at) -> list[PointLight]:
     """NFF lights with the strengths the module docstring gives them."""
     eye_distance_squared = float(np.sum(np.subtract(eye, at) ** 2))
     return [PointLight(position=np.asarray(p, dtype=np.float64), color=np.asarray(c, dtype=np.float64),
                        strength=max(float(np.sum(np.subtract(p, at) ** 2)), eye_distance_squared) * math.pi
                        / len(positions))
-            for p, c in zip(positions, colours)]
+            for p, c in zip(positions, colors)]
 
 
 class _Reader:
@@ -118,7 +118,7 @@ class _Reader:
         self.view: dict[str, list[float]] = {}
         self.background = np.zeros(3)
         self.light_positions: list[list[float]] = []
-        self.light_colours: list[list[float]] = []
+        self.light_colors: list[list[float]] = []
         self.materials: list[Material] = []
         self.centers, self.radii, self.indices = [], [], []
         self.skipped = dict.fromkeys(SKIPPED_LABELS, 0)
@@ -137,7 +137,7 @@ class _Reader:
         return index
 
     def read(self) -> None:
-        records = {"v": self.viewpoint, "b": self.background_colour, "l": self.light, "f": self.fill,
+        records = {"v": self.viewpoint, "b": self.background_color, "l": self.light, "f": self.fill,
                    "s": self.sphere, "c": self.cone, "p": self.polygon, "pp": self.polygon}
         i = self.next_line(-1)
         while i < len(self.lines):
@@ -181,7 +181,7 @@ class _Reader:
                              f"got {hither:g}")
         return nff_camera(eye, at, up, angle, int(width), hither)
 
-    def background_colour(self, i: int, kind: str, rest: list[str]) -> int:
+    def background_color(self, i: int, kind: str, rest: list[str]) -> int:
         self.background = np.array(_numbers(rest, 3, self.where(i)))
         _checked(self.where(i), World(background=self.background).validate)
         return i
@@ -192,11 +192,11 @@ class _Reader:
             raise SceneError(f"{self.where(i)}: a light is 'l x y z [r g b]'")
         if _beyond_limit(values[:3]):
             raise SceneError(f"{self.where(i)}: the light lies beyond ±{MAX_COORDINATE:g}")
-        colour = values[3:] or [1.0, 1.0, 1.0]
-        if min(colour) < 0:
-            raise SceneError(f"{self.where(i)}: negative light colour {colour}")
+        color = values[3:] or [1.0, 1.0, 1.0]
+        if min(color) < 0:
+            raise SceneError(f"{self.where(i)}: negative light colour {color}")
         self.light_positions.append(values[:3])
-        self.light_colours.append(colour)
+        self.light_colors.append(color)
         return i
 
     def fill(self, i: int, kind: str, rest: list[str]) -> int:
@@ -245,7 +245,7 @@ class _Reader:
     def scene(self) -> tuple[Scene, RenderSettings, list[str]]:
         if self.camera is None:
             raise SceneError(f"{self.name}: no viewpoint (v) block")
-        lights = nff_lights(self.light_positions, self.light_colours, self.view["from"], self.view["at"])
+        lights = nff_lights(self.light_positions, self.light_colors, self.view["from"], self.view["at"])
         spheres = Spheres(np.array(self.centers).reshape(-1, 3), np.array(self.radii),
                           np.array(self.indices, dtype=np.int64))
         scene = Scene(self.camera, spheres, self.materials, lights, World(background=self.background)).validate()

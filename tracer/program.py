@@ -194,14 +194,14 @@ def split_spheres(scene: Scene) -> SphereSplit:
     others[candidates] = False
     points = np.array([scene.camera.position] + [light.position for light in scene.lights
                                                  if hasattr(light, "position")])
-    centres, radii = spheres.centers[others], spheres.radii[others, None]
-    low = np.minimum(points.min(axis=0), (centres - radii).min(axis=0, initial=np.inf))
-    high = np.maximum(points.max(axis=0), (centres + radii).max(axis=0, initial=-np.inf))
+    centers, radii = spheres.centers[others], spheres.radii[others, None]
+    low = np.minimum(points.min(axis=0), (centers - radii).min(axis=0, initial=np.inf))
+    high = np.maximum(points.max(axis=0), (centers + radii).max(axis=0, initial=-np.inf))
     rest_boxes = []   # rest_boxes[k]: the box of everything but candidates[:k + 1]
     for index in candidates[::-1]:
         rest_boxes.append((low, high))
-        centre, radius = spheres.centers[index], spheres.radii[index]
-        low, high = np.minimum(low, centre - radius), np.maximum(high, centre + radius)
+        center, radius = spheres.centers[index], spheres.radii[index]
+        low, high = np.minimum(low, center - radius), np.maximum(high, center + radius)
     rest_boxes.reverse()
     large = 0
     for index, (low, high) in zip(candidates, rest_boxes):
@@ -218,12 +218,12 @@ def split_spheres(scene: Scene) -> SphereSplit:
                        normals=np.array([normal for _, normal in frames]).reshape(-1, 3))
 
 
-def _nearest_point(centre: np.ndarray, radius: float, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _nearest_point(center: np.ndarray, radius: float, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The point of a sphere nearest ``target`` and the outward normal there (+z if target is the centre)."""
-    towards = target - centre
+    towards = target - center
     distance = np.linalg.norm(towards)
     normal = towards / distance if distance > 0 else np.array([0.0, 0.0, 1.0])
-    return centre + radius * normal, normal
+    return center + radius * normal, normal
 
 
 def specialise(scene: Scene, settings: RenderSettings, path: str, split: SphereSplit) -> Specialisation:

@@ -67,15 +67,15 @@ def add_camera(scene, position, target, lens=35.0):
     return camera
 
 
-def add_sphere(scene, centre, radius, material=None, name="Sphere", segments=32, rings=16):
+def add_sphere(scene, center, radius, material=None, name="Sphere", segments=32, rings=16):
     import bmesh
     return add_bmesh_object(scene, name, lambda bm: bmesh.ops.create_uvsphere(
-        bm, u_segments=segments, v_segments=rings, radius=radius), centre, material)
+        bm, u_segments=segments, v_segments=rings, radius=radius), center, material)
 
 
-def diffuse_material(name="diffuse", colour=(0.8, 0.8, 0.8)):
+def diffuse_material(name="diffuse", color=(0.8, 0.8, 0.8)):
     material, shader, _ = node_material(name, "ShaderNodeBsdfDiffuse")
-    shader.inputs["Color"].default_value = (*colour, 1.0)
+    shader.inputs["Color"].default_value = (*color, 1.0)
     shader.inputs["Roughness"].default_value = 0.0
     return material
 

@@ -22,9 +22,9 @@ def lit_scene(kind, shape=None, scale=None):
     scene = bu.empty_scene()
     bu.set_resolution(scene, 64, 48)
     bu.black_world(scene)
-    material = bu.diffuse_material(colour=(0.8, 0.7, 0.6))
-    for centre, radius, name, segments in (((0, 0, 0), 2.0, "Big", 128), ((1.0, -2.2, 1.6), 0.4, "Small", 64)):
-        obj = bu.add_sphere(scene, centre, radius, material, name, segments, segments // 2)
+    material = bu.diffuse_material(color=(0.8, 0.7, 0.6))
+    for center, radius, name, segments in (((0, 0, 0), 2.0, "Big", 128), ((1.0, -2.2, 1.6), 0.4, "Small", 64)):
+        obj = bu.add_sphere(scene, center, radius, material, name, segments, segments // 2)
         for polygon in obj.data.polygons:
             polygon.use_smooth = True
     bu.add_camera(scene, (0, -8, 3), (0, 0, 0), lens=40)
@@ -82,7 +82,7 @@ def test_brightness_matches_cycles(kind, shape, scale):
                 assert abs(o / c - 1.0) < 0.06, (kind, shape, o, c)
 
 
-def test_a_light_node_emission_of_other_colour_and_strength_matches_cycles():
+def test_a_light_node_emission_of_other_color_and_strength_matches_cycles():
     """An unlinked Emission on the Light Output scales the light's colour by its colour x strength, in
     Cycles and here; per channel, so that a wrong colour cannot hide in a right mean."""
     scene = lit_scene("POINT")

@@ -30,20 +30,20 @@ def sphere_rows(scene):
 
 
 def expected_rows(spec):
-    rows = [(*centre, radius, material) for centre, radius, material in spec["spheres"]]
+    rows = [(*center, radius, material) for center, radius, material in spec["spheres"]]
     if "collection" in spec:
         for instancer in spec["collection"]["instancers"]:
             angle, scale = instancer["rotation_z"], instancer["scale"]
             rotation = np.array([[math.cos(angle), -math.sin(angle), 0], [math.sin(angle), math.cos(angle), 0],
                                  [0, 0, 1]])
-            for centre, radius, material in spec["collection"]["spheres"]:
-                world = rotation @ (scale * np.array(centre)) + np.array(instancer["location"])
+            for center, radius, material in spec["collection"]["spheres"]:
+                world = rotation @ (scale * np.array(center)) + np.array(instancer["location"])
                 rows.append((*world, radius * scale, material))
     if "geometry_nodes" in spec:
         gn = spec["geometry_nodes"]
         for i in range(gn["count"]):
-            centre = np.array(gn["start"]) + i * np.array(gn["offset"])
-            rows.append((*centre, gn["radius"], gn["material"]))
+            center = np.array(gn["start"]) + i * np.array(gn["offset"])
+            rows.append((*center, gn["radius"], gn["material"]))
     return sorted(rows, key=lambda row: (round(row[3], 4), round(row[0], 4), round(row[1], 4), round(row[2], 4)))
 
 
@@ -324,7 +324,7 @@ def test_unit_scale_does_not_change_the_export():
     assert before == after
 
 
-def test_light_colour_temperature_exposure_and_scaled_area():
+def test_light_color_temperature_exposure_and_scaled_area():
     scene = bu.empty_scene()
     bu.add_camera(scene, (0, -5, 0), (0, 0, 0))
     bu.add_sphere(scene, (0, 0, 0), 1.0)

@@ -45,7 +45,7 @@ def test_default_lights_export_without_a_warning(with_tree):
         np.testing.assert_array_equal(light.color, (1.0, 1.0, 1.0))
 
 
-def test_an_unlinked_emission_scales_the_light_colour():
+def test_an_unlinked_emission_scales_the_light_color():
     scene_of_default_lights()
     light = bpy.data.lights["Point"]
     light.color = (1.0, 0.5, 0.25)

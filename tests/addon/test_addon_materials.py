@@ -143,7 +143,7 @@ def test_no_material_is_blenders_default_grey():
     assert m.kd == 1.0 and m.ks == 0.0 and warnings == []
 
 
-def test_no_output_uses_the_viewport_display_colour():
+def test_no_output_uses_the_viewport_display_color():
     material, _, output = node_material("ShaderNodeBsdfDiffuse")
     material.node_tree.nodes.remove(output)
     material.diffuse_color = (0.3, 0.6, 0.9, 1.0)

@@ -13,7 +13,7 @@ import blender_util as bu
 from addon import engine, export, preview
 from addon.tracer_link import tracer
 
-SPHERE_CENTRE, SPHERE_RADIUS = (0.0, 0.0, 0.14), 0.14
+SPHERE_CENTER, SPHERE_RADIUS = (0.0, 0.0, 0.14), 0.14
 CAMERA = (0.92, 0.0, 0.72)
 
 
@@ -50,7 +50,7 @@ def preview_scene(make_material, shape="sphere", hidden_floor=False):
             node.inputs["Color"].default_value = (0.03, 0.03, 0.03, 1.0)
     import bmesh
     if shape == "sphere":
-        bu.add_sphere(scene, SPHERE_CENTRE, SPHERE_RADIUS, material, "preview_sphere", 64, 32)
+        bu.add_sphere(scene, SPHERE_CENTER, SPHERE_RADIUS, material, "preview_sphere", 64, 32)
     else:
         bu.add_bmesh_object(scene, "preview_cube", lambda bm: bmesh.ops.create_cube(bm, size=0.2),
                             (0.0, 0.0, 0.1), material).rotation_euler = (0.0, 0.0, math.radians(30))
@@ -62,8 +62,8 @@ def preview_scene(make_material, shape="sphere", hidden_floor=False):
         obj = bpy.data.objects.new(name, light)
         obj.location = location
         scene.collection.objects.link(obj)
-        bu.look_at(obj, SPHERE_CENTRE)
-    bu.add_camera(scene, CAMERA, SPHERE_CENTRE, lens=60)
+        bu.look_at(obj, SPHERE_CENTER)
+    bu.add_camera(scene, CAMERA, SPHERE_CENTER, lens=60)
     return scene
 
 

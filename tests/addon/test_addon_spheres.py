@@ -70,8 +70,8 @@ def test_a_sphere_smoothed_by_subdivision_surface_is_one_sphere_of_its_surface_r
     obj = subdivided(bu.add_bmesh_object(scene, "Smooth", make, location=(1, 2, 3)), levels)
     result = exported()
     assert result.left_out == []
-    (centre,), (radius,) = result.scene.spheres.centers, result.scene.spheres.radii
-    np.testing.assert_allclose(centre, (1, 2, 3), atol=1e-5)
+    (center,), (radius,) = result.scene.spheres.centers, result.scene.spheres.radii
+    np.testing.assert_allclose(center, (1, 2, 3), atol=1e-5)
     assert radius == pytest.approx(surface_radius(obj), rel=1e-6)
 
 
@@ -212,7 +212,7 @@ def test_realized_instances_are_spheres_with_their_own_materials():
     tree, _, output = bu.add_node_tree(holder, "Realized spheres")
     nodes, links = tree.nodes, tree.links
     join = nodes.new("GeometryNodeJoinGeometry")
-    for z, colour in ((0.0, "red"), (2.0, "blue")):
+    for z, color in ((0.0, "red"), (2.0, "blue")):
         line = nodes.new("GeometryNodeMeshLine")
         line.inputs["Count"].default_value = 2
         line.inputs["Start Location"].default_value = (0, 0, z)
@@ -220,7 +220,7 @@ def test_realized_instances_are_spheres_with_their_own_materials():
         sphere = nodes.new("GeometryNodeMeshUVSphere")
         sphere.inputs["Radius"].default_value = 0.5
         material = nodes.new("GeometryNodeSetMaterial")
-        material.inputs["Material"].default_value = bu.diffuse_material(colour)
+        material.inputs["Material"].default_value = bu.diffuse_material(color)
         instances = nodes.new("GeometryNodeInstanceOnPoints")
         links.new(sphere.outputs["Mesh"], material.inputs["Geometry"])
         links.new(line.outputs["Mesh"], instances.inputs["Points"])
@@ -264,8 +264,8 @@ def test_a_point_cloud_takes_its_first_material_and_cycles_default_radius():
     points red), and points without a radius attribute are 0.01 in radius."""
     scene = camera_scene()
     cloud = bu.add_point_cloud(scene, "Pair", [(0, 0, 0), (1, 0, 0)])
-    for colour in ("red", "blue"):
-        cloud.data.materials.append(bu.diffuse_material(colour))
+    for color in ("red", "blue"):
+        cloud.data.materials.append(bu.diffuse_material(color))
     cloud.data.attributes.new("material_index", "INT", "POINT").data.foreach_set("value", [0, 1])
     assert_spheres(exported(), [(0, 0, 0, 0.01, "red"), (1, 0, 0, 0.01, "red")], tolerance=1e-8)
 
@@ -314,14 +314,14 @@ def test_a_mesh_ground_of_radius_1e9_is_the_analytic_sphere():
     np.testing.assert_array_equal(result.scene.spheres.centers[row], (0.0, 0.0, -1e9))
 
 
-@pytest.mark.parametrize("radius,centre", [(0.37, (0.1, -2.5, 3.25)), (1.7e-3, (0.0, 0.0, 0.0)), (123.4, (1e4, 0, 0))])
-def test_an_exact_spheres_radius_and_centre_are_the_numbers_that_made_it(radius, centre):
+@pytest.mark.parametrize("radius,center", [(0.37, (0.1, -2.5, 3.25)), (1.7e-3, (0.0, 0.0, 0.0)), (123.4, (1e4, 0, 0))])
+def test_an_exact_spheres_radius_and_center_are_the_numbers_that_made_it(radius, center):
     scene = camera_scene()
-    bu.add_sphere(scene, centre, radius, bu.diffuse_material("m"), "Made", 64, 32)
+    bu.add_sphere(scene, center, radius, bu.diffuse_material("m"), "Made", 64, 32)
     spheres = exported().scene.spheres
     assert spheres.radii.tolist() == [radius]
     # The object's location is Blender's float32; the mesh's rounding adds nothing to it.
-    np.testing.assert_array_equal(spheres.centers[0], np.asarray(centre, dtype=np.float32))
+    np.testing.assert_array_equal(spheres.centers[0], np.asarray(center, dtype=np.float32))
 
 
 # ---- metaballs -----------------------------------------------------------------------------------
@@ -330,9 +330,9 @@ def add_metaball(scene, name, location, balls, threshold=0.6, scale=1.0, materia
     data = bpy.data.metaballs.new(name)
     data.threshold = threshold
     data.resolution = data.render_resolution = 0.05
-    for centre, radius in balls:
+    for center, radius in balls:
         element = data.elements.new()
-        element.co, element.radius = centre, radius
+        element.co, element.radius = center, radius
     if material is not None:
         data.materials.append(material)
     obj = bpy.data.objects.new(name, data)

@@ -51,15 +51,15 @@ def _unit(rng) -> list[float]:
 
 def _material(rng, i: int) -> dict:
     kind = ["diffuse", "phong", "mirror", "conductor", "glass", "emissive", "ambient"][i % 7]
-    colour = rng.uniform(0.05, 1.0, size=3).tolist()
-    m = {"name": f"{kind}{i}", "color": colour, "kd": float(rng.uniform(0.2, 1.0))}
+    color = rng.uniform(0.05, 1.0, size=3).tolist()
+    m = {"name": f"{kind}{i}", "color": color, "kd": float(rng.uniform(0.2, 1.0))}
     if kind == "phong":
         m.update(ks=float(rng.uniform(0.1, 1.0)), shininess=_log_uniform(rng, 2, 2000),
                  roughness=float(rng.uniform(0.0, 1.0)))
     elif kind == "mirror":
         m.update(kd=0.1, ks=0.5, kr=float(rng.uniform(0.3, 1.0)), fresnel="none")
     elif kind == "conductor":
-        m.update(kd=0.0, ks=1.0, kr=1.0, fresnel="conductor", specular_color=colour,
+        m.update(kd=0.0, ks=1.0, kr=1.0, fresnel="conductor", specular_color=color,
                  roughness=float(rng.uniform(0.01, 0.5)))
     elif kind == "glass":
         m.update(kd=0.0, ks=float(rng.uniform(0.0, 1.0)), kr=1.0, kt=1.0, color=rng.uniform(0.7, 1.0, 3).tolist(),
@@ -98,19 +98,19 @@ def random_scene(seed: int) -> tuple:
     scale = _log_uniform(rng, 1e-3, 1e4)
     materials = [_material(rng, i) for i in rng.permutation(7)[: rng.integers(3, 8)]]
     n = int(rng.integers(2, 9))
-    centre = scale * np.array(_unit(rng)) * _log_uniform(rng, 1e-2, 1e2)   # away from the world origin
+    center = scale * np.array(_unit(rng)) * _log_uniform(rng, 1e-2, 1e2)   # away from the world origin
     spheres = []
     for _ in range(n):
         offset = scale * _log_uniform(rng, 1e-1, 30.0) * np.array(_unit(rng))
-        spheres.append({"center": (centre + offset).tolist(), "radius": scale * _log_uniform(rng, 1e-3, 10.0),
+        spheres.append({"center": (center + offset).tolist(), "radius": scale * _log_uniform(rng, 1e-3, 10.0),
                         "material": int(rng.integers(len(materials)))})
     if rng.uniform() < 0.6:  # a ground sphere, up to 1e4 times the scene's scale, touching the target
         ground = scale * _log_uniform(rng, 10.0, 1e4)
-        spheres.append({"center": (centre - [0.0, 0.0, ground]).tolist(), "radius": ground,
+        spheres.append({"center": (center - [0.0, 0.0, ground]).tolist(), "radius": ground,
                         "material": int(rng.integers(len(materials)))})
     kinds = ["point", "spot", "sun", "area"]
-    lights = [_light(rng, kind, scale, centre) for kind in kinds if rng.uniform() < 0.6] or \
-             [_light(rng, str(rng.choice(kinds)), scale, centre)]
+    lights = [_light(rng, kind, scale, center) for kind in kinds if rng.uniform() < 0.6] or \
+             [_light(rng, str(rng.choice(kinds)), scale, center)]
     # The camera frames one of the spheres (filling 1/10 to all of the view), from outside all of them
     # or, now and then, from wherever it lands (inside glass, inside the ground...).
     target = spheres[int(rng.integers(n))]

@@ -72,7 +72,7 @@ def test_hither_clips_what_is_nearer():
         parse_nff(GOOD.replace("hither 0.01", "hither -1"))
 
 
-def test_angle_spans_the_centres_of_the_outermost_pixels():
+def test_angle_spans_the_centers_of_the_outermost_pixels():
     """NFF.TXT: the angle is measured from the centre of the left pixel column to that of the right one (here
     64 pixels across), not between the image's edges."""
     scene, settings, _ = parse_nff(GOOD)
