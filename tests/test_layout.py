@@ -143,18 +143,20 @@ def test_glsl_functions_are_short(path):
 def british_identifiers(path: Path) -> set[str]:
     """Identifiers (not comments or strings) of a Python or GLSL file that spell centre or colour."""
     text = path.read_text()
-    if path.suffix == ".py":
+    if path.suffix == ".py":   # the tokens, and the syntax tree for names inside f-strings (one token in 3.11)
         names = [token.string for token in tokenize.generate_tokens(io.StringIO(text).readline)
                  if token.type == tokenize.NAME]
+        names += [node.id for node in ast.walk(ast.parse(text)) if isinstance(node, ast.Name)]
     else:
         names = re.findall(r"[A-Za-z_]\w*", glsl_without_comments(text))
     return {name for name in names if BRITISH.search(name)}
 
 
 def test_british_identifiers_are_found_in_code_only(tmp_path):
-    (tmp_path / "a.py").write_text('colour_of = 1  # centre\nname = "centre"\nclass Centred: pass\n')
+    (tmp_path / "a.py").write_text('colour_of = 1  # centre\nname = "centre"\nclass Centred: pass\n'
+                                   'shown = f"centre {colour_shown}"\n')
     (tmp_path / "a.glsl").write_text("// colour\nvec3 u_colour; /* centre */ float x = centre_of(1.0);\n")
-    assert british_identifiers(tmp_path / "a.py") == {"colour_of", "Centred"}
+    assert british_identifiers(tmp_path / "a.py") == {"colour_of", "Centred", "colour_shown"}
     assert british_identifiers(tmp_path / "a.glsl") == {"u_colour", "centre_of"}
 
 
