@@ -83,9 +83,9 @@ def test_only_spheres_far_larger_than_the_rest_are_large(scenes_dir):
 def test_a_large_sphere_is_framed_at_its_point_nearest_the_scene(scenes_dir):
     scene, settings = load_scene(scenes_dir / "ground_contact.json")
     split = program.split_spheres(scene)
-    centre, radius = scene.spheres.centers[0], scene.spheres.radii[0]
-    np.testing.assert_allclose(np.linalg.norm(split.anchors[0] - centre), radius, rtol=1e-15)
-    np.testing.assert_allclose(split.normals[0], (split.anchors[0] - centre) / radius, atol=1e-15)
+    center, radius = scene.spheres.centers[0], scene.spheres.radii[0]
+    np.testing.assert_allclose(np.linalg.norm(split.anchors[0] - center), radius, rtol=1e-15)
+    np.testing.assert_allclose(split.normals[0], (split.anchors[0] - center) / radius, atol=1e-15)
     assert abs(split.anchors[0][2]) < 1e-3        # near the top of the ground, under the scene
     assert split.table.tolist() == [1]
     texels = program.pack_large_spheres(scene, program.specialise(scene, settings, "compute", split), split)
