@@ -17,6 +17,9 @@ MIN_PIECE = 8       # pieces no narrower than this
 # A piece's first call plans for pixels this many times dearer than the dearest measured so far: a new
 # region of the frame may cost several times what the calls before it saw.
 UNSEEN_COST_FACTOR = 4.0
+# A call over fewer pixels costs mostly the call itself (its dispatch and read-back): a refine pass's piece
+# with a few marked pixels would make every pixel look dear and cut the frame into thousands of calls.
+MEASURED_PIXELS = 1024
 
 
 class CostPlanner:
@@ -28,21 +31,24 @@ class CostPlanner:
         self.next_pass_batch = 1                   # the samples of progressive refinement's next pass
 
     def measure(self, elapsed_ms: float, batch: int, pixels: int) -> None:
-        """Learn from a call of ``batch`` samples over ``pixels`` pixels that took ``elapsed_ms``."""
-        self.peak_sample_ms = max(self.peak_sample_ms or 0.0, pixel_sample_ms(elapsed_ms, batch, pixels))
+        """Learn from a call of ``batch`` samples over ``pixels`` pixels that took ``elapsed_ms`` (a call over
+        fewer than MEASURED_PIXELS only while nothing else is measured)."""
+        if pixels >= MEASURED_PIXELS or self.peak_sample_ms is None:
+            self.peak_sample_ms = max(self.peak_sample_ms or 0.0, pixel_sample_ms(elapsed_ms, batch, pixels))
         self.last_batch = batch
 
     # ---- the one-shot render: each call within CALL_BUDGET_MS ----------------------------------------
 
-    def needs_cutting(self, piece: Region) -> bool:
-        """Whether one sample of ``piece`` might overrun a call's budget (before any call: whether it is
-        larger than FIRST_PIECE pixels a side, so the first call measures a small piece)."""
+    def needs_cutting(self, piece: Region, pixels: int) -> bool:
+        """Whether one sample of the ``pixels`` a call over ``piece`` renders (a refine pass's: the marked
+        ones) might overrun a call's budget (before any call: whether the piece is larger than FIRST_PIECE
+        pixels a side, so the first call measures a small piece)."""
         w, h = piece[2], piece[3]
         if max(w, h) < 2 * MIN_PIECE:
             return False
         if self.peak_sample_ms is None:
             return max(w, h) > FIRST_PIECE
-        return self.peak_sample_ms * w * h * 2 > CALL_BUDGET_MS   # one sample and the fixed cost
+        return self.peak_sample_ms * pixels * 2 > CALL_BUDGET_MS   # one sample and the fixed cost
 
     def call_batch(self, pixels: int, first_of_piece: bool) -> int:
         """The samples of the next call over ``pixels`` pixels (the first call of a piece plans for

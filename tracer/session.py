@@ -242,7 +242,7 @@ class RenderSession:
             pending = [tile]
             while pending:
                 piece = pending.pop()
-                if self._planner.needs_cutting(piece):
+                if self._planner.needs_cutting(piece, frame.work_pixels(piece, refining=base > 0)):
                     pending += reversed(quarters(piece))
                     continue
                 window = self._render_piece(frame, piece, base, count, should_cancel)
