@@ -17,7 +17,7 @@ def clip_cuts(camera: Camera, clip_start: float, clip_end: float, width: int, he
     if len(spheres) == 0:
         return False
     offset = spheres.centers - camera.position
-    distance, radii = np.linalg.norm(offset, axis=1), spheres.radii
+    distance, radii = np.sqrt(np.einsum("ij,ij->i", offset, offset)), spheres.radii   # einsum: no (N, 3) square
     depth = offset @ camera.basis()[2]
     if camera.projection == "perspective":
         hx, hy = camera.half_extent(width, height)

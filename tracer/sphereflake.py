@@ -21,6 +21,7 @@ LIGHTS = ((4.0, 3.0, 2.0), (1.0, -4.0, 4.0), (-3.0, 1.0, 5.0))
 EYE, AT, UP, ANGLE_DEG, RESOLUTION = (2.1, 1.3, 1.7), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 45.0, 512
 HITHER = 0.01
 BACKGROUND = (0.078, 0.361, 0.753)
+MAX_LEVEL = 8       # Haines' largest: 48,427,561 spheres (about 3 GB of scene arrays)
 NEAR_POLE = 0.9999  # balls.c turns directions this close to +z or -z by a fixed rotation
 
 
@@ -55,8 +56,8 @@ def _turned(local: np.ndarray, directions: np.ndarray) -> np.ndarray:
 
 
 def sphereflake(level: int) -> tuple[Scene, RenderSettings]:
-    if not 0 <= level <= 7:
-        raise ValueError(f"sphereflake level must be 0..7, got {level}")
+    if not 0 <= level <= MAX_LEVEL:
+        raise ValueError(f"sphereflake level must be 0..{MAX_LEVEL}, got {level}")
     local = _child_directions()
     centers, radii = [np.zeros((1, 3))], [np.array([0.5])]
     directions = np.array([[0.0, 0.0, 1.0]])
