@@ -58,6 +58,25 @@ float object_index_of(int id) {
 }
 #endif
 
+#if HAS_SPHERE_COLORS
+// Per-sphere base colours (Spheres.color), each replacing its material's C. The materials loaded after
+// surface_at (shaders/trace.glsl: the hit's, the albedo pass's) are all that surface's, so load_material
+// stands for surface_material from here on, with trace.glsl as it is without them.
+uniform sampler2D u_sphere_colors;   // the large spheres', then the table's in its texel order
+vec3 g_surface_color;                // surface_at's
+
+vec3 sphere_color_of(int id) {
+    return texelFetch(u_sphere_colors, texel(id >= 0 ? N_LARGE + id : -2 - id, SPHERE_TEX_WIDTH), 0).rgb;
+}
+
+Material surface_material(int index) {
+    Material mat = load_material(index);
+    mat.color = g_surface_color;
+    return mat;
+}
+#define load_material surface_material
+#endif
+
 // Where a ray met surface `id` (>= 0 or <= -2) at `hit`: the point moved onto the surface, the
 // outward normal, the bound on the point's distance from the surface, the material, and whether camera
 // rays that meet it leave the pixel transparent (HAS_HOLDOUT).
@@ -65,6 +84,9 @@ struct Surface { vec3 position; vec3 outward; vec3 error_bound; int material; bo
 
 Surface surface_at(int id, vec3 hit) {
     Surface s;
+#if HAS_SPHERE_COLORS
+    g_surface_color = sphere_color_of(id);
+#endif
 #if N_LARGE > 0
     if (id <= -2) {
         LargeSphere sphere = load_large_sphere(-2 - id);

@@ -8,6 +8,7 @@ loops), and the compiled program is cached by this specialisation.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import astuple, dataclass
 from pathlib import Path
 
@@ -29,7 +30,7 @@ MAX_TEXTURE_WIDTH = 4096
 # Texture units (texelFetch) and, on the compute path, image units (imageLoad/imageStore).
 TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
                  "u_refine_mask": 5, "u_previous": 6, "u_large_spheres": 7, "u_refine_list": 8,
-                 "u_object_index": 9}
+                 "u_object_index": 9, "u_sphere_colors": 10}
 REFINE_LIST_WIDTH = 1024   # texels a row of the compute path's list of pixels to refine
 IMAGE_UNITS = {"COLOR_IMAGE_UNIT": 0, "RAYS_IMAGE_UNIT": 1, "SPHERE_IMAGE_UNIT": 2, "BVH_IMAGE_UNIT": 3,
                "MATERIAL_IMAGE_UNIT": 4, "LIGHT_IMAGE_UNIT": 5, "SPHERE_MATERIAL_IMAGE_UNIT": 6,
@@ -81,6 +82,7 @@ class Specialisation:
     visibility: bool          # some sphere is hidden from some kind of ray
     holdout: bool             # some sphere is a holdout
     clipping: bool            # the camera clips
+    sphere_colors: bool       # spheres carry their own base colours (Spheres.color)
     shadowless_words: int     # 32-bit words of the lights' cast-no-shadow bits (0: every light casts)
     max_depth: int
     accel: str                # "bvh" or "none"
@@ -118,6 +120,7 @@ class Specialisation:
             "LIGHT_TEX_WIDTH": self.light_texture_width,
             **layouts.light_defines({kind: getattr(self, kind) for kind in LIGHT_ORDER}),
             **brute_force_steps(self.spheres),
+            **({"HAS_SPHERE_COLORS": 1} if self.sphere_colors else {}),   # see shader_source
         }
 
     def key(self) -> tuple:
@@ -249,6 +252,7 @@ def specialise(scene: Scene, settings: RenderSettings, path: str, split: SphereS
         visibility=bool(np.any(scene.spheres.visibility_bits() != VISIBLE_TO_ALL)),
         holdout=bool(np.any(scene.spheres.holdouts())),
         clipping=scene.camera.clip_start > 0 or scene.camera.clip_end is not None,
+        sphere_colors=scene.spheres.color is not None and len(scene.spheres) > 0,
         shadowless_words=math.ceil(len(scene.lights) / 32) if any(not light.cast_shadow for light in scene.lights)
         else 0,
         max_depth=settings.max_depth,
@@ -265,8 +269,14 @@ def shader_source(spec: Specialisation) -> str:
     extensions = "#extension GL_ARB_shader_group_vote : enable\n"
     accel = "bvh" if spec.accel == "bvh" else "brute_force"
     parts = [name.format(accel=accel) for name in SHADER_PARTS] + [f"{spec.path}.glsl"]
-    return version + extensions + spec.defines() + "".join(
+    source = version + extensions + spec.defines() + "".join(
         layouts.glsl() if name == LAYOUTS_PART else (SHADER_DIR / name).read_text() for name in parts)
+    return source if spec.sphere_colors else SPHERE_COLOR_BLOCK.sub("", source)
+
+
+# Per-sphere colours' code, cut from the source of scenes without them (no #define, no block): their
+# programs are the ones compiled before per-sphere colours existed, byte for byte. Blocks do not nest.
+SPHERE_COLOR_BLOCK = re.compile(r"^#if HAS_SPHERE_COLORS\n(?:(?!#if|#endif).*\n)*#endif\n", re.MULTILINE)
 
 
 def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:
@@ -293,6 +303,12 @@ def pack_spheres(scene: Scene, spec: Specialisation, order: np.ndarray) -> tuple
     geometry = np.concatenate([spheres.centers[order], spheres.radii[order, None]], axis=1).astype(np.float32)
     material_words = spheres.materials[order] | (sphere_flags(scene, spec)[order] << MATERIAL_BITS)
     return geometry, material_words.astype(np.int32)[:, None]
+
+
+def pack_sphere_colors(scene: Scene, split: SphereSplit, order: np.ndarray) -> np.ndarray:
+    """Per-sphere base colours (surfaces.glsl, sphere_color_of): the large spheres' first, then the table's
+    in its texel order ``order``."""
+    return scene.spheres.color[np.concatenate([split.large, order])].astype(np.float32)
 
 
 def pack_large_spheres(scene: Scene, spec: Specialisation, split: SphereSplit) -> np.ndarray:

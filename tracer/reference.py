@@ -27,6 +27,9 @@ REPROJECTION_ERROR = 8.0 * UNIT_ROUNDOFF  # the shader's bound (geometry.glsl), 
 class _Materials:
     """Material properties as arrays indexed by material id."""
 
+    NAMES = ("color", "specular_color", "emission", "ka", "kd", "ks", "kr", "kt", "ior", "shininess", "roughness",
+             "pass_index", "fresnel")
+
     def __init__(self, scene: Scene):
         ms = scene.materials
         self.color = np.array([m.color for m in ms])
@@ -35,6 +38,12 @@ class _Materials:
         for name in ("ka", "kd", "ks", "kr", "kt", "ior", "shininess", "roughness", "pass_index"):
             setattr(self, name, np.array([getattr(m, name) for m in ms], dtype=np.float64))
         self.fresnel = np.array([m.fresnel for m in ms])
+
+    def per_sphere(self, spheres) -> None:
+        """One material per sphere, its own (Spheres.color) replacing C: the arrays indexed by sphere."""
+        for name in self.NAMES:
+            setattr(self, name, getattr(self, name)[spheres.materials])
+        self.color = spheres.color
 
 
 class ReferenceRenderer:
@@ -48,6 +57,9 @@ class ReferenceRenderer:
         self.visibility = scene.spheres.visibility_bits()
         self.holdout = scene.spheres.holdouts()
         self.m = _Materials(scene)
+        if scene.spheres.color is not None:
+            self.m.per_sphere(scene.spheres)
+            self.sphere_material = np.arange(len(scene.spheres))
         self.lights = ordered_lights(scene)
         self.rays = 0
 

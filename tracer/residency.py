@@ -62,7 +62,8 @@ class SceneResidency:
         split = program.split_spheres(scene)
         spec = program.specialise(scene, settings, self.renderer.path, split)
         object_indices = "object_index" in settings.passes
-        table_layout = (spec.accel, spec.sphere_texture_width, spec.large, spec.visibility, spec.holdout)
+        table_layout = (spec.accel, spec.sphere_texture_width, spec.large, spec.visibility, spec.holdout,
+                        spec.sphere_colors)
         groups = {   # what each group is packed from: the changes that make it stale, and its layout
             "large spheres": (LARGE_SPHERE_CHANGES, (spec.large, spec.visibility, spec.holdout),
                               lambda: _large_sphere_textures(scene, spec, split)),
@@ -112,8 +113,8 @@ class SceneResidency:
 
     def _sphere_table(self, scene: Scene, spec: program.Specialisation, split: program.SphereSplit,
                       object_indices: bool) -> tuple[list[SceneTexture], list[SceneTexture], np.ndarray]:
-        """The table's spheres and its BVH; their materials (and object indices); and the scene sphere of
-        each texel."""
+        """The table's spheres and its BVH; their materials (and object indices, base colours); and the scene
+        sphere of each texel."""
         table = split.table
         bvh = None
         if spec.accel == "bvh":
@@ -131,6 +132,9 @@ class SceneResidency:
         if object_indices:   # the object_index pass's
             attributes.append(SceneTexture(scene.spheres.object_indices()[order].astype(np.int32)[:, None], width,
                                            "object indices", "i4", "u_object_index", None))
+        if spec.sphere_colors:
+            attributes.append(SceneTexture(program.pack_sphere_colors(scene, split, order), width, "sphere colors",
+                                           "f4", "u_sphere_colors", None))
         return geometry, attributes, order
 
     def _upload(self, name: str, layout: tuple, textures: list[SceneTexture]) -> set[str]:

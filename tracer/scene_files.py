@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import memory
-from .scene_checks import MAX_PASS_INDEX, SceneError, checked_number, checked_vector
+from .scene_checks import MAX_PASS_INDEX, SceneError, checked_color, checked_number, checked_vector
 from .scene_types import (LIGHT_TYPES, VISIBILITY_BITS, VISIBLE_TO_ALL, Camera, Material, Scene, Spheres, World,
                           sphere_tags_or_none)
 from .settings import RenderSettings
@@ -70,7 +70,7 @@ def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
     for i, material in enumerate(materials):
         if not isinstance(material.name, str):
             raise SceneError(f"materials[{i}].name: expected a string, got {material.name!r}")
-    spheres = _spheres_from(_list(data, "spheres"), {m.name: i for i, m in enumerate(materials)})
+    spheres = _spheres_from(_list(data, "spheres"), materials)
     lights = []
     for i, light in enumerate(_list(data, "lights")):
         kind = light.get("type") if isinstance(light, dict) else None
@@ -84,14 +84,15 @@ def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
     return scene, settings
 
 
-def _spheres_from(records: list, names: dict[str, int]) -> Spheres:
-    """The JSON's sphere records (materials by index or by name in ``names``) as Spheres."""
-    centers, radii, indices, visibility, holdout, object_index = [], [], [], [], [], []
+def _spheres_from(records: list, materials: list[Material]) -> Spheres:
+    """The JSON's sphere records (materials by index or by name) as Spheres."""
+    names = {m.name: i for i, m in enumerate(materials)}
+    centers, radii, indices, visibility, holdout, object_index, colors = [], [], [], [], [], [], []
     for i, sphere in enumerate(records):
         if not isinstance(sphere, dict) or set(sphere) - {"center", "radius", "material", "hidden_from", "holdout",
-                                                          "object_index"}:
+                                                          "object_index", "color"}:
             raise SceneError(f"spheres[{i}]: expected {{center, radius, material[, hidden_from, holdout, "
-                             f"object_index]}}, got {sphere!r}")
+                             f"object_index, color]}}, got {sphere!r}")
         material = sphere.get("material", 0)
         if isinstance(material, str):
             if material not in names:
@@ -111,8 +112,19 @@ def _spheres_from(records: list, names: dict[str, int]) -> Spheres:
                 or not 0 <= object_index[-1] <= MAX_PASS_INDEX:
             raise SceneError(f"spheres[{i}].object_index: an integer from 0 to {MAX_PASS_INDEX}, "
                              f"got {object_index[-1]!r}")
+        # A per-sphere base colour; spheres without one take their material's (a material index checked below).
+        colors.append(None if "color" not in sphere else checked_color(sphere["color"], f"spheres[{i}].color"))
     return Spheres(np.array(centers).reshape(-1, 3), np.array(radii, dtype=np.float64),
-                   np.array(indices, dtype=np.int64), *sphere_tags_or_none(visibility, holdout, object_index))
+                   np.array(indices, dtype=np.int64), *sphere_tags_or_none(visibility, holdout, object_index),
+                   color=_sphere_colors(colors, indices, materials))
+
+
+def _sphere_colors(colors: list, indices: list, materials: list) -> np.ndarray | None:
+    """The records' colours, their materials' for records without one; None where no record has one."""
+    if all(color is None for color in colors):
+        return None
+    fallback = [materials[m].color if 0 <= m < len(materials) else np.zeros(3) for m in indices]
+    return np.array([fallback[i] if color is None else color for i, color in enumerate(colors)])
 
 
 def _visibility(hidden_from, where: str) -> int:
@@ -131,6 +143,8 @@ def _sphere_record(spheres: Spheres, i: int) -> dict:
         record["holdout"] = True
     if spheres.object_indices()[i]:
         record["object_index"] = int(spheres.object_indices()[i])
+    if spheres.color is not None:
+        record["color"] = spheres.color[i].tolist()
     return record
 
 

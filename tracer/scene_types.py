@@ -162,13 +162,15 @@ class Spheres(_ComparedByValue):
     """All spheres as arrays: ``centers`` (N, 3), ``radii`` (N,), ``materials`` (N,) material indices;
     ``visibility`` (N,) sums of VISIBILITY_BITS (None: visible to every ray) and ``holdout`` (N,) bools
     (None: none), where camera rays that meet the sphere leave the pixel transparent and black. Read them
-    through visibility_bits() and holdouts(), which give the defaults for None."""
+    through visibility_bits() and holdouts(), which give the defaults for None. ``color`` (N, 3) gives each
+    sphere its own base colour, the C of its material replaced (None: every sphere has its material's)."""
     centers: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     radii: np.ndarray = field(default_factory=lambda: np.zeros(0))
     materials: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     visibility: np.ndarray | None = None
     holdout: np.ndarray | None = None
     object_index: np.ndarray | None = None   # (N,) pass indices for the object_index pass (None: all 0)
+    color: np.ndarray | None = None          # (N, 3) linear RGB base colours (None: the materials')
 
     def __len__(self) -> int:
         return len(self.radii)
@@ -210,6 +212,8 @@ class Spheres(_ComparedByValue):
                     or ((self.object_index < 0) | (self.object_index > MAX_PASS_INDEX)).any():
                 raise SceneError(f"spheres: {n} spheres need {n} object indices from 0 to {MAX_PASS_INDEX} (or none)")
             self.object_index = self.object_index.astype(np.int64)
+        if self.color is not None:
+            self.color = _checked_colors(self.color, n)
 
         def first(mask: np.ndarray) -> int:
             return int(np.flatnonzero(mask)[0])
@@ -231,6 +235,21 @@ class Spheres(_ComparedByValue):
             i = first(out)
             raise SceneError(f"spheres[{i}]: material index {self.materials[i]} out of range "
                              f"(scene has {material_count} materials)")
+
+
+def _checked_colors(colors, n: int) -> np.ndarray:
+    """Per-sphere base colours as (n, 3) float64, each finite and not negative."""
+    try:
+        colors = np.asarray(colors, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SceneError(f"spheres: colours must be numbers, got {colors!r:.60}") from None
+    if colors.shape != (n, 3):
+        raise SceneError(f"spheres: {n} spheres need {n} RGB colours (or none), got shape {colors.shape}")
+    bad = ~np.all(np.isfinite(colors) & (colors >= 0), axis=1)
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise SceneError(f"spheres[{i}].color: {colors[i].tolist()} is not a colour (finite, not negative)")
+    return colors
 
 
 def sphere_tags_or_none(visibility, holdout, object_index) -> tuple:
