@@ -15,6 +15,7 @@ import numpy as np
 
 import bpy
 
+from .node_links import ColorSource, color_source, follow
 from .tracer_link import tracer
 
 Material = tracer.Material
@@ -42,30 +43,6 @@ def mirror_weight(roughness: float) -> float:
 
 # ---- node-graph helpers ---------------------------------------------------------------------------
 
-def _follow(socket, seen=None):
-    """The node (and its output socket) that really feeds ``socket``, through reroutes and muted nodes."""
-    seen = seen if seen is not None else set()
-    while socket is not None and socket.is_linked:
-        link = socket.links[0]
-        if not link.is_valid or getattr(link, "is_muted", False):
-            return None, None
-        node = link.from_node
-        if node.as_pointer() in seen:
-            return None, None
-        seen.add(node.as_pointer())
-        if node.bl_idname == "NodeReroute":
-            socket = node.inputs[0]
-            continue
-        if node.mute:
-            passthrough = [l for l in node.internal_links if l.to_socket == link.from_socket]
-            if not passthrough:
-                return None, None
-            socket = passthrough[0].from_socket
-            continue
-        return node, link.from_socket
-    return None, None
-
-
 OUTPUT_NODES = {"material": "ShaderNodeOutputMaterial", "world": "ShaderNodeOutputWorld",
                 "light": "ShaderNodeOutputLight"}
 
@@ -74,7 +51,7 @@ def surface_node(output):
     """The node feeding an output node's Surface (None without an output or a link)."""
     if output is None:
         return None
-    return _follow(output.inputs.get("Surface"))[0]
+    return follow(output.inputs.get("Surface"))[0]
 
 
 def output_node(node_tree, kind: str = "material"):
@@ -116,13 +93,13 @@ class _Reader:
             return default
         value = socket.default_value
         if socket.is_linked:
-            checker = _follow(socket)[0]
+            checker = follow(socket)[0]
             if _is_plain_checker(checker) and hasattr(value, "__len__"):
                 self.warnings.append(f"{self.where}: input '{socket.name}' of '{self.node.name}' is a Checker "
                                      f"Texture; the mean of its two colours is used")
                 value = [(a + b) / 2.0 for a, b in zip(checker.inputs["Color1"].default_value,
                                                       checker.inputs["Color2"].default_value)]
-            else:
+            elif color_source(socket) is None:   # per sphere: the default is for spheres without one
                 self.warnings.append(f"{self.where}: input '{socket.name}' of '{self.node.name}' is linked "
                                      f"(texture or node); its default value is used")
         if hasattr(value, "__len__"):
@@ -269,8 +246,8 @@ def _shader(node, name: str, warnings: list[str], depth: int = 0) -> Material:
     if mapper is not None:
         return mapper(node, name, warnings)
     if node.bl_idname in ("ShaderNodeMixShader", "ShaderNodeAddShader"):
-        first, _ = _follow(node.inputs[1])
-        second, _ = _follow(node.inputs[2])
+        first, _ = follow(node.inputs[1])
+        second, _ = follow(node.inputs[2])
         a = _shader(first, name, warnings, depth + 1)
         b = _shader(second, name, warnings, depth + 1)
         if node.bl_idname == "ShaderNodeAddShader":
@@ -331,6 +308,27 @@ def convert_material(material, warnings: list[str]) -> Material:
         setattr(result, attribute, np.asarray(getattr(result, attribute), dtype=np.float64))
     result.pass_index = int(material.pass_index) if material is not None else 0
     return result
+
+
+# The shader nodes whose colour input a per-sphere colour replaces (the tracer's C).
+BASE_COLOR_INPUTS = {"ShaderNodeBsdfPrincipled": "Base Color", "ShaderNodeBsdfDiffuse": "Color"}
+
+
+def base_color_source(material, warnings: list[str]) -> ColorSource | None:
+    """Where each sphere of ``material`` takes its base colour from (node_links.color_source), or None:
+    the material's colour. A metal's Base Color is its specular colour, which stays per material."""
+    if material is None or not uses_nodes(material):
+        return None
+    node = surface_node(output_node(material.node_tree, "material"))
+    socket = node.inputs.get(BASE_COLOR_INPUTS[node.bl_idname]) if node is not None and \
+        node.bl_idname in BASE_COLOR_INPUTS else None
+    source = color_source(socket) if socket is not None else None
+    metallic = node.inputs.get("Metallic") if source is not None else None
+    if metallic is not None and metallic.default_value >= 0.5:
+        warnings.append(f"material {material.name!r}: a metal's Base Color from {source.describe()} is not "
+                        f"modelled per sphere; its default value is used")
+        return None
+    return source
 
 
 def _convert(material, warnings: list[str]) -> Material:

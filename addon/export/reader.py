@@ -10,6 +10,7 @@ import numpy as np
 
 from .. import materials as material_mapping, preview
 from ..tracer_link import tracer
+from .colors import point_colors, sphere_color
 from .lights import convert_light
 from .meshes import mesh_spheres, read
 from .objects import ObjectTags, matrix_of, object_material, object_materials, slot_material, uniform_scales
@@ -30,16 +31,18 @@ class SceneReader:
         self.left_out: dict[str, str] = {}
         self.materials: list = []
         self.material_index: dict[str, int] = {}
+        self.color_sources: list = []   # per material: where its spheres' base colours come from, or None
         self.slot_index: dict[tuple[int, int], int] = {}   # (object pointer, slot) -> material index
         self.mesh_cache: dict[int, object] = {}
         # Spheres as placed: each one's instance matrix, local centre and radius, material and object name;
         # placed (and checked for a uniform scale) together at the end.
         self.matrices, self.local_centers, self.local_radii, self.sphere_materials, self.sphere_names = [], [], [], [], []
         self.sphere_tags: list[ObjectTags] = []
+        self.sphere_colors: list = []   # each sphere's own base colour (3,), or None: its material's
         # Point clouds' spheres, placed when read (a point cloud is never moved in place: not_movable), as
-        # (world centres (n, 3), radii (n,), material indices (n,), tags) per cloud: too many to place one
-        # by one.
-        self.placed_points: list[tuple[np.ndarray, np.ndarray, np.ndarray, ObjectTags]] = []
+        # (world centres (n, 3), radii (n,), material indices (n,), tags, base colours (n, 3) or None) per
+        # cloud: too many to place one by one.
+        self.placed_points: list[tuple[np.ndarray, np.ndarray, np.ndarray, ObjectTags, np.ndarray | None]] = []
         self.metaball_objects: list[MetaballObject] = []   # added per family once all are read
         self.lights: list = []
         # For move(): the sphere rows and the light of each object seen as itself (not as an instance),
@@ -54,6 +57,7 @@ class SceneReader:
         if key not in self.material_index:
             self.material_index[key] = len(self.materials)
             self.materials.append(material_mapping.convert_material(blender_material, self.warnings))
+            self.color_sources.append(material_mapping.base_color_source(blender_material, self.warnings))
         return self.material_index[key]
 
     def leave_out(self, name: str, reason: str) -> None:
@@ -85,8 +89,16 @@ class SceneReader:
             return
         if spheres.mixed and len({m.name_full for m in object_materials(obj) if m is not None}) > 1:
             self.warnings.append(f"object {name!r}: several materials on one sphere; the first is used")
-        for center, radius, material in zip(spheres.centers, spheres.radii, self.slot_materials(obj, spheres.slots)):
-            self.add_sphere(matrix, center, float(radius), int(material), name, tags)
+        sphere_materials = self.slot_materials(obj, spheres.slots)
+        colors = {m: self.own_color(obj, m, name) for m in set(sphere_materials.tolist())}
+        for center, radius, material in zip(spheres.centers, spheres.radii, sphere_materials):
+            self.add_sphere(matrix, center, float(radius), int(material), name, tags, colors[material])
+
+    def own_color(self, obj, material: int, name: str) -> np.ndarray | None:
+        """A sphere's own base colour where its material takes one per sphere (colors.sphere_color)."""
+        source = self.color_sources[material]
+        return None if source is None else sphere_color(obj, source, name, self.materials[material].name,
+                                                        self.warnings)
 
     def add_stand_in(self, obj, name: str, matrix: np.ndarray, tags: ObjectTags) -> bool:
         """In a preview only: a floor plane as the floor sphere, any other shape as its bounding sphere
@@ -107,8 +119,9 @@ class SceneReader:
         return True
 
     def add_sphere(self, matrix: np.ndarray, center, radius: float, material: int, name: str,
-                   tags: ObjectTags) -> None:
+                   tags: ObjectTags, color: np.ndarray | None = None) -> None:
         self.sphere_tags.append(tags)
+        self.sphere_colors.append(color)
         self.matrices.append(matrix)
         self.local_centers.append(center)
         self.local_radii.append(radius)
@@ -128,8 +141,12 @@ class SceneReader:
             return
         shown = radii > 0
         material = self.material(object_material(obj))
+        source = self.color_sources[material]
+        colors = None if source is None else point_colors(obj, source, name, self.materials[material].name,
+                                                          self.warnings)
         self.placed_points.append((positions[shown] @ matrix[:3, :3].T + matrix[:3, 3], radii[shown] * scale,
-                                   np.full(int(shown.sum()), material, dtype=np.int64), tags))
+                                   np.full(int(shown.sum()), material, dtype=np.int64), tags,
+                                   None if colors is None else colors[shown]))
 
     def placed_spheres(self) -> tuple["tracer.Spheres", list]:
         """World-space spheres and the materials they use; spheres under a non-uniform scale or at scale 0
@@ -150,12 +167,25 @@ class SceneReader:
                 for name, dtype in (("visibility", np.int64), ("holdout", bool), ("pass_index", np.int64))]
         placed = [(world[keep], radii[keep], materials[keep], *(column[keep] for column in tags))]
         placed += [(c, r, m, np.full(len(r), t.visibility), np.full(len(r), t.holdout), np.full(len(r), t.pass_index))
-                   for c, r, m, t in self.placed_points]
+                   for c, r, m, t, _ in self.placed_points]
         columns = [np.concatenate(column) for column in zip(*placed)]
+        colors = self.own_colors(keep)
         used, materials = np.unique(columns[2], return_inverse=True)
         spheres = tracer.Spheres(columns[0], columns[1], materials.reshape(-1),
-                                 *tracer.sphere_tags_or_none(*columns[3:]))
+                                 *tracer.sphere_tags_or_none(*columns[3:]), color=colors)
         return spheres, [self.materials[i] for i in used]
+
+    def own_colors(self, keep: np.ndarray) -> np.ndarray | None:
+        """Every placed sphere's base colour, its material's where it has none of its own (None: none has)."""
+        listed = [color for color, kept in zip(self.sphere_colors, keep) if kept]
+        clouds = [(colors, m) for _, _, m, _, colors in self.placed_points]
+        if all(color is None for color in listed) and all(colors is None for colors, _ in clouds):
+            return None
+        material_colors = np.array([m.color for m in self.materials]).reshape(-1, 3)
+        kept_materials = np.array(self.sphere_materials, dtype=np.int64)[keep]
+        own = [material_colors[m] if color is None else color for color, m in zip(listed, kept_materials)]
+        return np.concatenate([np.array(own).reshape(-1, 3)]
+                              + [material_colors[m] if colors is None else colors for colors, m in clouds])
 
     def add_metaballs(self) -> None:
         """The metaball objects read, family by family (:func:`metaball_family`)."""
