@@ -274,9 +274,10 @@ def shader_source(spec: Specialisation) -> str:
     return source if spec.sphere_colors else SPHERE_COLOR_BLOCK.sub("", source)
 
 
-# Per-sphere colours' code, cut from the source of scenes without them (no #define, no block): their
-# programs are the ones compiled before per-sphere colours existed, byte for byte. Blocks do not nest.
-SPHERE_COLOR_BLOCK = re.compile(r"^#if HAS_SPHERE_COLORS\n(?:(?!#if|#endif).*\n)*#endif\n", re.MULTILINE)
+# Per-sphere colours' code, cut from the source of scenes without them (no #define, no block, nor the blank
+# line after one): their programs are the ones compiled before per-sphere colours existed, byte for byte.
+# Blocks do not nest.
+SPHERE_COLOR_BLOCK = re.compile(r"^#if HAS_SPHERE_COLORS\n(?:(?!#if|#endif).*\n)*#endif\n\n?", re.MULTILINE)
 
 
 def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:
