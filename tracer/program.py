@@ -23,8 +23,9 @@ SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
 # Joined in this order after the #defines; the entry point (compute.glsl or fragment.glsl) comes last.
 # LAYOUTS_PART stands for the scene textures' loaders that tracer/layouts.py writes.
 LAYOUTS_PART = "tracer/layouts.py"
+WORLD_PART = "world.glsl"   # only where the world lights (Specialisation.world_light)
 SHADER_PARTS = ("common.glsl", LAYOUTS_PART, "sampling.glsl", "geometry.glsl", "spheres.glsl", "{accel}.glsl",
-                "surfaces.glsl", "materials.glsl", "shading.glsl", "lights.glsl", "trace.glsl")
+                "surfaces.glsl", "materials.glsl", "shading.glsl", "lights.glsl", WORLD_PART, "trace.glsl")
 MAX_TEXTURE_WIDTH = 4096
 # Texture units (texelFetch) and, on the compute path, image units (imageLoad/imageStore).
 TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
@@ -75,6 +76,7 @@ class Specialisation:
     refraction: bool
     emission: bool
     ambient: bool
+    world_light: bool         # the world lights surfaces (World.light)
     specular: str             # "phong", "ggx" or "none"
     orthographic: bool
     depth_of_field: bool
@@ -106,6 +108,8 @@ class Specialisation:
             "HAS_HOLDOUT": int(self.holdout), "HAS_CLIPPING": int(self.clipping),
             "HAS_SHADOWLESS": int(self.shadowless_words > 0), "SHADOWLESS_WORDS": max(1, self.shadowless_words),
             "AUX_PASS": self.aux,
+            # Defined only where the world lights: other scenes' programs stay byte for byte as before it.
+            **({"HAS_WORLD_LIGHT": 1} if self.world_light else {}),
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
             "IMAGE_LOADS": int(self.path == "compute"),
             # Adaptive sampling's refine pass dispatches a list of the marked pixels (compute.glsl);
@@ -243,6 +247,7 @@ def specialise(scene: Scene, settings: RenderSettings, path: str, split: SphereS
         refraction=bounces and any(m.kt > 0 for m in materials),
         emission=any(np.any(m.emission > 0) for m in materials),
         ambient=bool(np.any(scene.world.ambient > 0)) and any(m.ka > 0 for m in materials),
+        world_light=bool(np.any(scene.world.light > 0)),
         specular=settings.specular if any(m.ks > 0 for m in materials) else "none",
         orthographic=scene.camera.projection == "orthographic",
         depth_of_field=scene.camera.aperture_radius > 0,
@@ -264,7 +269,8 @@ def shader_source(spec: Specialisation) -> str:
     # Optional: votes let the shadow-ray traversal wait for every lane (bvh.glsl, occluded).
     extensions = "#extension GL_ARB_shader_group_vote : enable\n"
     accel = "bvh" if spec.accel == "bvh" else "brute_force"
-    parts = [name.format(accel=accel) for name in SHADER_PARTS] + [f"{spec.path}.glsl"]
+    parts = [name.format(accel=accel) for name in SHADER_PARTS if name != WORLD_PART or spec.world_light]
+    parts.append(f"{spec.path}.glsl")
     return version + extensions + spec.defines() + "".join(
         layouts.glsl() if name == LAYOUTS_PART else (SHADER_DIR / name).read_text() for name in parts)
 

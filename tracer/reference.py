@@ -17,7 +17,7 @@ from .layouts import ordered_lights
 from .results import RenderResult, differs_from_neighbours
 from .reference_bsdf import (dot, fresnel_dielectric, fresnel_schlick, ggx_d, is_singular, normalize, smith_g1,
                              specular_albedo)
-from .reference_lights import is_sized, light_sampler
+from .reference_lights import is_sized, light_sampler, world_sampler
 from .scene import FIRST_SAMPLE_PASSES, PASSES, VISIBILITY_BITS, RenderSettings, Scene
 
 UNIT_ROUNDOFF = 2.0 ** -53
@@ -142,7 +142,8 @@ class ReferenceRenderer:
         return out
 
     def _direct(self, mat, p, n, v, seeds, sample, code):
-        """Direct light at points p: per light, the mean of its samples' shadowed responses."""
+        """Direct light at points p: per light, and for the world where it lights, the mean of its samples'
+        shadowed responses."""
         total = np.zeros((len(p), 3))
         for light_index, light in enumerate(self.lights):
             scramble = sampling.light_scramble(seeds, code, light_index)
@@ -154,6 +155,13 @@ class ReferenceRenderer:
                 u = sampling.sobol_2d(sample * count + k, scramble) if sized else None
                 light_sum += self._shadowed(mat, p, n, v, *sample_light(u), light.cast_shadow)
             total += light_sum / count
+        if np.any(self.scene.world.light > 0):   # its samples take the ordinal after the last light's
+            scramble = sampling.light_scramble(seeds, code, len(self.lights))
+            count = self.settings.shadow_samples
+            sample_world = world_sampler(self.scene.world.light, n)
+            for k in range(count):
+                total += self._shadowed(mat, p, n, v, *sample_world(sampling.sobol_2d(sample * count + k, scramble)),
+                                        True) / count
         return total
 
     # ---- the ray tree -----------------------------------------------------------------------------

@@ -82,3 +82,20 @@ def _area_sampler(light: AreaLight, p: np.ndarray, power: np.ndarray):
         cos_light = -(l @ light.direction)
         return l, dist, power * (area * cos_light / dist ** 2)[:, None], cos_light > 0.0
     return sample
+
+
+def world_sampler(radiance: np.ndarray, n: np.ndarray):
+    """The world's light at points of normal n: a function of a sample u giving a direction cosine-weighted
+    around n (Malley's method on the concentric disk), no distance, and the irradiance pi L / cos that a
+    sample of radiance L stands for at that density (shaders/world.glsl)."""
+    t, b = sampling.orthonormal_basis(n)
+
+    def sample(u):
+        dx, dy = sampling.concentric_disk(*u)
+        lift = np.sqrt(np.maximum(1.0 - dx * dx - dy * dy, 0.0))
+        l = normalize(dx[:, None] * t + dy[:, None] * b + lift[:, None] * n)
+        cos_l = dot(n, l)
+        with np.errstate(divide="ignore"):
+            irradiance = radiance * np.where(cos_l > 0.0, math.pi / cos_l, 0.0)[:, None]
+        return l, np.full(len(n), np.inf), irradiance, cos_l > 0.0
+    return sample

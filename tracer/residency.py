@@ -237,6 +237,7 @@ def _scene_uniforms(scene: Scene, settings: RenderSettings) -> dict:
         "u_min_contribution": settings.min_contribution,
         "u_background": tuple(scene.world.background),
         "u_ambient": tuple(scene.world.ambient),
+        "u_world_light": tuple(scene.world.light),
         "u_cam_position": tuple(camera.position),
         "u_cam_right": tuple(right),
         "u_cam_up": tuple(up),

@@ -134,13 +134,21 @@ def _sphere_record(spheres: Spheres, i: int) -> dict:
     return record
 
 
+def _world_record(world: World) -> dict:
+    """The world's fields; its light only where it lights (files of worlds that light nothing unchanged)."""
+    record = _record(world)
+    if not np.any(world.light > 0):
+        del record["light"]
+    return record
+
+
 def scene_to_dict(scene: Scene, settings: RenderSettings | None = None) -> dict:
     data = {
         "camera": _record(scene.camera),
         "materials": [_record(m) for m in scene.materials],
         "spheres": [_sphere_record(scene.spheres, i) for i in range(len(scene.spheres))],
         "lights": [_record(light) for light in scene.lights],
-        "world": _record(scene.world),
+        "world": _world_record(scene.world),
     }
     if settings is not None:
         data["render"] = _plain(_record(settings))

@@ -332,11 +332,14 @@ LIGHT_TYPES: dict[str, type] = {"point": PointLight, "spot": SpotLight, "sun": S
 
 @dataclass(eq=False)
 class World(_ComparedByValue):
-    """``background`` is the radiance seen by rays that leave the scene; ``ambient`` is Ia. The mist
+    """``background`` is the radiance seen by rays that leave the scene; ``ambient`` is Ia; ``light`` is the
+    radiance (W/(m² sr)) with which the world lights surfaces from every direction (zero: it lights none),
+    occluded by the spheres, on the diffuse and the glossy lobe (Cycles' direct light of a uniform world). The mist
     pass rises from 0 at ``mist_start`` (distance from the camera) over ``mist_depth`` to 1, as
     ((distance - start) / depth) ** ``mist_falloff`` (Blender's Quadratic 2, Linear 1, Inverse Quadratic 0.5)."""
     background: np.ndarray = field(default_factory=lambda: np.zeros(3))
     ambient: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    light: np.ndarray = field(default_factory=lambda: np.zeros(3))
     mist_start: float = 5.0
     mist_depth: float = 25.0
     mist_falloff: float = 2.0
@@ -344,6 +347,7 @@ class World(_ComparedByValue):
     def validate(self) -> None:
         self.background = checked_color(self.background, "world.background")
         self.ambient = checked_color(self.ambient, "world.ambient")
+        self.light = checked_color(self.light, "world.light")
         self.mist_start = checked_number(self.mist_start, "world.mist_start", 0.0)
         self.mist_depth = checked_number(self.mist_depth, "world.mist_depth", 0.0, low_open=True)
         self.mist_falloff = checked_number(self.mist_falloff, "world.mist_falloff", 0.0, low_open=True)
