@@ -26,7 +26,8 @@ class WhittedGLSceneSettings(bpy.types.PropertyGroup):
         name="Adaptive Threshold", description="Contrast |a - b| / (a + b) with a neighbouring pixel that "
         "earns a pixel the adaptive samples", default=0.05, min=0.0, max=1.0, precision=3, step=0.5)
     shadow_samples: IntProperty(
-        name="Shadow Samples", description="Shadow rays per sized light (soft shadows) per camera sample",
+        name="Shadow Samples",
+        description="Shadow rays per sized light (soft shadows), and for a world that lights, per camera sample",
         default=1, min=1, max=1024)
     specular_model: EnumProperty(
         name="Specular", description="Highlight model",

@@ -254,11 +254,24 @@ class SceneReader:
     def export(self, scene) -> Export:
         """The scene read, with ``scene``'s world; without a camera (the caller's view gives one)."""
         world_warnings: list[str] = []
-        world = tracer.World(background=material_mapping.world_background(scene.world, world_warnings),
-                             **material_mapping.world_mist(scene.world))
+        world = world_of(scene.world, world_warnings)
         if self._placed is None:
             self._placed = self.placed_spheres()
         spheres, materials = self._placed
         return Export(tracer.Scene(camera=None, spheres=spheres, materials=materials, lights=list(self.lights),
                                    world=world),
                       found=self.warnings + world_warnings, left_out_reasons=dict(self.left_out))
+
+
+def world_of(world, warnings: list[str]) -> tracer.World:
+    """Blender's world (or None) as the tracer's: its background, and, where its Ray Visibility has Diffuse
+    on, its light, the same colour x strength on every direction (as Cycles lights by a uniform world)."""
+    background = material_mapping.world_background(world, warnings)
+    visibility = getattr(world, "cycles_visibility", None)
+    diffuse = bool(getattr(visibility, "diffuse", True))
+    glossy = bool(getattr(visibility, "glossy", True))
+    if world is not None and np.any(background > 0) and diffuse != glossy:
+        warnings.append(f"world {world.name!r}: Ray Visibility {'Glossy' if diffuse else 'Diffuse'} off is not "
+                        f"modelled: its light reaches {'both lobes' if diffuse else 'neither lobe'}, as Diffuse says")
+    return tracer.World(background=background, light=background.copy() if diffuse else np.zeros(3),
+                        **material_mapping.world_mist(world))
