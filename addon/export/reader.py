@@ -264,14 +264,30 @@ class SceneReader:
 
 
 def world_of(world, warnings: list[str]) -> tracer.World:
-    """Blender's world (or None) as the tracer's: its background, and, where its Ray Visibility has Diffuse
-    on, its light, the same colour x strength on every direction (as Cycles lights by a uniform world)."""
+    """Blender's world (or None) as the tracer's: its background, and, where it is uniform (no linked Background
+    input) and its Ray Visibility has Diffuse on, its light: that colour x strength from every direction, as
+    Cycles lights by a uniform world."""
     background = material_mapping.world_background(world, warnings)
     visibility = getattr(world, "cycles_visibility", None)
     diffuse = bool(getattr(visibility, "diffuse", True))
     glossy = bool(getattr(visibility, "glossy", True))
-    if world is not None and np.any(background > 0) and diffuse != glossy:
-        warnings.append(f"world {world.name!r}: Ray Visibility {'Glossy' if diffuse else 'Diffuse'} off is not "
-                        f"modelled: its light reaches {'both lobes' if diffuse else 'neither lobe'}, as Diffuse says")
-    return tracer.World(background=background, light=background.copy() if diffuse else np.zeros(3),
+    lights = world is not None and diffuse and bool(np.any(background > 0))
+    if lights and _linked_background(world):
+        warnings.append(f"world {world.name!r}: its Background has a linked input (a texture or a Light Path); "
+                        f"it lights no surface")
+        lights = False
+    elif world is not None and np.any(background > 0) and diffuse != glossy:
+        warnings.append(f"world {world.name!r}: Ray Visibility Glossy {'off' if diffuse else 'on'} with Diffuse "
+                        f"{'on' if diffuse else 'off'} is not modelled: it lights "
+                        f"{'glossy reflections too' if diffuse else 'no surface, glossy reflections neither'}")
+    return tracer.World(background=background, light=background.copy() if lights else np.zeros(3),
                         **material_mapping.world_mist(world))
+
+
+def _linked_background(world) -> bool:
+    """Whether the Background node that the world's output takes has its Color or Strength linked."""
+    if not material_mapping.uses_nodes(world):
+        return False
+    node = material_mapping.surface_node(material_mapping.output_node(world.node_tree, "world"))
+    return node is not None and any(node.inputs[name].is_linked for name in ("Color", "Strength")
+                                    if node.bl_idname == "ShaderNodeBackground")

@@ -47,8 +47,26 @@ def test_the_world_lights_only_with_diffuse_visibility():
     scene.world.cycles_visibility.glossy = False
     world, warnings = exported_world(scene)
     assert np.all(world.light > 0)
-    assert any("Ray Visibility Glossy off is not modelled" in w for w in warnings)
+    assert any("Ray Visibility Glossy off with Diffuse on is not modelled: it lights glossy reflections too" in w
+               for w in warnings)
     scene.world.cycles_visibility.diffuse = False
     world, warnings = exported_world(scene)
     assert np.all(world.light == 0) and np.all(world.background > 0)
     assert not [w for w in warnings if "Ray Visibility" in w]
+    scene.world.cycles_visibility.glossy = True   # the Whitted look: Cycles' world still lights glossy lobes
+    world, warnings = exported_world(scene)
+    assert np.all(world.light == 0)
+    assert any("Ray Visibility Glossy on with Diffuse off is not modelled: it lights no surface" in w for w in warnings)
+
+
+def test_a_world_of_linked_inputs_lights_nothing_and_says_so():
+    """Strength through a Light Path (the world seen by camera rays only) or a texture: not uniform."""
+    scene = world_bench.world_scene(bpy, bu, 1, False)
+    bpy.context.window.scene = scene
+    tree = scene.world.node_tree
+    (background,) = [node for node in tree.nodes if node.bl_idname == "ShaderNodeBackground"]
+    light_path = tree.nodes.new("ShaderNodeLightPath")
+    tree.links.new(light_path.outputs["Is Camera Ray"], background.inputs["Strength"])
+    world, warnings = exported_world(scene)
+    assert np.all(world.light == 0) and np.all(world.background > 0)
+    assert any("has a linked input (a texture or a Light Path); it lights no surface" in w for w in warnings)

@@ -521,6 +521,17 @@ def readme_speed() -> str:
                  table(["speed", "tracer", "faster at equal error"], rows))
 
 
+def world() -> str:
+    data = load("world")
+    rows = [[name, row["world_samples"], row["world_samples"] * data["samples"], f"{row['mean_ratio']:.4f}",
+             f"{row['relative_rmse']:.4f}", f"{row['cpu_ms']:.0f} ms"]
+            for name, scene_rows in data["scenes"].items() for row in scene_rows]
+    caption = measured("world") + (f" {data['size'][0]}×{data['size'][1]}, {data['samples']} camera samples; "
+                                   f"Cycles (no bounces) {data['cycles_samples']} samples; world {data['world']}.")
+    return block(caption, table(["scene", "world samples", "per pixel", "ours / Cycles", "relative RMSE",
+                                 "tracer CPU"], rows))
+
+
 def versions() -> str:
     """make test-versions (tests/versions.py): the add-on's tests and the batch render on each bpy release."""
     data = load("versions")
@@ -539,7 +550,7 @@ TABLES = {
     "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
     "speed-budget": sva_budget, "defaults": defaults, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
     "viewport": viewport, "calls": calls, "equal-quality": equal_quality, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,
-    "versions": versions,
+    "versions": versions, "world": world,
 }
 
 
