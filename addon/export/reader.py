@@ -276,10 +276,9 @@ def world_of(world, warnings: list[str]) -> tracer.World:
         warnings.append(f"world {world.name!r}: its Background has a linked input (a texture or a Light Path); "
                         f"it lights no surface")
         lights = False
-    elif world is not None and np.any(background > 0) and diffuse != glossy:
-        warnings.append(f"world {world.name!r}: Ray Visibility Glossy {'off' if diffuse else 'on'} with Diffuse "
-                        f"{'on' if diffuse else 'off'} is not modelled: it lights "
-                        f"{'glossy reflections too' if diffuse else 'no surface, glossy reflections neither'}")
+    elif lights and not glossy:   # (Diffuse off, Glossy on: background only, docs/blender.md says so)
+        warnings.append(f"world {world.name!r}: Ray Visibility Glossy off with Diffuse on is not modelled: it "
+                        "lights glossy reflections too")
     return tracer.World(background=background, light=background.copy() if lights else np.zeros(3),
                         **material_mapping.world_mist(world))
 

@@ -53,10 +53,10 @@ def test_the_world_lights_only_with_diffuse_visibility():
     world, warnings = exported_world(scene)
     assert np.all(world.light == 0) and np.all(world.background > 0)
     assert not [w for w in warnings if "Ray Visibility" in w]
-    scene.world.cycles_visibility.glossy = True   # the Whitted look: Cycles' world still lights glossy lobes
+    scene.world.cycles_visibility.glossy = True   # the Whitted look, as the .blend scenes have it
     world, warnings = exported_world(scene)
     assert np.all(world.light == 0)
-    assert any("Ray Visibility Glossy on with Diffuse off is not modelled: it lights no surface" in w for w in warnings)
+    assert not [w for w in warnings if "Ray Visibility" in w]
 
 
 def test_a_world_of_linked_inputs_lights_nothing_and_says_so():
