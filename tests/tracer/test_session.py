@@ -92,6 +92,10 @@ def add_mist(scene):
     scene.world.mist_start += 1.0
 
 
+def light_by_world(scene):
+    scene.world.light = np.array([0.2, 0.2, 0.3])
+
+
 def make_emissive(scene):
     scene.materials[3].emission = np.array([2.0, 0.5, 0.5])
 
@@ -103,6 +107,7 @@ SPHERE_TABLE = {"spheres", "sphere materials"}
 @pytest.mark.parametrize("edit, changed, sent", [
     (move_camera, Change.CAMERA, set()),                     # uniforms only
     (add_mist, Change.WORLD, set()),
+    (light_by_world, Change.WORLD, {"program", "frame"}),   # a new specialisation
     (recolor, Change.MATERIALS, {"materials"}),
     (make_emissive, Change.MATERIALS, {"materials", "program", "frame"}),   # a new specialisation
     (brighten, Change.LIGHTS, {"lights"}),
