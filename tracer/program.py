@@ -307,9 +307,10 @@ def pack_spheres(scene: Scene, spec: Specialisation, order: np.ndarray) -> tuple
     """The table's texels (centre, radius) and material indices with their flags, for the spheres
     ``order`` lists."""
     spheres = scene.spheres
-    geometry = np.concatenate([spheres.centers[order], spheres.radii[order, None]], axis=1).astype(np.float32)
-    material_words = spheres.materials[order] | (sphere_flags(scene, spec)[order] << MATERIAL_BITS)
-    return geometry, material_words.astype(np.int32)[:, None]
+    table = np.empty((len(spheres), 4), dtype=np.float32)   # in scene order, then gathered a row at a time
+    table[:, :3], table[:, 3] = spheres.centers, spheres.radii
+    material_words = (spheres.materials | (sphere_flags(scene, spec) << MATERIAL_BITS)).astype(np.int32)
+    return np.take(table, order, axis=0), np.take(material_words, order)[:, None]
 
 
 def pack_sphere_colors(scene: Scene, split: SphereSplit, order: np.ndarray) -> np.ndarray:
