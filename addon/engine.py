@@ -194,6 +194,8 @@ class WhittedGLRenderEngine(bpy.types.RenderEngine):
             return
         if self.viewport.refining:
             self.tag_redraw()
+        if frame is None and self.viewport.building:
+            self.update_stats("", "Whitted GL | building the BVH")
         if frame is not None:
             self.frame_texture = viewport.FrameTexture(frame)
             spp = self.viewport.session.settings.spp

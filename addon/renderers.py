@@ -5,7 +5,8 @@ F12 and material previews render on one renderer from their job threads, maybe t
 under a lock (:func:`final_renderer`). Every 3D view renders on another, its own OpenGL context used on the
 main thread only (:func:`viewport_renderer`); a view's render released from another thread is closed at
 the next main-thread use (:func:`release_later`). Both are made on first use and closed by :func:`release`
-(the add-on's unregister, and at exit), so programs compiled for one frame serve the next.
+(the add-on's unregister, and at exit), so programs compiled for one frame serve the next. A large
+scene's BVH is built on one worker thread (:func:`in_background`), so that no redraw waits for it.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import atexit
 import os
 import threading
+from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import contextmanager
 
 from .report import ReportedWarnings
@@ -27,6 +29,7 @@ class _Renderers:
         self.viewport: tracer.Renderer | None = None
         self.pending_release: list = []  # views' renders released from other threads
         self.reported_warnings = ReportedWarnings()
+        self.worker: ThreadPoolExecutor | None = None
 
 
 _held = _Renderers(os.environ.get("WHITTED_GL_PATH", "auto"))
@@ -65,6 +68,13 @@ def _release_pending() -> None:
         _held.pending_release.pop().close()
 
 
+def in_background(function, *args) -> Future:
+    """``function(*args)`` on the add-on's worker thread (made on first use)."""
+    if _held.worker is None:
+        _held.worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="whitted-gl")
+    return _held.worker.submit(function, *args)
+
+
 def reported_warnings() -> ReportedWarnings:
     """The warnings reported in the render under way (report.ReportedWarnings)."""
     return _held.reported_warnings
@@ -74,6 +84,9 @@ def reported_warnings() -> ReportedWarnings:
 def release() -> None:
     """Close both renderers (their OpenGL contexts and compiled programs), if made; the next use makes
     them anew."""
+    if _held.worker is not None:   # a BVH being built finishes first
+        _held.worker.shutdown(wait=True)
+        _held.worker = None
     _release_pending()
     with _held.final_lock:
         for renderer in (_held.final, _held.viewport):

@@ -27,7 +27,10 @@ KEEP_REFINING = 65536      # samples for Viewport Samples 0
 DRAW_BUDGET_MS = 20.0      # rendering per view_draw; the frame's conversion and upload come on top
 FRAME_INTERVAL_MS = 100.0  # a pass's partial image is shown at most this often (each costs a copy)
 HALF_FLOAT_MAX = 65504.0   # Blender draws the frame from a half-float texture: larger values draw black
-MOVED = tracer.Change.SPHERES | tracer.Change.TRANSFORMS   # changes that may move the clip range
+MOVED = tracer.Change.SPHERES | tracer.Change.TRANSFORMS   # changes that move spheres: the clip range, the BVH
+# From this many spheres a moved scene's BVH is built (or refitted) off the main thread while the view shows
+# its last frame: at a million spheres a build takes seconds, a refit half of one.
+BACKGROUND_BVH_SPHERES = 100_000
 
 
 def for_session(scene: "tracer.Scene", camera: "tracer.Camera") -> "tracer.Scene":
@@ -54,6 +57,8 @@ class ViewportRender:
         self.session = None
         self._transparent = False
         self._version = 0               # counts the updates that changed the image
+        self._moves = 0                 # counts the syncs that moved spheres
+        self._bvh_job, self._bvh_job_moves = None, 0   # the BVH being prepared, and for which move
         self._shown, self._shown_at = None, 0.0   # the state of the last frame handed out, and when
         self._forget_scene()
 
@@ -68,6 +73,7 @@ class ViewportRender:
         if self.session is not None and not self.session.renderer.closed:
             self.session.close()
         self.session = None
+        self._bvh_job = None   # a build under way finishes unseen
         self._forget_scene()
 
     @property
@@ -87,6 +93,7 @@ class ViewportRender:
         the tracer models (falsy, Change.NONE, where nothing did)."""
         change = self.exporter.sync(depsgraph)
         self._changed |= change
+        self._moves += bool(change & MOVED)
         return change
 
     # ---- view_draw --------------------------------------------------------------------------------
@@ -113,12 +120,36 @@ class ViewportRender:
         if not change:
             return change
         renderer = renderers.viewport_renderer()
+        if change & MOVED and not self._bvh_prepared(renderer, camera):
+            return tracer.Change.NONE   # told once the BVH is ready
+
         if self.session is None:
             self.session = renderer.session()
         self.session.update(for_session(self.exporter.exported.scene, camera), copy.copy(settings), change)
         self._camera, self._settings, self._changed = camera, settings, tracer.Change.NONE
         self._version += 1
         return change
+
+    def _bvh_prepared(self, renderer, camera) -> bool:
+        """Whether the session may be told of moved spheres now: a small scene at once; a large one when
+        its BVH, built on the worker thread, is ready for the spheres as they are (a job for spheres that
+        moved again meanwhile is followed by another)."""
+        scene = self.exporter.exported.scene
+        if len(scene.spheres) < BACKGROUND_BVH_SPHERES:
+            return True
+        if self._bvh_job is not None and self._bvh_job.done() and self._bvh_job_moves == self._moves:
+            job, self._bvh_job = self._bvh_job, None
+            job.result()   # a failed build raises here, on the main thread
+            return True
+        if self._bvh_job is None or self._bvh_job.done():
+            self._bvh_job = renderers.in_background(renderer.prepare_bvh, for_session(scene, camera).validate())
+            self._bvh_job_moves = self._moves
+        return False
+
+    @property
+    def building(self) -> bool:
+        """Whether a BVH is being built for spheres the view does not show yet."""
+        return self._bvh_job is not None
 
     def _clip_range(self, camera_object, camera, width: int, height: int) -> tuple[float, float | None]:
         """The camera's clip range as F12 exports it (export.camera.clip_range), worked out again only
@@ -134,6 +165,8 @@ class ViewportRender:
     @property
     def refining(self) -> bool:
         """More samples to add (the engine keeps asking for redraws), or a frame still to show."""
+        if self.building:   # redraws look for the BVH
+            return True
         return self.session is not None and (not self.session.converged or self._shown != self._state())
 
     def _state(self) -> tuple:
@@ -143,6 +176,8 @@ class ViewportRender:
         """Refine for ``budget_ms``; a new frame to draw when a pass completed (or FRAME_INTERVAL_MS
         passed since the last one, so that long passes show their progress), else None."""
         session = self.session
+        if session is None:   # a large scene's first BVH is still being built
+            return None
         if not session.converged:
             session.step(budget_ms)
         now = time.perf_counter()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from typing import Callable, NamedTuple
@@ -73,6 +74,7 @@ class Renderer:
                 self.ctx.__exit__(None, None, None)
         self._programs: dict[tuple, moderngl.ComputeShader | moderngl.Program] = {}
         self._bvh_cache: _CachedBVH | None = None
+        self._bvh_lock = threading.Lock()   # prepare_bvh may run on another thread
         self.refit_bvh = refit_bvh   # spheres that moved refit the last BVH (interactive sessions)
 
     def __enter__(self) -> "Renderer":
@@ -132,9 +134,15 @@ class Renderer:
         ``refit_bvh``, spheres that only moved refit the last tree while it stays within REFIT_COST_LIMIT
         of the cost it was built with."""
         digest = hashlib.blake2b(centers.tobytes() + radii.tobytes(), digest_size=16).digest()
-        cached = self._bvh_cache
-        if cached is not None and cached.digest == digest:
-            return cached.bvh, 0.0
+        with self._bvh_lock:
+            cached = self._bvh_cache
+            if cached is not None and cached.digest == digest:
+                return cached.bvh, 0.0
+            return self._built_bvh(digest, cached, centers, radii)
+
+    def _built_bvh(self, digest: bytes, cached: "_CachedBVH | None", centers: np.ndarray,
+                   radii: np.ndarray) -> tuple[BVH, float]:
+        """A tree refitted from ``cached`` where that may be done, else built, and cached under ``digest``."""
         try:
             bvh = None
             if self.refit_bvh and cached is not None and len(cached.bvh.order) == len(radii):
@@ -150,6 +158,12 @@ class Renderer:
             raise RenderError(f"cannot build a BVH over {len(radii)} spheres: {error}") from None
         self._bvh_cache = _CachedBVH(digest, bvh, built_cost)
         return bvh, bvh.build_ms
+
+    def prepare_bvh(self, scene: Scene) -> None:
+        """Build (or refit) the BVH that the next update of ``scene`` (validated) will use, records and all:
+        most of a large scene's update, and no GL call, so a front end may run it on another thread."""
+        table = program.split_spheres(scene).table
+        self.bvh(scene.spheres.centers[table], scene.spheres.radii[table])
 
     def texture(self, texels: np.ndarray, width: int, dtype: str, what: str) -> moderngl.Texture:
         """A texture of ``texels`` (n, channels) laid out ``width`` to a row (``what``: for the error

@@ -316,3 +316,32 @@ def test_a_view_released_from_another_thread_closes_at_the_next_main_thread_use(
     renderers.viewport_renderer()
     assert render.session is None and not render.synced   # closed, the export forgotten
     assert session.renderer is renderers.viewport_renderer() and not session.renderer.closed
+
+
+def test_a_large_scenes_moved_spheres_reach_the_view_once_their_bvh_is_built_off_the_main_thread(monkeypatch):
+    """From BACKGROUND_BVH_SPHERES spheres (here: any) the view tells the session of moved spheres only
+    when the worker thread has their BVH ready, and keeps its last frame meanwhile; the image is then F12's."""
+    monkeypatch.setattr(viewport, "BACKGROUND_BVH_SPHERES", 1)
+    scene = bu.open_blend("sphereflake")
+    bu.set_resolution(scene, 48, 36)
+    scene.whitted_gl.viewport_samples = 1
+    render = viewport.ViewportRender()
+    recorder = Recorder(render)
+    try:
+        render.sync(bpy.context.evaluated_depsgraph_get())
+        view = camera_view(scene)
+        assert render.update(scene, view, scene.camera) == Change.NONE and render.building
+        assert render.session is None and render.advance(view) is None and render.refining
+        render._bvh_job.result()
+        assert render.update(scene, view, scene.camera) == Change.ALL and not render.building
+        converged(render, view)
+        flake = next(obj for obj in scene.objects if obj.type == "MESH" and obj.modifiers)
+        synced, told = recorder.changes(lambda: setattr(flake, "location", flake.location + Vector((0.0, 0.0, 0.1))))
+        assert synced == Change.TRANSFORMS and told == Change.NONE and render.building
+        assert render.session.converged   # the last frame stays
+        render._bvh_job.result()
+        assert render.update(scene, view, scene.camera) == Change.TRANSFORMS
+        image = converged(render, view).pixels
+    finally:
+        recorder.close()
+    np.testing.assert_allclose(image[::-1], bu.render(scene_with_samples(scene, 1)), atol=1e-3)
