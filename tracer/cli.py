@@ -1,4 +1,4 @@
-"""Command line: ``python -m tracer render SCENE.json -o OUT [options]``."""
+"""Command line: ``python -m tracer render SCENE.json|SCENE.npz|SCENE.nff -o OUT [options]``."""
 
 from __future__ import annotations
 
@@ -19,7 +19,8 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m tracer", description="whitted-gl's Whitted ray tracer")
     commands = parser.add_subparsers(dest="command", required=True)
     render = commands.add_parser("render", help="render a scene file")
-    render.add_argument("scene", help="scene file (.json, or .nff: Eric Haines' Neutral File Format)")
+    render.add_argument("scene", help="scene file (.json; .npz: the spheres as arrays; .nff: Eric Haines' "
+                                      "Neutral File Format)")
     render.add_argument("-o", "--output", required=True, help=f"output image ({', '.join(FORMATS)})")
     render.add_argument("--width", type=int)
     render.add_argument("--height", type=int)
@@ -45,7 +46,8 @@ def _parser() -> argparse.ArgumentParser:
                              "contribution cut-off), over the options above; with --stats")
     flake = commands.add_parser("sphereflake", help="write the SPD 'balls' sphereflake scene")
     flake.add_argument("--level", type=int, default=4, help="recursion depth (4: 7,381 spheres)")
-    flake.add_argument("-o", "--output", required=True, help="scene file to write (.json)")
+    flake.add_argument("-o", "--output", required=True,
+                       help="scene file to write (.json, or .npz: arrays, for big levels)")
     return parser
 
 

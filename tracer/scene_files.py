@@ -7,16 +7,19 @@ arrays below; anything else: JSON). Either is one self-contained file.
   ``world`` and, optionally, ``render`` (tracer/scene_types.py and tracer/settings.py give every field and
   unit). Each sphere is a record ``{"center": [x, y, z], "radius": r, "material": index or name}``, with
   ``"hidden_from": [ray kinds]``, ``"holdout": true`` and ``"object_index": n`` where not the default;
-  save_scene writes one record a line. A level-6 sphereflake (597,871 spheres) takes 74 MB.
+  save_scene writes one record a line. A level-6 sphereflake (597,871 spheres) takes 76 MB.
 * **.npz** (numpy's zip of .npy arrays, readable by ``numpy.load``): the member ``scene.json``, the JSON
   object above without ``spheres`` (UTF-8), and the spheres as the arrays of tracer.scene.Spheres:
   ``centers.npy`` (N, 3) and ``radii.npy`` (N,) numbers, ``materials.npy`` (N,) material indices, and,
   where a sphere differs from the default, ``visibility.npy`` (N,) sums of VISIBILITY_BITS, ``holdout.npy``
-  (N,) bools and ``object_index.npy`` (N,) pass indices. Integers are written in the smallest unsigned type
-  that holds them; any integer type is read. No pickled objects. 33 bytes a sphere with one material.
+  (N,) bools and ``object_index.npy`` (N,) pass indices. Written uncompressed (numpy.savez's layout; a
+  compressed archive is read too), integers in the smallest unsigned type that holds them (any integer type
+  is read); no pickled objects. 33 bytes a sphere with one material: 178 MB for the level-7 sphereflake.
 
-Both are validated alike, with the same messages naming the first bad sphere; arrays that all hold the
-default (every sphere visible to every ray, no holdout, object index 0) load as None in both."""
+Both go through the same checks, and a bad sphere is named by its index (``spheres[i]``) in either; arrays
+that all hold the default (every sphere visible to every ray, no holdout, object index 0) load as None in
+both. A file whose contents would not fit in the memory available is refused in one line before it is read
+(an .npz's from its arrays' headers)."""
 
 from __future__ import annotations
 
