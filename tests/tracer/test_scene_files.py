@@ -6,13 +6,14 @@ import json
 import random
 import time
 import zipfile
+from dataclasses import fields
 
 import numpy as np
 import pytest
 
 from tracer import (Camera, Material, PointLight, RenderSettings, Scene, SceneError, Spheres, SunLight, World,
                     load_scene, save_scene, scene_to_dict)
-from tracer.scene_dicts import _sphere_columns, _spheres_one_by_one
+from tracer.scene_dicts import _sphere_columns, _spheres_one_by_one, sphere_records
 
 FORMATS = ["json", "npz"]
 
@@ -224,3 +225,36 @@ def test_the_cli_writes_and_renders_both_formats(tmp_path):
         images.append(np.load(tmp_path / f"{suffix}.npy"))
     np.testing.assert_array_equal(images[0], images[1])
     assert images[0][..., 3].any()   # the flake is in view
+
+
+DIRECTIONS = {"forward", "up", "direction", "axis_u"}
+
+
+def written(path) -> dict:
+    """What a scene file holds, as scene_to_dict's data (the .npz's arrays as its sphere records)."""
+    if path.suffix == ".json":
+        return json.loads(path.read_text())
+    with np.load(path) as archive:
+        spheres = Spheres(*(archive[f.name] if f.name in archive.files else None for f in fields(Spheres)))
+        return {**json.loads(archive["scene.json"]), "spheres": sphere_records(spheres)}
+
+
+@pytest.mark.parametrize("suffix", FORMATS)
+def test_every_test_scene_and_an_empty_one_round_trip(tmp_path, scenes_dir, suffix):
+    """A file holds the scene's numbers exactly; loading normalises directions again (validation), which
+    may move their last bit, and leaves every other number as it was."""
+    for path in sorted(scenes_dir.glob("*.json")):
+        scene, settings = load_scene(path)
+        save_scene(tmp_path / f"copy.{suffix}", scene, settings)
+        data = json.loads(json.dumps(scene_to_dict(scene, settings)))   # tuples as lists
+        assert written(tmp_path / f"copy.{suffix}") == data, path
+        again, settings_again = load_scene(tmp_path / f"copy.{suffix}")
+        assert settings_again == settings and again.spheres == scene.spheres and again.world == scene.world
+        assert again.materials == scene.materials
+        for mine, theirs in zip([again.camera, *again.lights], [scene.camera, *scene.lights], strict=True):
+            for name in (f.name for f in fields(theirs)):
+                compare = np.testing.assert_array_max_ulp if name in DIRECTIONS else np.testing.assert_array_equal
+                compare(getattr(mine, name), getattr(theirs, name))
+    empty = random_scene(0, tags=False)
+    save_scene(tmp_path / f"empty.{suffix}", empty)
+    assert_same_scene(load_scene(tmp_path / f"empty.{suffix}")[0], empty)
