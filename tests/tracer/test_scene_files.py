@@ -204,6 +204,16 @@ def test_damaged_or_foreign_npz_files_give_one_error(tmp_path, monkeypatch):
         archive.writestr("scene.json", '{"camera": "caf\xe9"}'.encode("latin-1"))
     with pytest.raises(SceneError, match=r"latin1\.npz:scene\.json:1: not UTF-8 text"):
         load_scene(tmp_path / "latin1.npz")
+    with zipfile.ZipFile(tmp_path / "huge.npz", "w") as archive:   # a header that claims 10^12 spheres
+        for name, array in arrays.items():
+            with archive.open(f"{name}.npy", "w") as member:
+                header = {"descr": np.lib.format.dtype_to_descr(np.asarray(array).dtype), "fortran_order": False,
+                          "shape": (10 ** 12,) + np.shape(array)[1:]}
+                np.lib.format.write_array_header_1_0(member, header)
+                member.write(np.asarray(array).tobytes())
+        archive.writestr("scene.json", json.dumps(data))
+    with pytest.raises(SceneError, match=r"huge\.npz: centers\.npy: float64 \(1000000000000, 3\) is more than"):
+        load_scene(tmp_path / "huge.npz")
     write_npz(tmp_path / "broken.npz", '{"camera": \n}', arrays)
     with pytest.raises(SceneError, match=r"broken\.npz:scene\.json: invalid JSON at line 2"):
         load_scene(tmp_path / "broken.npz")
@@ -225,6 +235,10 @@ def test_the_cli_writes_and_renders_both_formats(tmp_path):
         images.append(np.load(tmp_path / f"{suffix}.npy"))
     np.testing.assert_array_equal(images[0], images[1])
     assert images[0][..., 3].any()   # the flake is in view
+    (tmp_path / "bad.npz").write_bytes((tmp_path / "flake.npz").read_bytes()[:-100])
+    done = run("render", tmp_path / "bad.npz", "-o", tmp_path / "bad.png")
+    assert done.returncode == 1 and done.stderr.count("\n") == 1, done.stderr
+    assert done.stderr.startswith(f"error: {tmp_path / 'bad.npz'}: not a readable .npz scene"), done.stderr
 
 
 DIRECTIONS = {"forward", "up", "direction", "axis_u"}
