@@ -8,6 +8,7 @@ loops), and the compiled program is cached by this specialisation.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import astuple, dataclass
 from pathlib import Path
 
@@ -23,13 +24,14 @@ SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
 # Joined in this order after the #defines; the entry point (compute.glsl or fragment.glsl) comes last.
 # LAYOUTS_PART stands for the scene textures' loaders that tracer/layouts.py writes.
 LAYOUTS_PART = "tracer/layouts.py"
+WORLD_PART = "world.glsl"   # only where the world lights (Specialisation.world_light)
 SHADER_PARTS = ("common.glsl", LAYOUTS_PART, "sampling.glsl", "geometry.glsl", "spheres.glsl", "{accel}.glsl",
-                "surfaces.glsl", "materials.glsl", "shading.glsl", "lights.glsl", "trace.glsl")
+                "surfaces.glsl", "materials.glsl", "shading.glsl", "lights.glsl", WORLD_PART, "trace.glsl")
 MAX_TEXTURE_WIDTH = 4096
 # Texture units (texelFetch) and, on the compute path, image units (imageLoad/imageStore).
 TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
                  "u_refine_mask": 5, "u_previous": 6, "u_large_spheres": 7, "u_refine_list": 8,
-                 "u_object_index": 9}
+                 "u_object_index": 9, "u_sphere_colors": 10}
 REFINE_LIST_WIDTH = 1024   # texels a row of the compute path's list of pixels to refine
 IMAGE_UNITS = {"COLOR_IMAGE_UNIT": 0, "RAYS_IMAGE_UNIT": 1, "SPHERE_IMAGE_UNIT": 2, "BVH_IMAGE_UNIT": 3,
                "MATERIAL_IMAGE_UNIT": 4, "LIGHT_IMAGE_UNIT": 5, "SPHERE_MATERIAL_IMAGE_UNIT": 6,
@@ -75,12 +77,14 @@ class Specialisation:
     refraction: bool
     emission: bool
     ambient: bool
+    world_light: bool         # the world lights surfaces (World.light)
     specular: str             # "phong", "ggx" or "none"
     orthographic: bool
     depth_of_field: bool
     visibility: bool          # some sphere is hidden from some kind of ray
     holdout: bool             # some sphere is a holdout
     clipping: bool            # the camera clips
+    sphere_colors: bool       # spheres carry their own base colours (Spheres.color)
     shadowless_words: int     # 32-bit words of the lights' cast-no-shadow bits (0: every light casts)
     max_depth: int
     accel: str                # "bvh" or "none"
@@ -106,6 +110,8 @@ class Specialisation:
             "HAS_HOLDOUT": int(self.holdout), "HAS_CLIPPING": int(self.clipping),
             "HAS_SHADOWLESS": int(self.shadowless_words > 0), "SHADOWLESS_WORDS": max(1, self.shadowless_words),
             "AUX_PASS": self.aux,
+            # Defined only where the world lights: other scenes' programs stay byte for byte as before it.
+            **({"HAS_WORLD_LIGHT": 1} if self.world_light else {}),
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
             "IMAGE_LOADS": int(self.path == "compute"),
             # Adaptive sampling's refine pass dispatches a list of the marked pixels (compute.glsl);
@@ -118,6 +124,7 @@ class Specialisation:
             "LIGHT_TEX_WIDTH": self.light_texture_width,
             **layouts.light_defines({kind: getattr(self, kind) for kind in LIGHT_ORDER}),
             **brute_force_steps(self.spheres),
+            **({"HAS_SPHERE_COLORS": 1} if self.sphere_colors else {}),   # see shader_source
         }
 
     def key(self) -> tuple:
@@ -243,12 +250,14 @@ def specialise(scene: Scene, settings: RenderSettings, path: str, split: SphereS
         refraction=bounces and any(m.kt > 0 for m in materials),
         emission=any(np.any(m.emission > 0) for m in materials),
         ambient=bool(np.any(scene.world.ambient > 0)) and any(m.ka > 0 for m in materials),
+        world_light=bool(np.any(scene.world.light > 0)),
         specular=settings.specular if any(m.ks > 0 for m in materials) else "none",
         orthographic=scene.camera.projection == "orthographic",
         depth_of_field=scene.camera.aperture_radius > 0,
         visibility=bool(np.any(scene.spheres.visibility_bits() != VISIBLE_TO_ALL)),
         holdout=bool(np.any(scene.spheres.holdouts())),
         clipping=scene.camera.clip_start > 0 or scene.camera.clip_end is not None,
+        sphere_colors=scene.spheres.color is not None and len(scene.spheres) > 0,
         shadowless_words=math.ceil(len(scene.lights) / 32) if any(not light.cast_shadow for light in scene.lights)
         else 0,
         max_depth=settings.max_depth,
@@ -264,9 +273,17 @@ def shader_source(spec: Specialisation) -> str:
     # Optional: votes let the shadow-ray traversal wait for every lane (bvh.glsl, occluded).
     extensions = "#extension GL_ARB_shader_group_vote : enable\n"
     accel = "bvh" if spec.accel == "bvh" else "brute_force"
-    parts = [name.format(accel=accel) for name in SHADER_PARTS] + [f"{spec.path}.glsl"]
-    return version + extensions + spec.defines() + "".join(
+    parts = [name.format(accel=accel) for name in SHADER_PARTS if name != WORLD_PART or spec.world_light]
+    parts.append(f"{spec.path}.glsl")
+    source = version + extensions + spec.defines() + "".join(
         layouts.glsl() if name == LAYOUTS_PART else (SHADER_DIR / name).read_text() for name in parts)
+    return source if spec.sphere_colors else SPHERE_COLOR_BLOCK.sub("", source)
+
+
+# Per-sphere colours' code, cut from the source of scenes without them (no #define, no block, nor the blank
+# line after one): their programs are the ones compiled before per-sphere colours existed, byte for byte.
+# Blocks do not nest.
+SPHERE_COLOR_BLOCK = re.compile(r"^#if HAS_SPHERE_COLORS\n(?:(?!#if|#endif).*\n)*#endif\n\n?", re.MULTILINE)
 
 
 def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:
@@ -293,6 +310,12 @@ def pack_spheres(scene: Scene, spec: Specialisation, order: np.ndarray) -> tuple
     geometry = np.concatenate([spheres.centers[order], spheres.radii[order, None]], axis=1).astype(np.float32)
     material_words = spheres.materials[order] | (sphere_flags(scene, spec)[order] << MATERIAL_BITS)
     return geometry, material_words.astype(np.int32)[:, None]
+
+
+def pack_sphere_colors(scene: Scene, split: SphereSplit, order: np.ndarray) -> np.ndarray:
+    """Per-sphere base colours (surfaces.glsl, sphere_color_of): the large spheres' first, then the table's
+    in its texel order ``order``."""
+    return scene.spheres.color[np.concatenate([split.large, order])].astype(np.float32)
 
 
 def pack_large_spheres(scene: Scene, spec: Specialisation, split: SphereSplit) -> np.ndarray:

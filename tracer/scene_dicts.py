@@ -7,12 +7,12 @@ from dataclasses import fields
 
 import numpy as np
 
-from .scene_checks import (FLOAT32_MAX, MAX_PASS_INDEX, SceneError, checked_number, checked_vector)
+from .scene_checks import FLOAT32_MAX, MAX_PASS_INDEX, SceneError, checked_color, checked_number, checked_vector
 from .scene_types import (LIGHT_TYPES, VISIBILITY_BITS, VISIBLE_TO_ALL, Camera, Material, Scene, Spheres, World,
                           sphere_tags_or_none)
 from .settings import RenderSettings
 
-SPHERE_FIELDS = {"center", "radius", "material", "hidden_from", "holdout", "object_index"}
+SPHERE_FIELDS = {"center", "radius", "material", "hidden_from", "holdout", "object_index", "color"}
 SECTIONS = {"camera", "materials", "spheres", "lights", "world", "render"}
 
 
@@ -50,11 +50,11 @@ def _list(data: dict, section: str) -> list:
 
 def scene_from_dict(data: dict) -> tuple[Scene, RenderSettings]:
     """Build and validate a scene (and its optional ``render`` section) from JSON-like data."""
-    return scene_from_sections(data, lambda names: _spheres_from(_list(data, "spheres"), names))
+    return scene_from_sections(data, lambda materials: _spheres_from(_list(data, "spheres"), materials))
 
 
 def scene_from_sections(data: dict, spheres_for) -> tuple[Scene, RenderSettings]:
-    """The scene of ``data`` with the spheres ``spheres_for(material indices by name)`` gives."""
+    """The scene of ``data`` with the spheres ``spheres_for(its materials)`` gives."""
     if not isinstance(data, dict):
         raise SceneError("scene file: top level must be an object")
     unknown = set(data) - SECTIONS
@@ -76,7 +76,7 @@ def scene_from_sections(data: dict, spheres_for) -> tuple[Scene, RenderSettings]
     for i, material in enumerate(materials):
         if not isinstance(material.name, str):
             raise SceneError(f"materials[{i}].name: expected a string, got {material.name!r}")
-    spheres = spheres_for({m.name: i for i, m in enumerate(materials)})
+    spheres = spheres_for(materials)
     lights = []
     for i, light in enumerate(_list(data, "lights")):
         kind = light.get("type") if isinstance(light, dict) else None
@@ -90,29 +90,31 @@ def scene_from_sections(data: dict, spheres_for) -> tuple[Scene, RenderSettings]
     return scene, settings
 
 
-def _spheres_from(records: list, names: dict[str, int]) -> Spheres:
-    """The JSON's sphere records (materials by index or by name in ``names``) as Spheres: read column by
-    column where every record is well-formed, otherwise record by record, which names the first that is not."""
-    columns = _sphere_columns(records, names)
-    return columns if columns is not None else _spheres_one_by_one(records, names)
+def _spheres_from(records: list, materials: list[Material]) -> Spheres:
+    """The JSON's sphere records (materials by index or by name) as Spheres: read column by column where
+    every record is well-formed, otherwise record by record, which names the first that is not."""
+    columns = _sphere_columns(records, materials)
+    return columns if columns is not None else _spheres_one_by_one(records, materials)
 
 
-def _sphere_columns(records: list, names: dict[str, int]) -> Spheres | None:
+def _sphere_columns(records: list, materials: list[Material]) -> Spheres | None:
     """The spheres, or None where a record breaks a rule _spheres_one_by_one checks (it is never more lenient)."""
     if not all(type(sphere) is dict and sphere.keys() <= SPHERE_FIELDS for sphere in records):
         return None
-    materials = [sphere.get("material", 0) for sphere in records]
-    materials = [names.get(m, m) if type(m) is str else m for m in materials]   # an unknown name stays a str
+    names = {m.name: i for i, m in enumerate(materials)}
+    indices = [sphere.get("material", 0) for sphere in records]
+    indices = [names.get(m, m) if type(m) is str else m for m in indices]   # an unknown name stays a str
     holdout = [sphere.get("holdout", False) for sphere in records]
     object_index = [sphere.get("object_index", 0) for sphere in records]
-    if not (all(type(m) is int for m in materials) and all(type(h) is bool for h in holdout)
+    if not (all(type(m) is int for m in indices) and all(type(h) is bool for h in holdout)
             and all(type(k) is int for k in object_index)):
         return None
     try:
         visibility = [_visibility(sphere["hidden_from"], "") if "hidden_from" in sphere else VISIBLE_TO_ALL
                       for sphere in records]
         centers, radii = np.array([s.get("center") for s in records]), np.array([s.get("radius") for s in records])
-        materials, object_index = np.array(materials, dtype=np.int64), np.array(object_index, dtype=np.int64)
+        indices, object_index = np.array(indices, dtype=np.int64), np.array(object_index, dtype=np.int64)
+        colors = _bulk_colors(records, indices, materials)
     except (SceneError, TypeError, ValueError, OverflowError):
         return None
     if centers.shape != (len(records), 3) or radii.shape != (len(records),) \
@@ -123,15 +125,33 @@ def _sphere_columns(records: list, names: dict[str, int]) -> Spheres | None:
     if not np.isfinite(numbers).all() or (np.abs(numbers) > FLOAT32_MAX).any() \
             or ((object_index < 0) | (object_index > MAX_PASS_INDEX)).any():
         return None
-    return Spheres(centers, radii, materials, *sphere_tags_or_none(visibility, holdout, object_index))
+    return Spheres(centers, radii, indices, *sphere_tags_or_none(visibility, holdout, object_index), color=colors)
 
 
-def _spheres_one_by_one(records: list, names: dict[str, int]) -> Spheres:
-    centers, radii, indices, visibility, holdout, object_index = [], [], [], [], [], []
+def _bulk_colors(records: list, indices: np.ndarray, materials: list[Material]) -> np.ndarray | None:
+    """_sphere_colors in bulk: ValueError where a record's colour breaks a rule (record by record names it)."""
+    given = [i for i, sphere in enumerate(records) if "color" in sphere]
+    if not given:
+        return None
+    colors = np.array([records[i]["color"] for i in given])
+    if colors.shape != (len(given), 3) or colors.dtype.kind not in "iuf" or not np.isfinite(colors).all() \
+            or (colors < 0).any() or (colors > FLOAT32_MAX).any():
+        raise ValueError("a colour to be checked record by record")
+    table = np.array([np.asarray(m.color, dtype=np.float64).reshape(3) for m in materials]).reshape(-1, 3)
+    known = (indices >= 0) & (indices < len(materials))
+    result = np.zeros((len(records), 3))
+    result[known] = table[indices[known]]
+    result[given] = colors
+    return result
+
+
+def _spheres_one_by_one(records: list, materials: list[Material]) -> Spheres:
+    names = {m.name: i for i, m in enumerate(materials)}
+    centers, radii, indices, visibility, holdout, object_index, colors = [], [], [], [], [], [], []
     for i, sphere in enumerate(records):
         if not isinstance(sphere, dict) or set(sphere) - SPHERE_FIELDS:
             raise SceneError(f"spheres[{i}]: expected {{center, radius, material[, hidden_from, holdout, "
-                             f"object_index]}}, got {sphere!r}")
+                             f"object_index, color]}}, got {sphere!r}")
         material = sphere.get("material", 0)
         if isinstance(material, str):
             if material not in names:
@@ -151,8 +171,19 @@ def _spheres_one_by_one(records: list, names: dict[str, int]) -> Spheres:
                 or not 0 <= object_index[-1] <= MAX_PASS_INDEX:
             raise SceneError(f"spheres[{i}].object_index: an integer from 0 to {MAX_PASS_INDEX}, "
                              f"got {object_index[-1]!r}")
+        # A per-sphere base colour; spheres without one take their material's (a material index checked below).
+        colors.append(None if "color" not in sphere else checked_color(sphere["color"], f"spheres[{i}].color"))
     return Spheres(np.array(centers).reshape(-1, 3), np.array(radii, dtype=np.float64),
-                   np.array(indices, dtype=np.int64), *sphere_tags_or_none(visibility, holdout, object_index))
+                   np.array(indices, dtype=np.int64), *sphere_tags_or_none(visibility, holdout, object_index),
+                   color=_sphere_colors(colors, indices, materials))
+
+
+def _sphere_colors(colors: list, indices: list, materials: list) -> np.ndarray | None:
+    """The records' colours, their materials' for records without one; None where no record has one."""
+    if all(color is None for color in colors):
+        return None
+    fallback = [materials[m].color if 0 <= m < len(materials) else np.zeros(3) for m in indices]
+    return np.array([fallback[i] if color is None else color for i, color in enumerate(colors)])
 
 
 def _visibility(hidden_from, where: str) -> int:
@@ -173,13 +204,24 @@ def sphere_records(spheres: Spheres) -> list[dict]:
         records[i]["holdout"] = True
     for i in np.flatnonzero(spheres.object_indices()):
         records[i]["object_index"] = int(spheres.object_index[i])
+    if spheres.color is not None:
+        for record, color in zip(records, np.asarray(spheres.color).tolist()):
+            record["color"] = color
     return records
+
+
+def _world_record(world: World) -> dict:
+    """The world's fields; its light only where it lights (files of worlds that light nothing unchanged)."""
+    record = _record(world)
+    if not np.any(world.light > 0):
+        del record["light"]
+    return record
 
 
 def scene_sections(scene: Scene, settings: RenderSettings | None) -> dict:
     """Every section of the scene's JSON but its spheres."""
     data = {"camera": _record(scene.camera), "materials": [_record(m) for m in scene.materials],
-            "lights": [_record(light) for light in scene.lights], "world": _record(scene.world)}
+            "lights": [_record(light) for light in scene.lights], "world": _world_record(scene.world)}
     if settings is not None:
         data["render"] = _plain(_record(settings))
         if settings.region is not None:

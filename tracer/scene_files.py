@@ -6,15 +6,16 @@ arrays below; anything else: JSON). Either is one self-contained file.
 * **JSON** (human-readable): one object with the sections ``camera``, ``materials``, ``spheres``, ``lights``,
   ``world`` and, optionally, ``render`` (tracer/scene_types.py and tracer/settings.py give every field and
   unit). Each sphere is a record ``{"center": [x, y, z], "radius": r, "material": index or name}``, with
-  ``"hidden_from": [ray kinds]``, ``"holdout": true`` and ``"object_index": n`` where not the default;
-  save_scene writes one record a line. A level-6 sphereflake (597,871 spheres) takes 76 MB.
+  ``"hidden_from": [ray kinds]``, ``"holdout": true`` and ``"object_index": n`` where not the default, and
+  ``"color": [r, g, b]`` (its own base colour; spheres without take their material's); save_scene writes one
+  record a line. A level-6 sphereflake (597,871 spheres) takes 76 MB.
 * **.npz** (numpy's zip of .npy arrays, readable by ``numpy.load``): the member ``scene.json``, the JSON
   object above without ``spheres`` (UTF-8), and the spheres as the arrays of tracer.scene.Spheres:
   ``centers.npy`` (N, 3) and ``radii.npy`` (N,) numbers, ``materials.npy`` (N,) material indices, and,
   where a sphere differs from the default, ``visibility.npy`` (N,) sums of VISIBILITY_BITS, ``holdout.npy``
-  (N,) bools and ``object_index.npy`` (N,) pass indices. Written uncompressed (numpy.savez's layout; a
-  compressed archive is read too), integers in the smallest unsigned type that holds them (any integer type
-  is read); no pickled objects. 33 bytes a sphere with one material: 178 MB for the level-7 sphereflake.
+  (N,) bools, ``object_index.npy`` (N,) pass indices and ``color.npy`` (N, 3) base colours. Written
+  uncompressed (numpy.savez's layout; a compressed archive is read too), integers in the smallest unsigned
+  type that holds them (any integer type is read); no pickled objects. 33 bytes a sphere with one material: 178 MB for the level-7 sphereflake.
 
 Both go through the same checks, and a bad sphere is named by its index (``spheres[i]``) in either; arrays
 that all hold the default (every sphere visible to every ray, no holdout, object index 0) load as None in
@@ -42,7 +43,8 @@ JSON_MEMORY_PER_BYTE = 8
 NPZ_SCENE = "scene.json"
 # The .npz's sphere arrays: the dtype kinds each may have, its shape after N, and whether it must be there.
 NPZ_ARRAYS = {"centers": ("iuf", (3,), True), "radii": ("iuf", (), True), "materials": ("iu", (), True),
-              "visibility": ("iu", (), False), "holdout": ("b", (), False), "object_index": ("iu", (), False)}
+              "visibility": ("iu", (), False), "holdout": ("b", (), False), "object_index": ("iu", (), False),
+              "color": ("iuf", (3,), False)}
 KIND_WORDS = {"iuf": "numbers", "iu": "integers", "b": "bools"}
 NPY_HEADERS = {(1, 0): np.lib.format.read_array_header_1_0, (2, 0): np.lib.format.read_array_header_2_0}
 # What a damaged or foreign archive raises while it is read (SceneError, a ValueError, is let through).
@@ -137,7 +139,7 @@ def _read_npz(path) -> tuple[object, Spheres]:
         raise SceneError(f"{path}: not a readable .npz scene ({error})") from None
     tags = sphere_tags_or_none(arrays.get("visibility", VISIBLE_TO_ALL), arrays.get("holdout", False),
                                arrays.get("object_index", 0))
-    return data, Spheres(arrays["centers"], arrays["radii"], arrays["materials"], *tags)
+    return data, Spheres(arrays["centers"], arrays["radii"], arrays["materials"], *tags, color=arrays.get("color"))
 
 
 def _is_npz(path) -> bool:
@@ -156,7 +158,7 @@ def load_scene(path: str | Path) -> tuple[Scene, RenderSettings]:
             return scene_from_dict(data)
         if isinstance(data, dict) and "spheres" in data:
             raise SceneError(f"{NPZ_SCENE}: the spheres belong in the arrays ({', '.join(NPZ_ARRAYS)}), not here")
-        return scene_from_sections(data, lambda names: spheres)
+        return scene_from_sections(data, lambda materials: spheres)
     except SceneError as error:
         raise SceneError(f"{path}: {error}") from None
 
@@ -177,7 +179,8 @@ def _compact(array: np.ndarray) -> np.ndarray:
 def _save_npz(path, scene: Scene, settings: RenderSettings | None) -> None:
     spheres = scene.spheres
     arrays = {"centers": spheres.centers, "radii": spheres.radii, "materials": spheres.materials,
-              "visibility": spheres.visibility, "holdout": spheres.holdout, "object_index": spheres.object_index}
+              "visibility": spheres.visibility, "holdout": spheres.holdout, "object_index": spheres.object_index,
+              "color": spheres.color}
     with zipfile.ZipFile(path, "w", zipfile.ZIP_STORED, allowZip64=True) as archive:
         archive.writestr(NPZ_SCENE, json.dumps(scene_sections(scene, settings), indent=1) + "\n")
         for name, array in arrays.items():

@@ -19,13 +19,14 @@ FORMATS = ["json", "npz"]
 
 
 def random_scene(n: int, seed: int = 1, tags: bool = True) -> Scene:
-    """n random spheres over three materials; with ``tags``, some hidden from rays, held out and indexed."""
+    """n random spheres over three materials; with ``tags``, some hidden from rays, held out and indexed, and
+    each its own colour."""
     rng = np.random.default_rng(seed)
     visibility = np.where(rng.random(n) < 0.2, rng.integers(0, 16, n), 15) if tags else None
     holdout = rng.random(n) < 0.1 if tags else None
     object_index = np.where(rng.random(n) < 0.3, rng.integers(0, 2 ** 24, n), 0) if tags else None
     spheres = Spheres(rng.normal(size=(n, 3)) * 10, rng.random(n) + 0.01, rng.integers(0, 3, n), visibility,
-                      holdout, object_index)
+                      holdout, object_index, rng.random((n, 3)) if tags else None)
     materials = [Material("grey"), Material("glass", kt=1.0, ior=1.45), Material("gold", fresnel="conductor")]
     # Directions of length 1 exactly: loading normalises them again, which may move the last bit of others.
     lights = [PointLight(np.array([3.0, -3.0, 5.0]), strength=10.0, radius=0.1),
@@ -38,7 +39,7 @@ def assert_same_scene(again: Scene, scene: Scene) -> None:
     for name in ("camera", "spheres", "world"):
         assert getattr(again, name) == getattr(scene, name), name
     assert again.materials == scene.materials and again.lights == scene.lights
-    for name in ("visibility", "holdout", "object_index"):
+    for name in ("visibility", "holdout", "object_index", "color"):
         assert (getattr(again.spheres, name) is None) == (getattr(scene.spheres, name) is None), name
     assert again.spheres.materials.dtype == np.int64 and again.spheres.centers.dtype == np.float64
 
@@ -89,7 +90,7 @@ def test_save_and_load_take_time_linear_in_the_sphere_count(tmp_path):
 def flake_records(n: int) -> dict:
     data = scene_to_dict(random_scene(n, tags=False))
     for record in data["spheres"][::7]:
-        record.update(hidden_from=["shadow"], holdout=True, object_index=3, material="glass")
+        record.update(hidden_from=["shadow"], holdout=True, object_index=3, material="glass", color=[1, 0.5, 0])
     return data
 
 
@@ -100,6 +101,7 @@ def flake_records(n: int) -> dict:
     ({6_001: {"holdout": 1}}, "spheres[6001].holdout: expected true or false"),
     ({4_321: {"hidden_from": [["camera"]]}}, "spheres[4321].hidden_from: expected a list of camera"),
     ({10_000: {"object_index": True}}, "spheres[10000].object_index: an integer from 0 to"),
+    ({8_000: {"color": [0, -1, 0]}, 8_001: {"color": [1, 2]}}, "spheres[8000].color: negative colour"),
     ({1: {"radius": -1.0}, 3: {"centre": [0, 0, 0]}}, "spheres[3]: expected {center, radius"),
     ({2: {"radius": -1.0}, 9_999: {"radius": 1e39}}, "spheres[9999].radius: 1e+39 is beyond the GPU's float32"),
     ({2: {"radius": -1.0}}, "spheres[2]: radius must be > 0"),
@@ -119,17 +121,18 @@ def test_column_reading_is_never_more_lenient_than_record_by_record():
     """Random mutations of sphere records (fixed seed): reading by columns gives the same spheres as
     reading record by record, or leaves it to that, wherever the latter rejects the records."""
     values = [None, True, False, 0, -1, 7, 1.5, 1e39, float("nan"), "1.5", "grey", "glass", "", [], [1, 2],
-              [0, 0, 0], ["1", 2, 3], [True, 0, 0], ["camera"], ["glossy"], [[1]], {}, 2 ** 24, 2 ** 70]
-    keys = ["center", "radius", "material", "hidden_from", "holdout", "object_index", "colour"]
+              [0, 0, 0], [0.5, 1, 2], [-1, 0, 0], ["1", 2, 3], [True, 0, 0], ["camera"], ["glossy"], [[1]], {}, 2 ** 24,
+              2 ** 70]
+    keys = ["center", "radius", "material", "hidden_from", "holdout", "object_index", "color", "colour"]
     records = flake_records(6)["spheres"]
-    names, rng, agreed = {"grey": 0, "glass": 1, "gold": 2}, random.Random(23), 0
+    materials, rng, agreed = random_scene(0).materials, random.Random(23), 0
     for _ in range(3000):
         mutated = copy.deepcopy(records)
         for _ in range(rng.randint(1, 2)):
             mutated[rng.randrange(len(mutated))][rng.choice(keys)] = copy.deepcopy(rng.choice(values))
-        columns = _sphere_columns(mutated, names)
+        columns = _sphere_columns(mutated, materials)
         try:
-            one_by_one = _spheres_one_by_one(mutated, names)
+            one_by_one = _spheres_one_by_one(mutated, materials)
         except (SceneError, OverflowError):
             assert columns is None
             continue
@@ -163,6 +166,8 @@ def npz_parts(n: int = 5) -> tuple[dict, dict]:
     (lambda d, a: a["centers"].__setitem__(4, [0, float("inf"), 0]), "spheres[4]: NaN or Inf"),
     (lambda d, a: a.update(visibility=np.array([15, 15, 99, 15, 15])), "spheres: visibility masks are sums"),
     (lambda d, a: a.update(object_index=np.array([0, 2 ** 24, 0, 0, 0])), "object indices from 0 to"),
+    (lambda d, a: a.update(color=np.array([[0, 0, 0]] * 4 + [[0, -1, 0]])), "spheres[4].color: [0.0, -1.0, 0.0]"),
+    (lambda d, a: a.update(color=np.zeros((5, 4))), "color.npy: expected (N, 3) numbers, got float64 (5, 4)"),
     (lambda d, a: d["camera"].update(fov_deg=180), "camera.fov_deg: must be <= 179"),
     (lambda d, a: d.update(spheres=[]), "scene.json: the spheres belong in the arrays"),
     (lambda d, a: d.update(stuff=1), "scene file: unknown section(s) ['stuff']"),
