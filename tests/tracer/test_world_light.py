@@ -9,7 +9,7 @@ import pytest
 from tracer import Camera, Material, RenderSettings, Scene, SceneError, Spheres, World, load_scene, with_settings
 from tracer.program import shader_source, specialise, split_spheres
 from tracer.reference import render_reference
-from tracer.scene_files import scene_from_dict, scene_to_dict
+from tracer.scene_dicts import scene_from_dict, scene_to_dict
 
 from .metrics import relative_error
 
