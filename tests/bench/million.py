@@ -8,6 +8,9 @@ the engine's F12 beside Cycles'.
   surface-area cost (BVH.cost). Up to RENDER_MAX spheres each tree renders the case at 640x480, one sample,
   depth 5 (tracer.renderer's builder swapped for the run), old and new alternating RENDER_ROUNDS times; the
   figure is each tree's least CPU time, and the two must trace the same rays.
+* Haines' level 8 (48,427,561 spheres) in a fresh process: generation, BVH build (CPU and wall seconds), the
+  first render at 256x256, one sample (the renderer builds and lays out its tree, packs and uploads the
+  scene), a second render (the tree cached), and the process's peak resident memory.
 * Point cloud: a mesh of POINTS random vertices in a cube made points by geometry nodes (Mesh to Points,
   radius POINT_RADIUS), one sun, 640x480. The WHITTED_GL engine renders it by bpy.ops.render.render at the
   engine's defaults (export, BVH build and tracing included; the first render, which builds the BVH, and a
@@ -127,6 +130,42 @@ def print_tree_row(row: dict) -> None:
     print(line, flush=True)
 
 
+# Runs in a fresh interpreter, so that its peak resident memory is the level-8 scene's alone.
+LEVEL8 = """
+import json, resource, sys, time
+sys.path.insert(0, sys.argv[1])
+from tracer import Renderer, with_settings
+from tracer.bvh import build_bvh
+from tracer.sphereflake import sphereflake
+def timed(function):
+    wall, cpu = time.perf_counter(), time.process_time()
+    result = function()
+    return result, {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
+(scene, settings), out = timed(lambda: sphereflake(8))
+figures = {"spheres": len(scene.spheres), "generate": out}
+tree, figures["build"] = timed(lambda: build_bvh(scene.spheres.centers, scene.spheres.radii))
+figures["nodes"] = tree.node_count
+del tree
+settings = with_settings(settings, width=256, height=256, spp=1, accel="bvh")
+with Renderer("compute") as renderer:
+    for run in ("first_render", "second_render"):
+        result, figures[run] = timed(lambda: renderer.render(scene, settings))
+        figures[run].update({key: result.stats[key] for key in ("render_ms", "cpu_ms", "rays", "bvh_build_ms",
+                                                                 "gpu_scene_bytes")})
+figures["peak_rss_gib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20
+print(json.dumps(figures))
+"""
+
+
+def measure_level8() -> dict:
+    done = subprocess.run([sys.executable, "-c", LEVEL8, str(ROOT)], capture_output=True, text=True, check=True)
+    figures = json.loads(done.stdout.strip().splitlines()[-1])
+    print(f"sphereflake 8: {figures['spheres']:,} spheres, build {figures['build']['wall_s']:.0f} s, first render "
+          f"{figures['first_render']['wall_s']:.0f} s, second {figures['second_render']['wall_s']:.0f} s, "
+          f"peak {figures['peak_rss_gib']:.1f} GiB", flush=True)
+    return figures
+
+
 def point_cloud_scene(bpy, bu):
     """The point-cloud case: POINTS random vertices made points by geometry nodes, one sun, a camera."""
     scene = bu.empty_scene()
@@ -194,12 +233,14 @@ def chart(rows: list[dict]) -> None:
 
 def main() -> None:
     rows = measure_trees()
+    level8 = measure_level8()
     point_cloud = measure_point_cloud()
     with Renderer() as probe:
         device = probe.device
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / "million.json").write_text(json.dumps(
-        {"device": device, "baseline": BASELINE, "trees": rows, "point_cloud": point_cloud}, indent=1) + "\n")
+        {"device": device, "baseline": BASELINE, "trees": rows, "level8": level8, "point_cloud": point_cloud},
+        indent=1) + "\n")
     chart(rows)
 
 
