@@ -6,8 +6,8 @@ the engine's F12 beside Cycles'.
   spheres). Each tree is built by tracer.bvh.build_bvh and by the binned-SAH builder of BASELINE (its
   tracer/bvh.py read from git, so the old code is measured, not kept), timed in CPU and wall seconds, with its
   surface-area cost (BVH.cost). Up to RENDER_MAX spheres each tree renders the case at 640x480, one sample,
-  depth 5 (tracer.renderer's builder swapped for the run), old and new alternating RENDER_ROUNDS times; the
-  figure is each tree's least CPU time, and the two must trace the same rays.
+  depth 5 (tracer.renderer's builder swapped while each tree's renderer builds it), old and new alternating
+  RENDER_ROUNDS times; the figure is each tree's least CPU time, and the two must trace the same rays.
 * Haines' level 8 (48,427,561 spheres) in a fresh process: generation, BVH build (CPU and wall seconds), the
   first render at 256x256, one sample (the renderer builds and lays out its tree, packs and uploads the
   scene), a second render (the tree cached), and the process's peak resident memory.
@@ -89,18 +89,23 @@ def timed_build(builder, scene: Scene) -> dict:
 
 
 def timed_renders(builders: dict, scene: Scene) -> dict:
-    """Each builder's least CPU time over RENDER_ROUNDS alternating renders (after one that builds and
-    compiles), with its wall time and rays."""
+    """Each builder's least CPU time over RENDER_ROUNDS alternating renders, each tree on a renderer of its
+    own (whose cache keeps it) after one render that builds it and compiles, with its wall time and rays."""
     settings = RenderSettings(width=640, height=480, spp=1, max_depth=5, accel="bvh")
     best = {}
-    with Renderer("compute") as tracer_renderer:
+    tracer_renderers = {name: Renderer("compute") for name in builders}
+    try:
+        for name, builder in builders.items():
+            with mock.patch.object(renderer, "build_bvh", builder):
+                tracer_renderers[name].render(scene, settings)
         for _ in range(RENDER_ROUNDS):
-            for name, builder in builders.items():
-                with mock.patch.object(renderer, "build_bvh", builder):
-                    tracer_renderer.render(scene, settings)   # builds this tree (the other one was cached)
-                    stats = tracer_renderer.render(scene, settings).stats
+            for name in builders:
+                stats = tracer_renderers[name].render(scene, settings).stats
                 if name not in best or stats["cpu_ms"] < best[name]["cpu_ms"]:
                     best[name] = {key: stats[key] for key in ("cpu_ms", "render_ms", "rays")}
+    finally:
+        for tracer_renderer in tracer_renderers.values():
+            tracer_renderer.close()
     if best["old"]["rays"] != best["new"]["rays"]:
         sys.exit(f"the trees trace different rays ({best['old']['rays']:,} against {best['new']['rays']:,})")
     return best
