@@ -1,12 +1,16 @@
 """Bounding-volume hierarchy over spheres, built bottom-up with vectorised numpy.
 
-The spheres are sorted by the Morton codes of their centres and cut into runs of at most MAX_LEAF at
-their highest differing code bits (a linear BVH's leaves); the runs are then clustered bottom-up by
+The spheres are sorted by the Morton codes of their centres (runs of RUN_SIZE: single spheres, the linear
+BVH's leaves when it serves as the fallback below) and clustered bottom-up by
 PLOC (Meister & Bittner 2018, "Parallel Locally-Ordered Clustering for Bounding Volume Hierarchy
 Construction"): each round every cluster pairs with the neighbour, within SEARCH_RADIUS places in
 Morton order, whose union has the least surface area, all mutual pairs at once. Python runs once per
 round, numpy over all clusters; the trees cost what binned SAH trees cost (BVH.cost) at a small
-fraction of the build time. The tree is laid out breadth-first with every leaf's spheres contiguous.
+fraction of the build time. A node of at most MAX_LEAF spheres becomes a leaf where testing them all costs
+no more than its subtree (the surface-area heuristic, bottom-up). The tree is laid out breadth-first with
+every leaf's spheres contiguous. Against binned SAH trees (tests/bench/million.py) these trace the
+sphereflakes faster and dense random clouds slower: the heuristic prices rays that pass through, and PLOC's
+overlapping boxes cull less for rays that stop at the first sphere they meet.
 
 The shader walks a 4-wide tree collapsed from the binary one (each wide node opens its largest interior
 children until it holds four): half as many visits per ray, each testing four boxes from the texels it
@@ -173,6 +177,7 @@ def _area(extent: np.ndarray) -> np.ndarray:
 
 
 MORTON_BITS = 10       # per axis: 30-bit Morton codes, which numpy sorts fastest
+RUN_SIZE = 1           # spheres a run (PLOC's first clusters) holds at most: single spheres cluster best
 SEARCH_RADIUS = 16     # PLOC: each cluster looks this many places either way in Morton order for its neighbour
 
 
@@ -207,14 +212,14 @@ def _morton_split(codes: np.ndarray, first: np.ndarray, count: np.ndarray) -> np
 
 def _linear_tree(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The linear BVH of the sorted codes (Lauterbach et al. 2009): ranges split at their highest
-    differing bits down to runs of at most MAX_LEAF. Returns the runs' first indices (in order), the tree
+    differing bits down to runs of at most RUN_SIZE. Returns the runs' first indices (in order), the tree
     over them as ``children`` (nodes, 2; runs first, then interior nodes, the root last) and each node's
     sphere count. Its depth is at most the code bits plus log2 of the longest run of equal codes."""
     first, count, node = np.array([0]), np.array([len(codes)]), np.array([0])
     runs, pairs, sizes, next_node = [], [], [], 1   # nodes numbered from the root down while splitting
     while len(first):
         sizes.append(np.stack([node, count], 1))
-        small = count <= MAX_LEAF
+        small = count <= RUN_SIZE
         runs.append(np.stack([first[small], node[small]], 1))
         first, count, parent = first[~small], count[~small], node[~small]
         split = _morton_split(codes, first, count)
@@ -236,22 +241,32 @@ def _linear_tree(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return runs[:, 0], children, size
 
 
-def _clustered_sizes(run_size: np.ndarray, rounds: list[np.ndarray]) -> np.ndarray:
-    """The sphere count of every node of the clustered tree: the runs', then each round's merges'."""
-    sizes = np.concatenate([run_size, np.zeros(sum(len(pairs) for pairs in rounds), dtype=np.int64)])
+def _clustered_leaves(run_size: np.ndarray, run_area: np.ndarray, rounds: list) -> tuple[np.ndarray, np.ndarray]:
+    """Every node of the clustered tree's sphere count, and whether it is a leaf: a node of at most MAX_LEAF
+    spheres whose test of them all costs no more (by the surface-area heuristic) than its subtree's."""
+    merges = sum(len(pairs) for pairs, _ in rounds)
+    sizes = np.concatenate([run_size, np.zeros(merges, dtype=np.int64)])
+    area = np.concatenate([run_area, np.zeros(merges)])
+    cost = sizes.astype(np.float64)        # per unit of the node's area: a run is a leaf
+    leaf = np.concatenate([np.ones(len(run_size), dtype=bool), np.zeros(merges, dtype=bool)])
     merged = len(run_size)
-    for pairs in rounds:   # each round merges clusters of earlier rounds
-        sizes[merged:merged + len(pairs)] = sizes[pairs[:, 0]] + sizes[pairs[:, 1]]
+    for pairs, pair_area in rounds:   # each round merges clusters of earlier rounds
+        new = slice(merged, merged + len(pairs))
+        left, right = pairs[:, 0], pairs[:, 1]
+        sizes[new], area[new] = sizes[left] + sizes[right], pair_area
+        split = TRAVERSAL_COST + (area[left] * cost[left] + area[right] * cost[right]) / np.maximum(pair_area, 1e-300)
+        leaf[new] = (sizes[new] <= MAX_LEAF) & (sizes[new] <= split)
+        cost[new] = np.where(leaf[new], sizes[new], split)
         merged += len(pairs)
-    return sizes
+    return sizes, leaf
 
 
 def _cluster(boxes: np.ndarray) -> list[np.ndarray]:
     """Parallel locally-ordered clustering (Meister & Bittner 2018) of boxes in Morton order (``boxes``:
     (6, k) float32 rows min x, y, z, max x, y, z; consumed): each round, every cluster finds the neighbour
     within SEARCH_RADIUS whose union with it has the least surface area, and mutual pairs merge. Returns
-    each round's merges as (pairs, 2) cluster numbers; the boxes are numbered 0.. and each round's new
-    clusters after all earlier ones."""
+    each round's merges as (pairs, 2) cluster numbers and the merged boxes' surface areas; the boxes are
+    numbered 0.. and each round's new clusters after all earlier ones."""
     ids = np.arange(boxes.shape[1])
     next_id, rounds = len(ids), []
     while len(ids) > 1:
@@ -259,9 +274,9 @@ def _cluster(boxes: np.ndarray) -> list[np.ndarray]:
         k = len(ids)
         left = np.flatnonzero((nearest[nearest] == np.arange(k)) & (np.arange(k) < nearest))
         right = nearest[left]
-        rounds.append(np.stack([ids[left], ids[right]], 1))
         boxes[:3, left] = np.minimum(boxes[:3, left], boxes[:3, right])
         boxes[3:, left] = np.maximum(boxes[3:, left], boxes[3:, right])
+        rounds.append((np.stack([ids[left], ids[right]], 1), _area((boxes[3:, left] - boxes[:3, left]).T)))
         ids[left] = np.arange(next_id, next_id + len(left))
         next_id += len(left)
         kept = np.ones(k, dtype=bool)
@@ -297,17 +312,18 @@ def _nearest_neighbours(boxes: np.ndarray) -> np.ndarray:
     return nearest
 
 
-def _breadth_first(children: np.ndarray, sizes: np.ndarray, run_first: np.ndarray) -> tuple[np.ndarray, ...]:
-    """A tree over the runs (``children``: runs first, the root last) laid out breadth-first, nodes of at
-    most MAX_LEAF spheres as leaves, each leaf's spheres contiguous: (count, link, level_starts) as BVH
-    holds them, and each sphere slot's place in Morton order. Nodes under a leaf are walked only to place their spheres. Raises ValueError where the
-    tree is deeper than MAX_DEPTH."""
+def _breadth_first(children: np.ndarray, sizes: np.ndarray, leaves: np.ndarray,
+                   run_first: np.ndarray) -> tuple[np.ndarray, ...]:
+    """A tree over the runs (``children``: runs first, the root last; ``leaves``: the nodes that are leaves,
+    if reached) laid out breadth-first, each leaf's spheres contiguous: (count, link, level_starts) as BVH
+    holds them, and each sphere slot's place in Morton order. Nodes under a leaf are walked only to place
+    their spheres. Raises ValueError where the tree is deeper than MAX_DEPTH."""
     slot_places = np.empty(sizes[-1], dtype=np.int64)
     node, first, emitted = np.array([len(children) - 1]), np.array([0]), np.array([True])
     counts, links = [], []
     base = 0
     while len(node):
-        leaf = sizes[node] <= MAX_LEAF
+        leaf = leaves[node]
         shown, shown_leaf = node[emitted], leaf[emitted]
         if len(shown):
             if len(counts) == MAX_DEPTH:
@@ -331,7 +347,7 @@ def _breadth_first(children: np.ndarray, sizes: np.ndarray, run_first: np.ndarra
 
 
 def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
-    """The tree over these spheres: Morton-ordered runs of at most MAX_LEAF spheres, clustered bottom-up;
+    """The tree over these spheres: Morton-ordered runs of RUN_SIZE spheres, clustered bottom-up;
     the linear BVH over the runs where clustering nests deeper than the shader's stack allows (spheres
     inside much larger ones chain up one per round)."""
     start = time.perf_counter()
@@ -343,13 +359,15 @@ def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
     box_lo, box_hi = box_lo[morton_order], box_hi[morton_order]
     runs = np.concatenate([np.minimum.reduceat(box_lo, run_first, axis=0).T,
                            np.maximum.reduceat(box_hi, run_first, axis=0).T])
+    run_area = _area((runs[3:] - runs[:3]).T.astype(np.float64))
     rounds = _cluster(runs)
-    clustered = np.concatenate([np.full((len(run_first), 2), -1)] + rounds)
+    clustered = np.concatenate([np.full((len(run_first), 2), -1)] + [pairs for pairs, _ in rounds])
     try:
         count, link, level_starts, places = _breadth_first(
-            clustered, _clustered_sizes(linear_sizes[:len(run_first)], rounds), run_first)
+            clustered, *_clustered_leaves(linear_sizes[:len(run_first)], run_area, rounds), run_first)
     except ValueError:
-        count, link, level_starts, places = _breadth_first(linear, linear_sizes, run_first)
+        count, link, level_starts, places = _breadth_first(linear, linear_sizes, linear_sizes <= MAX_LEAF,
+                                                           run_first)
     tree = _fitted(count, link, morton_order[places], level_starts, box_lo[places], box_hi[places])
     tree.build_ms = (time.perf_counter() - start) * 1000.0
     return tree
