@@ -60,6 +60,11 @@ class CostPlanner:
 
     # ---- progressive refinement: each pass's tiles within the caller's budget -------------------------
 
+    def fits(self, budget_ms: float, batch: int, pixels: int) -> bool:
+        """Whether a call of ``batch`` samples over ``pixels`` pixels is expected to take at most ``budget_ms``
+        (never before a call of the pass has been measured)."""
+        return self.peak_sample_ms is not None and self.peak_sample_ms * (batch + 1) * pixels <= budget_ms
+
     def end_pass(self, budget_ms: float, tile_pixels: int) -> None:
         """Size the next pass's batch from the dearest tile of the pass just ended (its calls of
         ``tile_pixels`` pixels at most), so that its calls take ``budget_ms``; the next pass is measured

@@ -150,10 +150,10 @@ class RenderSession:
                     frame.begin_pass(self.samples, self._pass_batch, self.samples + self._pass_batch,
                                      continue_sums=self.samples > 0)
                     self._pending = list(frame.tiles)
-                tile = self._pending.pop(0)
+                tile, tiles = self._next_call(budget_ms / 2.0)
                 tile_start = time.perf_counter()
                 frame.render_tile(tile)
-                rendered += 1
+                rendered += tiles
                 planner.measure((time.perf_counter() - tile_start) * 1000.0, self._pass_batch, tile[2] * tile[3])
                 if not self._pending:
                     frame.end_pass()
@@ -164,6 +164,28 @@ class RenderSession:
         self._check_loop_limit(frame)
         self.rays += frame.take_rays()
         return rendered
+
+    def _next_call(self, budget_ms: float) -> tuple[Region, int]:
+        """The next call of the pass in progress: its first pending tile, joined with the pending tiles after
+        it in its row, then (a whole row) with the rows below, while the planner expects the call to fit
+        ``budget_ms``: each call costs llvmpipe a dispatch and a read-back besides its pixels, and a small
+        one leaves its threads idle. The region and the tiles it joins."""
+        x, y, w, h = self._pending.pop(0)
+        tiles = 1
+        while self._pending:
+            next_x, next_y, next_w, _ = self._pending[0]
+            if next_y != y or next_x != x + w or not self._planner.fits(budget_ms, self._pass_batch, (w + next_w) * h):
+                break
+            self._pending.pop(0)
+            w, tiles = w + next_w, tiles + 1
+        columns, width = self._frame.tiles.columns, self._frame.tiles.width
+        while w == width and len(self._pending) >= columns:   # whole rows: the next row's tiles come next
+            below = self._pending[columns - 1][3]
+            if not self._planner.fits(budget_ms, self._pass_batch, w * (h + below)):
+                break
+            del self._pending[:columns]
+            h, tiles = h + below, tiles + columns
+        return (x, y, w, h), tiles
 
     def advance(self, budget_ms: float) -> RenderResult:
         """:meth:`step`, then a copy of the image and the samples and rays so far."""

@@ -53,6 +53,24 @@ def test_a_large_budget_adds_the_samples_in_growing_passes(compute_renderer, sce
     np.testing.assert_array_equal(result.image, compute_renderer.render(scene, settings).image)
 
 
+def test_a_budget_that_allows_joins_a_pass_s_tiles_into_fewer_calls(compute_renderer, scenes_dir):
+    """After its first tile is measured, a pass renders the tiles that fit half the budget in one call:
+    whole rows at once, then what is left of them; the image is the one-shot render's bit for bit."""
+    scene, settings = load(scenes_dir, "whitted", spp=1, width=64, height=40, tile_size=8)
+    with compute_renderer.session() as session:
+        session.update(scene, settings)
+        regions = []
+        frame = session._frame
+        render_tile = frame.render_tile
+        frame.render_tile = lambda region: (regions.append(region), render_tile(region))[1]
+        result = session.advance(1e6)
+    assert regions[0] == (0, 0, 8, 8) and regions[1] == (8, 0, 56, 8) and regions[2] == (0, 8, 64, 32)
+    assert len(regions) == 3 and result.stats["samples"] == 1
+    one_shot = compute_renderer.render(scene, settings)
+    np.testing.assert_array_equal(result.image, one_shot.image)
+    assert result.stats["rays"] == one_shot.stats["rays"]
+
+
 def test_a_pass_left_unfinished_resumes_after_another_session_used_the_program(compute_renderer, scenes_dir):
     scene, settings = load(scenes_dir, "whitted", spp=3)
     other_scene, other_settings = load(scenes_dir, "whitted", spp=5, width=24)
