@@ -16,7 +16,7 @@ import sys
 from tests.bench import report
 
 BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "defaults", "cycles_sphereflake", "viewport",
-              "calls", "equal_quality", "million", "world"]
+              "calls", "equal_quality", "million", "world", "orbit"]
 
 
 def record_run(name: str) -> None:

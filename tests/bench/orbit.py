@@ -27,18 +27,19 @@ import sys
 import tempfile
 from pathlib import Path
 
-from tests.bench.__main__ import record_run
-
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = Path(__file__).parent / "results"
 STEPS, REPEATS, ROUNDS = 60, 9, 3
 FRAME = (480, 270)
-# Runs in a fresh interpreter with one tree first on its path; prints one line of JSON.
+# Runs in a fresh interpreter with one tree's tracer first on its path and this file's measure_tree (the
+# baseline may predate it); prints one line of JSON.
 RUNNER = """
-import sys
+import importlib.util, sys
 sys.path.insert(0, sys.argv[1])
-from tests.bench.orbit import measure_tree
-print(measure_tree(sys.argv[1], int(sys.argv[2]), int(sys.argv[3])))
+spec = importlib.util.spec_from_file_location("orbit_bench", sys.argv[4])
+bench = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(bench)
+print(bench.measure_tree(sys.argv[1], int(sys.argv[2]), int(sys.argv[3])))
 """
 
 
@@ -95,7 +96,7 @@ def measure_tree(root: str, steps: int, repeats: int) -> str:
 
 
 def run_tree(tree: Path) -> dict:
-    done = subprocess.run([sys.executable, "-c", RUNNER, str(tree), str(STEPS), str(REPEATS)],
+    done = subprocess.run([sys.executable, "-c", RUNNER, str(tree), str(STEPS), str(REPEATS), __file__],
                           capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -156,5 +157,6 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
+    from tests.bench.__main__ import record_run
     main(sys.argv[1:])
     record_run("orbit")
