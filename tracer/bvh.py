@@ -1,12 +1,9 @@
 """Bounding-volume hierarchy over spheres, built bottom-up with vectorised numpy.
 
-The spheres are sorted by the Morton codes of their centres (runs of RUN_SIZE: single spheres, the linear
-BVH's leaves when it serves as the fallback below) and clustered bottom-up by
-PLOC (Meister & Bittner 2018, "Parallel Locally-Ordered Clustering for Bounding Volume Hierarchy
-Construction"): each round every cluster pairs with the neighbour, within SEARCH_RADIUS places in
-Morton order, whose union has the least surface area, all mutual pairs at once. Python runs once per
-round, numpy over all clusters; the trees cost what binned SAH trees cost (BVH.cost) at a small
-fraction of the build time. A node of at most MAX_LEAF spheres becomes a leaf where testing them all costs
+The spheres are sorted by the Morton codes of their centres and clustered bottom-up by PLOC (Meister &
+Bittner 2018, "Parallel Locally-Ordered Clustering for Bounding Volume Hierarchy Construction"): each round
+every cluster pairs with the neighbour, within SEARCH_RADIUS places in Morton order, whose union has the
+least surface area, all mutual pairs at once; Python runs once per round, numpy over all clusters. A node of at most MAX_LEAF spheres becomes a leaf where testing them all costs
 no more than its subtree (the surface-area heuristic, bottom-up). The tree is laid out breadth-first with
 every leaf's spheres contiguous. Against binned SAH trees (tests/bench/million.py) these trace the
 sphereflakes faster and dense random clouds slower: the heuristic prices rays that pass through, and PLOC's
