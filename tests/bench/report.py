@@ -532,6 +532,35 @@ def world() -> str:
                                  "tracer CPU"], rows))
 
 
+def million() -> str:
+    """tests/bench/million.py: BVH builders side by side, Haines' level 8, a million-point cloud against Cycles."""
+    data = load("million")
+    rows = []
+    for row in data["trees"]:
+        old, new = row["build"]["old"], row["build"]["new"]
+        render = row.get("render")
+        rows.append([row["case"], f"{row['spheres']:,}", f"{old['cpu_s']:.2f} / {new['cpu_s']:.2f}",
+                     f"{old['cpu_s'] / new['cpu_s']:.1f}×", f"{old['cost']:.1f} / {new['cost']:.1f}",
+                     "" if render is None else f"{render['old']['cpu_ms']:.0f} / {render['new']['cpu_ms']:.0f}",
+                     "" if render is None else f"{render['new']['cpu_ms'] / render['old']['cpu_ms']:.2f}"])
+    trees = table(["case", "spheres", f"build CPU s: binned SAH ({data['baseline']}) / PLOC", "faster",
+                   "SAH cost: old / new", "render CPU ms: old / new tree", "new / old"], rows)
+    level8, cloud = data["level8"], data["point_cloud"]
+    extremes = table(["case", "measured"], [
+        [f"sphereflake 8 ({level8['spheres']:,} spheres): BVH build", f"{level8['build']['wall_s']:.0f} s wall, "
+         f"{level8['build']['cpu_s']:.0f} CPU s ({level8['nodes']:,} nodes)"],
+        ["… first render, 256×256, 1 spp (build, layout, upload included) / with the tree cached",
+         f"{level8['first_render']['wall_s']:.0f} s / {level8['second_render']['wall_s']:.0f} s wall "
+         f"(tracing {level8['second_render']['render_ms'] / 1e3:.2f} s)"],
+        ["… peak resident memory", f"{level8['peak_rss_gib']:.1f} GiB"],
+        [f"{cloud['points']:,}-point cloud, {cloud['image']}, F12 at the engine's defaults: first / BVH cached",
+         f"{cloud['engine_first']['wall_s']:.1f} s / {cloud['engine_cached_bvh']['wall_s']:.1f} s wall"],
+        ["… Cycles, 16 samples", f"{cloud['cycles_16']['wall_s']:.1f} s wall "
+                                 f"(Cycles / engine {cloud['cycles_over_engine_wall']:.2f})"]])
+    return block(measured("million") + " Trees: 640×480, 1 spp, depth 5, least CPU time of "
+                 "alternating runs; the build of each builder once.", trees, extremes)
+
+
 def versions() -> str:
     """make test-versions (tests/versions.py): the add-on's tests and the batch render on each bpy release."""
     data = load("versions")
@@ -550,7 +579,7 @@ TABLES = {
     "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
     "speed-budget": sva_budget, "defaults": defaults, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
     "viewport": viewport, "calls": calls, "equal-quality": equal_quality, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,
-    "versions": versions, "world": world,
+    "versions": versions, "world": world, "million": million,
 }
 
 
