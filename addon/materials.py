@@ -15,7 +15,8 @@ import numpy as np
 
 import bpy
 
-from .node_links import ColorSource, color_source, follow
+from .node_links import follow
+from .node_values import Builder, constant_value, reads
 from .tracer_link import tracer
 
 Material = tracer.Material
@@ -47,11 +48,13 @@ OUTPUT_NODES = {"material": "ShaderNodeOutputMaterial", "world": "ShaderNodeOutp
                 "light": "ShaderNodeOutputLight"}
 
 
-def surface_node(output):
-    """The node feeding an output node's Surface (None without an output or a link)."""
+def surface_node(output) -> tuple:
+    """The node feeding an output node's Surface and the group nodes it is in ((None, ()) without an
+    output or a link)."""
     if output is None:
-        return None
-    return follow(output.inputs.get("Surface"))[0]
+        return None, ()
+    node, _, groups = follow(output.inputs.get("Surface"))
+    return node, groups
 
 
 def output_node(node_tree, kind: str = "material"):
@@ -68,17 +71,13 @@ def output_node(node_tree, kind: str = "material"):
     return (active or outputs or [None])[0]
 
 
-def _is_plain_checker(node) -> bool:
-    """A Checker Texture with both colours unlinked: seen from afar (and in the preview's floor) its mean."""
-    return (node is not None and node.bl_idname == "ShaderNodeTexChecker"
-            and not node.inputs["Color1"].is_linked and not node.inputs["Color2"].is_linked)
-
-
 class _Reader:
-    """Reads unlinked input values of one node, warning about linked ones."""
+    """Reads the input values of one node (inside the group nodes ``groups``): a linked input takes the
+    value of the nodes that feed it where that is a constant (node_values), else its default with a
+    warning; the node's Base Color (BASE_COLOR_INPUTS) is read per sphere (base_color_source)."""
 
-    def __init__(self, node, where: str, warnings: list[str]):
-        self.node, self.where, self.warnings = node, where, warnings
+    def __init__(self, node, where: str, warnings: list[str], groups: tuple = ()):
+        self.node, self.where, self.warnings, self.groups = node, where, warnings, groups
 
     def socket(self, *names):
         for name in names:
@@ -93,15 +92,14 @@ class _Reader:
             return default
         value = socket.default_value
         if socket.is_linked:
-            checker = follow(socket)[0]
-            if _is_plain_checker(checker) and hasattr(value, "__len__"):
-                self.warnings.append(f"{self.where}: input '{socket.name}' of '{self.node.name}' is a Checker "
-                                     f"Texture; the mean of its two colours is used")
-                value = [(a + b) / 2.0 for a, b in zip(checker.inputs["Color1"].default_value,
-                                                      checker.inputs["Color2"].default_value)]
-            elif color_source(socket) is None:   # per sphere: the default is for spheres without one
-                self.warnings.append(f"{self.where}: input '{socket.name}' of '{self.node.name}' is linked "
-                                     f"(texture or node); its default value is used")
+            expression = Builder(self.where, self.warnings).value(socket, self.groups)
+            fixed = constant_value(expression)
+            if fixed is not None:
+                value = fixed.tolist() if hasattr(value, "__len__") else float(fixed[0])
+            elif BASE_COLOR_INPUTS.get(self.node.bl_idname) != socket.name:
+                sources = ", ".join(sorted({read.describe() for read in reads(expression)}))
+                self.warnings.append(f"{self.where}: input '{socket.name}' of '{self.node.name}' is read per "
+                                     f"sphere ({sources}), which only a Base Color is; its default value is used")
         if hasattr(value, "__len__"):
             return [float(v) for v in value]
         return float(value)
@@ -113,8 +111,8 @@ class _Reader:
 
 # ---- shader nodes ---------------------------------------------------------------------------------
 
-def _principled(node, name: str, warnings: list[str]) -> Material:
-    r = _Reader(node, f"material {name!r}", warnings)
+def _principled(node, name: str, warnings: list[str], groups=()) -> Material:
+    r = _Reader(node, f"material {name!r}", warnings, groups)
     base = r.color("Base Color")
     metallic = min(max(r.value("Metallic", default=0.0), 0.0), 1.0)
     roughness = min(max(r.value("Roughness", default=0.5), 0.0), 1.0)
@@ -168,14 +166,14 @@ def _principled(node, name: str, warnings: list[str]) -> Material:
                     fresnel="dielectric", emission=emission)
 
 
-def _diffuse(node, name, warnings):
-    r = _Reader(node, f"material {name!r}", warnings)
+def _diffuse(node, name, warnings, groups=()):
+    r = _Reader(node, f"material {name!r}", warnings, groups)
     return Material(name=name, color=r.color("Color"), kd=1.0, ks=0.0, roughness=0.5,
                     shininess=shininess_from_roughness(0.5))
 
 
-def _glossy(node, name, warnings):
-    r = _Reader(node, f"material {name!r}", warnings)
+def _glossy(node, name, warnings, groups=()):
+    r = _Reader(node, f"material {name!r}", warnings, groups)
     color = r.color("Color")
     roughness = min(max(r.value("Roughness", default=0.5), 0.0), 1.0)
     return Material(name=name, color=color, kd=0.0, ks=1.0, specular_color=color, roughness=roughness,
@@ -183,8 +181,8 @@ def _glossy(node, name, warnings):
                     fresnel="none")
 
 
-def _glass(node, name, warnings):
-    r = _Reader(node, f"material {name!r}", warnings)
+def _glass(node, name, warnings, groups=()):
+    r = _Reader(node, f"material {name!r}", warnings, groups)
     color = r.color("Color", default=(1.0, 1.0, 1.0))
     roughness = min(max(r.value("Roughness", default=0.0), 0.0), 1.0)
     if roughness > SMOOTH_ROUGHNESS:
@@ -195,16 +193,16 @@ def _glass(node, name, warnings):
                     ior=ior, fresnel="dielectric")
 
 
-def _emission(node, name, warnings):
-    r = _Reader(node, f"material {name!r}", warnings)
+def _emission(node, name, warnings, groups=()):
+    r = _Reader(node, f"material {name!r}", warnings, groups)
     color = r.color("Color", default=(1.0, 1.0, 1.0))
     strength = max(r.value("Strength", default=1.0), 0.0)
     return Material(name=name, color=[0.0, 0.0, 0.0], kd=0.0, ks=0.0, emission=[c * strength for c in color])
 
 
-def _transparent(node, name, warnings):
+def _transparent(node, name, warnings, groups=()):
     warnings.append(f"material {name!r}: Transparent BSDF is not modelled; rendered as clear glass of IOR 1")
-    r = _Reader(node, f"material {name!r}", warnings)
+    r = _Reader(node, f"material {name!r}", warnings, groups)
     return Material(name=name, color=r.color("Color", default=(1, 1, 1)), kd=0.0, ks=0.0, kt=1.0,
                     ior=1.0001, fresnel="dielectric")
 
@@ -236,7 +234,7 @@ _NODES = {
 }
 
 
-def _shader(node, name: str, warnings: list[str], depth: int = 0) -> Material:
+def _shader(node, name: str, warnings: list[str], depth: int = 0, groups: tuple = ()) -> Material:
     if node is None:
         return Material(name=name, color=[0.0, 0.0, 0.0], kd=0.0, ks=0.0)  # nothing connected: black
     if depth > 16:
@@ -244,12 +242,12 @@ def _shader(node, name: str, warnings: list[str], depth: int = 0) -> Material:
         return default_material(name)
     mapper = _NODES.get(node.bl_idname)
     if mapper is not None:
-        return mapper(node, name, warnings)
+        return mapper(node, name, warnings, groups)
     if node.bl_idname in ("ShaderNodeMixShader", "ShaderNodeAddShader"):
-        first, _ = follow(node.inputs[1])
-        second, _ = follow(node.inputs[2])
-        a = _shader(first, name, warnings, depth + 1)
-        b = _shader(second, name, warnings, depth + 1)
+        first, _, first_groups = follow(node.inputs[1], groups)
+        second, _, second_groups = follow(node.inputs[2], groups)
+        a = _shader(first, name, warnings, depth + 1, first_groups)
+        b = _shader(second, name, warnings, depth + 1, second_groups)
         if node.bl_idname == "ShaderNodeAddShader":
             warnings.append(f"material {name!r}: Add Shader approximated as an even mix of its inputs")
             t = 0.5
@@ -314,21 +312,26 @@ def convert_material(material, warnings: list[str]) -> Material:
 BASE_COLOR_INPUTS = {"ShaderNodeBsdfPrincipled": "Base Color", "ShaderNodeBsdfDiffuse": "Color"}
 
 
-def base_color_source(material, warnings: list[str]) -> ColorSource | None:
-    """Where each sphere of ``material`` takes its base colour from (node_links.color_source), or None:
-    the material's colour. A metal's Base Color is its specular colour, which stays per material."""
+def base_color_source(material, warnings: list[str]):
+    """The expression (node_values) of each sphere's base colour for ``material`` where it reads per
+    sphere, or None: the material's colour. A metal's Base Color is its specular colour, which stays per
+    material. (Its warnings are those the material's conversion gives, and are not repeated.)"""
     if material is None or not uses_nodes(material):
         return None
-    node = surface_node(output_node(material.node_tree, "material"))
-    socket = node.inputs.get(BASE_COLOR_INPUTS[node.bl_idname]) if node is not None and \
-        node.bl_idname in BASE_COLOR_INPUTS else None
-    source = color_source(socket) if socket is not None else None
-    metallic = node.inputs.get("Metallic") if source is not None else None
+    node, groups = surface_node(output_node(material.node_tree, "material"))
+    if node is None or node.bl_idname not in BASE_COLOR_INPUTS:
+        return None
+    expression = Builder(f"material {material.name!r}", []).value(node.inputs[BASE_COLOR_INPUTS[node.bl_idname]],
+                                                                  groups)
+    if not reads(expression):
+        return None
+    metallic = node.inputs.get("Metallic")
     if metallic is not None and metallic.default_value >= 0.5:
-        warnings.append(f"material {material.name!r}: a metal's Base Color from {source.describe()} is not "
+        sources = ", ".join(sorted({read.describe() for read in reads(expression)}))
+        warnings.append(f"material {material.name!r}: a metal's Base Color from {sources} is not "
                         f"modelled per sphere; its default value is used")
         return None
-    return source
+    return expression
 
 
 def _convert(material, warnings: list[str]) -> Material:
@@ -341,43 +344,9 @@ def _convert(material, warnings: list[str]) -> Material:
     if output is None:
         warnings.append(f"material {name!r}: no active Material Output node; viewport display colour used")
         return _viewport(material)
-    node = surface_node(output)
+    node, groups = surface_node(output)
     if node is None:
         warnings.append(f"material {name!r}: nothing connected to the Material Output's Surface; rendered black")
-    result = _shader(node, name, warnings)
+    result = _shader(node, name, warnings, groups=groups)
     result.name = name
     return result
-
-
-# ---- the world ------------------------------------------------------------------------------------
-
-# Blender's mist falloffs as the exponent of (distance - start) / depth, as Cycles applies them.
-MIST_FALLOFF = {"QUADRATIC": 2.0, "LINEAR": 1.0, "INVERSE_QUADRATIC": 0.5}
-
-
-def world_mist(world) -> dict:
-    """The world's mist settings (World Properties > Mist Pass) as tracer.World fields."""
-    if world is None:
-        return {}
-    mist = world.mist_settings
-    return {"mist_start": max(float(mist.start), 0.0), "mist_depth": max(float(mist.depth), 1e-6),
-            "mist_falloff": MIST_FALLOFF[mist.falloff]}
-
-
-def world_background(world, warnings: list[str]) -> np.ndarray:
-    """What rays leaving the scene see: the colour x strength of the Background node on the active
-    World Output; the world colour without nodes; black without a world."""
-    if world is None:
-        return np.zeros(3)
-    if not uses_nodes(world):
-        return np.array(world.color[:3], dtype=np.float64)
-    node = surface_node(output_node(world.node_tree, "world"))
-    if node is None:
-        return np.zeros(3)
-    if node.bl_idname != "ShaderNodeBackground":
-        warnings.append(f"world {world.name!r}: surface node '{node.name}' is not a Background node; "
-                        f"the world colour is used")
-        return np.array(world.color[:3], dtype=np.float64)
-    reader = _Reader(node, f"world {world.name!r}", warnings)
-    color = np.array(reader.color("Color", default=(0.05, 0.05, 0.05)))
-    return color * max(reader.value("Strength", default=1.0), 0.0)

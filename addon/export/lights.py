@@ -29,7 +29,7 @@ def light_node_emission(light, name: str, warnings: list) -> np.ndarray:
     if not material_mapping.uses_nodes(light):
         return np.ones(3)
     output = material_mapping.output_node(light.node_tree, "light")
-    node = material_mapping.surface_node(output)
+    node, _ = material_mapping.surface_node(output)
     emission = node is not None and node.bl_idname == "ShaderNodeEmission"
     if emission and not any(node.inputs[s].is_linked for s in ("Color", "Strength")):
         return (np.array(node.inputs["Color"].default_value[:3], dtype=np.float64)

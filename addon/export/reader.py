@@ -9,6 +9,7 @@ from collections import Counter
 import numpy as np
 
 from .. import materials as material_mapping, preview
+from ..world_nodes import world_of
 from ..tracer_link import tracer
 from .colors import point_colors, sphere_color
 from .lights import convert_light
@@ -291,32 +292,3 @@ class SceneReader:
         return Export(tracer.Scene(camera=None, spheres=spheres, materials=materials, lights=list(self.lights),
                                    world=world),
                       found=self.warnings + world_warnings, left_out_reasons=dict(self.left_out))
-
-
-def world_of(world, warnings: list[str]) -> tracer.World:
-    """Blender's world (or None) as the tracer's: its background, and, where it is uniform (no linked Background
-    input) and its Ray Visibility has Diffuse on, its light: that colour x strength from every direction, as
-    Cycles lights by a uniform world."""
-    background = material_mapping.world_background(world, warnings)
-    visibility = getattr(world, "cycles_visibility", None)
-    diffuse = bool(getattr(visibility, "diffuse", True))
-    glossy = bool(getattr(visibility, "glossy", True))
-    lights = world is not None and diffuse and bool(np.any(background > 0))
-    if lights and _linked_background(world):
-        warnings.append(f"world {world.name!r}: its Background has a linked input (a texture or a Light Path); "
-                        f"it lights no surface")
-        lights = False
-    elif lights and not glossy:   # (Diffuse off, Glossy on: background only, docs/blender.md says so)
-        warnings.append(f"world {world.name!r}: Ray Visibility Glossy off with Diffuse on is not modelled: it "
-                        "lights glossy reflections too")
-    return tracer.World(background=background, light=background.copy() if lights else np.zeros(3),
-                        **material_mapping.world_mist(world))
-
-
-def _linked_background(world) -> bool:
-    """Whether the Background node that the world's output takes has its Color or Strength linked."""
-    if not material_mapping.uses_nodes(world):
-        return False
-    node = material_mapping.surface_node(material_mapping.output_node(world.node_tree, "world"))
-    return node is not None and any(node.inputs[name].is_linked for name in ("Color", "Strength")
-                                    if node.bl_idname == "ShaderNodeBackground")

@@ -59,8 +59,9 @@ def test_the_world_lights_only_with_diffuse_visibility():
     assert not [w for w in warnings if "Ray Visibility" in w]
 
 
-def test_a_world_of_linked_inputs_lights_nothing_and_says_so():
-    """Strength through a Light Path (the world seen by camera rays only) or a texture: not uniform."""
+def test_a_world_through_a_light_path_or_a_texture():
+    """Strength through Light Path's Is Camera Ray (the world seen by camera rays only) is followed: the
+    background stays, the light is 0, without a warning; a texture is not followed: no light, and said."""
     scene = world_bench.world_scene(bpy, bu, 1, False)
     bpy.context.window.scene = scene
     tree = scene.world.node_tree
@@ -69,4 +70,11 @@ def test_a_world_of_linked_inputs_lights_nothing_and_says_so():
     tree.links.new(light_path.outputs["Is Camera Ray"], background.inputs["Strength"])
     world, warnings = exported_world(scene)
     assert np.all(world.light == 0) and np.all(world.background > 0)
-    assert any("has a linked input (a texture or a Light Path); it lights no surface" in w for w in warnings)
+    assert not warnings, warnings
+    texture = tree.nodes.new("ShaderNodeTexNoise")
+    tree.links.new(texture.outputs["Color"], background.inputs["Color"])
+    tree.links.new(light_path.outputs["Is Diffuse Ray"], background.inputs["Strength"])
+    world, warnings = exported_world(scene)
+    assert np.all(world.light == 0)
+    assert any("linked input that is not followed (a texture); it lights no surface" in w for w in warnings)
+    assert any("'Noise Texture'" in w for w in warnings), warnings
