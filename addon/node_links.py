@@ -11,6 +11,11 @@ def group_output(tree):
     return (active or outputs or [None])[0]
 
 
+def by_identifier(sockets, identifier: str):
+    """The socket of ``sockets`` with this identifier (a collection's keys are names), or None."""
+    return next((socket for socket in sockets if socket.identifier == identifier), None)
+
+
 def follow(socket, groups: tuple = ()):
     """What feeds input ``socket`` (inside the group nodes ``groups``, outermost first): ``(node, output,
     groups)`` for the node that computes it, or ``(None, socket, groups)`` with the unlinked (or muted-link)
@@ -30,12 +35,12 @@ def follow(socket, groups: tuple = ()):
             socket = passthrough[0].from_socket
         elif node.bl_idname == "ShaderNodeGroup" and node.node_tree is not None \
                 and group_output(node.node_tree) is not None:
-            inner = group_output(node.node_tree).inputs.get(output.identifier)
+            inner = by_identifier(group_output(node.node_tree).inputs, output.identifier)
             if inner is None:
                 break
             socket, groups = inner, groups + (node,)
         elif node.bl_idname == "NodeGroupInput" and groups:
-            outer = groups[-1].inputs.get(output.identifier)
+            outer = by_identifier(groups[-1].inputs, output.identifier)
             if outer is None:
                 break
             socket, groups = outer, groups[:-1]

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .node_links import follow
+from .node_links import by_identifier, follow
 
 # Blender's implicit colour -> float conversion: the luminance of scene-linear Rec. 709.
 LUMINANCE = np.array([0.2126729, 0.7151522, 0.0721750])
@@ -120,7 +120,7 @@ def _mix(builder, node, output, groups):
         kind = {"RGBA": "Color", "FLOAT": "Float"}.get(node.data_type)
         if kind is None:
             return f"mixes {node.data_type.lower()}s, which is not followed"
-        factor, a, b = node.inputs["Factor_Float"], node.inputs[f"A_{kind}"], node.inputs[f"B_{kind}"]
+        factor, a, b = (by_identifier(node.inputs, name) for name in ("Factor_Float", f"A_{kind}", f"B_{kind}"))
         clamp_factor, clamp_result = node.clamp_factor, getattr(node, "clamp_result", False) and kind == "Color"
     blend = getattr(node, "blend_type", "MIX")
     if blend not in ("MIX", "MULTIPLY"):

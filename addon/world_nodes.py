@@ -8,7 +8,7 @@ import numpy as np
 
 from .materials import output_node, uses_nodes
 from .node_links import follow
-from .node_values import Builder, Operation, constant, constant_value
+from .node_values import Builder, Operation, constant, constant_value, default
 from .tracer_link import tracer
 
 # Blender's mist falloffs as the exponent of (distance - start) / depth, as Cycles applies them.
@@ -71,8 +71,8 @@ def world_radiance(world, ray: dict, warnings: list[str]) -> tuple[np.ndarray, b
 def _emission(builder: Builder, socket, groups: tuple, world):
     """The expression of what shader socket ``socket`` emits."""
     node, output, inner = follow(socket, groups)
-    if node is None:
-        return constant(0.0)   # no shader: black
+    if node is None:   # no shader: black; an unlinked colour (a group's input linked as a shader): itself
+        return constant(0.0) if output.type == "SHADER" else default(output)
     if output.type != "SHADER":   # a colour linked to a shader socket: its emission
         return builder.value(socket, groups)
     if node.bl_idname in ("ShaderNodeBackground", "ShaderNodeEmission"):
