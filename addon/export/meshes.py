@@ -61,7 +61,7 @@ def mesh_spheres(mesh) -> MeshSpheres | str:
         return "mesh, no faces, not a sphere"
     corner_edges = _mesh_values(mesh, ".corner_edge", "loops", "edge_index", np.int32)
     if np.any(np.bincount(corner_edges, minlength=len(mesh.edges)) != 2):
-        return "mesh, open (faces deleted), not a closed sphere"
+        return "mesh, open (edges of one face: an uncapped tube, a sphere with faces deleted), not a closed sphere"
     piece = connected_pieces(n, _mesh_values(mesh, ".edge_verts", "edges", "vertices", np.int32, 2))
     corner_vertices = _mesh_values(mesh, ".corner_vert", "loops", "vertex_index", np.int32)
     face_piece = piece[corner_vertices[read(mesh.polygons, "loop_start", np.int32)]]

@@ -140,7 +140,8 @@ def egg(bm):
     (egg, 2, "mesh, not a sphere"),
     (capped_cylinder, 0, "mesh, not a sphere"),
     (half_sphere(capped=True), 0, "mesh, not a sphere"),
-    (half_sphere(capped=False), 0, "mesh, open (faces deleted), not a closed sphere"),
+    (half_sphere(capped=False), 0, "mesh, open (edges of one face: an uncapped tube, a sphere with faces deleted), "
+                                   "not a closed sphere"),
     (sphere_with_faces_deleted(), 0, "mesh, no faces, not a sphere"),   # Cycles shows no vertex or edge
 ], ids=["smoothed-cube", "smoothed-16x8", "egg", "smoothed-egg", "ring", "capped-half", "open-half", "no-faces"])
 def test_what_is_not_a_sphere_stays_left_out(make, levels, reason):
@@ -157,8 +158,9 @@ def test_a_sphere_with_faces_deleted_is_left_out_with_a_warning():
     result = exported()
     assert len(result.scene.spheres) == 0
     assert result.warnings[0] == ("left out 1 object it cannot model (only spheres are rendered): 1 mesh, open "
-                                  "(faces deleted), not a closed sphere (Holed)")
-    with pytest.raises(engine.RenderFailed, match=r"nothing to render: .*open \(faces deleted\)"):
+                                  "(edges of one face: an uncapped tube, a sphere with faces deleted), not a "
+                                  "closed sphere (Holed)")
+    with pytest.raises(engine.RenderFailed, match=r"nothing to render: .*open \(edges of one face"):
         engine.render_scene(bpy.context.evaluated_depsgraph_get())
 
 
