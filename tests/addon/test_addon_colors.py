@@ -25,9 +25,9 @@ def attribute_material(name="by attribute", attribute="Color", attribute_type="G
     return material
 
 
-def colored_cloud(scene, material, attribute="Color", per_group=6):
+def colored_cloud(scene, material, attribute="Color", per_group=6, step=0.6):
     """A geometry-nodes point cloud (Mesh Line, Mesh to Points, Store Named Attribute: works on every
-    version): GROUP_COLORS[k] on the points of column k, spheres of radius 0.3."""
+    version): GROUP_COLORS[k] on the points of column k, spheres of radius 0.3, ``step`` apart."""
     holder = bpy.data.objects.new("Cloud", bpy.data.meshes.new("Cloud"))
     scene.collection.objects.link(holder)
     tree, _, output = bu.add_node_tree(holder, "Colored points")
@@ -36,7 +36,7 @@ def colored_cloud(scene, material, attribute="Color", per_group=6):
         line = tree.nodes.new("GeometryNodeMeshLine")
         line.inputs["Count"].default_value = per_group
         line.inputs["Start Location"].default_value = (GROUP_SPACING * (k - 1.5), 0.0, -1.5)
-        line.inputs["Offset"].default_value = (0.0, 0.0, 0.6)
+        line.inputs["Offset"].default_value = (0.0, 0.0, step)
         points = tree.nodes.new("GeometryNodeMeshToPoints")
         points.inputs["Radius"].default_value = 0.3
         store = tree.nodes.new("GeometryNodeStoreNamedAttribute")

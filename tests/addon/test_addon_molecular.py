@@ -14,11 +14,11 @@ from bpy_extras.object_utils import world_to_camera_view
 from mathutils import Vector
 
 import blender_util as bu
-from test_addon_colors import GROUP_COLORS, exported, sun_scene
+from test_addon_colors import GROUP_COLORS, GROUP_SPACING, colored_cloud, exported, sun_scene
 from test_addon_node_colors import mix, socket
 
 TOLERANCE = 0.05
-SPACING = 1.5   # sphere centres apart, radius 0.3: gaps of 0.9 > the AO distance 0.5
+SPACING = 1.5   # sphere centres apart in a column (columns 2.65), radius 0.3: gaps of 0.9 > the AO distance 0.5
 TINY_MOLECULE = Path(__file__).resolve().parent / "data" / "four_atoms.sdf"
 
 
@@ -93,16 +93,22 @@ def group_world(scene, grey=0.3):
 
 
 def mn_like_scene():
-    """Three isolated spheres per colour group in four columns, a point cloud with "Color" and is_instanced."""
+    """Three isolated spheres per colour group in four columns: a geometry-nodes point cloud with "Color"
+    and is_instanced (False: MN stores it on instances only) point attributes."""
     scene = sun_scene()
-    scene.camera.data.lens = 80.0   # spheres of 5 pixels' radius at 96 x 72
+    scene.camera.data.lens = 45.0
     group_world(scene)
+    cloud = colored_cloud(scene, mn_like_material(), per_group=3, step=SPACING)
+    tree = cloud.modifiers[0].node_group
+    set_material = next(node for node in tree.nodes if node.bl_idname == "GeometryNodeSetMaterial")
+    store = tree.nodes.new("GeometryNodeStoreNamedAttribute")
+    store.data_type, store.domain = "BOOLEAN", "POINT"
+    store.inputs["Name"].default_value = "is_instanced"
+    tree.links.new(set_material.inputs["Geometry"].links[0].from_socket, store.inputs["Geometry"])
+    tree.links.new(store.outputs["Geometry"], set_material.inputs["Geometry"])
     groups = np.repeat(np.arange(4), 3)
-    positions = np.stack([SPACING * (groups - 1.5), np.zeros(12), SPACING * (np.tile(np.arange(3), 4) - 1)], 1)
-    cloud = bu.add_point_cloud(scene, "Atoms", positions, np.full(12, 0.3), mn_like_material())
-    colors = np.concatenate([GROUP_COLORS[groups], np.ones((12, 1))], axis=1)
-    cloud.data.attributes.new("Color", "FLOAT_COLOR", "POINT").data.foreach_set("color", colors.ravel())
-    cloud.data.attributes.new("is_instanced", "BOOLEAN", "POINT")
+    positions = np.stack([GROUP_SPACING * (groups - 1.5), np.zeros(12),
+                          SPACING * np.tile(np.arange(3), 4) - 1.5], axis=1)
     return scene, positions, groups
 
 

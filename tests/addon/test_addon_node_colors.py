@@ -71,7 +71,7 @@ def float_mix_by_fac(tree, attribute):
 
 def object_tint(tree, attribute):
     """An Object attribute: the cloud's custom property "tint"."""
-    attribute.attribute_type, attribute.attribute_name = "OBJECT", "tint"
+    attribute.attribute_type, attribute.attribute_name = "OBJECT", '["tint"]'
     return attribute.outputs["Color"]
 
 
@@ -105,12 +105,15 @@ def test_graphs_export_exact_colors(graph):
 @pytest.mark.parametrize("graph", ["group, reroute, Mix Multiply", "Math Power, Multiply Add", "Object attribute"])
 def test_graphs_match_cycles_per_group(graph):
     """As test_addon_colors' per-group test: each channel's mean within 1% of Cycles'."""
+    if graph == "Object attribute" and bpy.app.version < (4, 5, 0):
+        pytest.skip("Cycles before 4.5 renders a geometry-nodes point cloud's Object attribute black (measured "
+                    "on 4.2.23, a custom property and the property path 'color' alike)")
     scene = sun_scene()
     graph_cloud(scene, GRAPHS[graph][0])
-    bu.use_cycles_whitted(scene, max_depth=1, samples=32)
+    bu.use_cycles_whitted(scene, max_depth=1, samples=64)
     cycles = bu.render(scene)
     scene.render.engine = "WHITTED_GL"
-    scene.whitted_gl.samples = 8
+    scene.whitted_gl.samples = 16
     ours = bu.render(scene)
     for k, cols in enumerate(np.array_split(np.arange(64), 4)):
         c, o = cycles[:, cols, :3].mean(axis=(0, 1)), ours[:, cols, :3].mean(axis=(0, 1))
