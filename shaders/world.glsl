@@ -1,6 +1,6 @@
 // The world's light: a uniform radiance from every direction, occluded by the spheres, on the diffuse and
-// the glossy lobe (Cycles' direct light of a uniform world). Joined after lights.glsl only where the world
-// lights (tracer/program.py, WORLD_PART): other scenes' programs stay as they were, byte for byte.
+// the glossy lobe (Cycles' direct light of a uniform world). Compiled only where the world lights.
+#if HAS_WORLD_LIGHT
 
 uniform vec3 u_world_light;   // radiance, W/(m^2 sr)
 
@@ -29,7 +29,8 @@ vec3 world_light_response(Material mat, ShadingPoint at, uint sample_index, uint
 vec3 lamps_and_world(Material mat, ShadingPoint at, uint pixel_seed, uint sample_index, uint path_code) {
     return direct_light(mat, at, pixel_seed, sample_index, path_code)
            + world_light_response(mat, at, sample_index,
-                                  light_scramble(pixel_seed, path_code, N_POINT + N_SPOT + N_SUN + N_AREA));
+                                  light_scramble(pixel_seed, path_code, N_LIGHTS));
 }
 // trace.glsl's direct light, from here on, is the lamps' and the world's.
 #define direct_light lamps_and_world
+#endif

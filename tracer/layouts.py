@@ -148,10 +148,11 @@ def glsl() -> str:
 
 def light_defines(counts: dict) -> dict:
     """Per light type, in LIGHT_ORDER: FIRST_<TYPE>, the ordinal of its first light (lights are numbered
-    across types), and OFFSET_<TYPE>, its first texel in the light texture; ``counts``: lights per type."""
+    across types), and OFFSET_<TYPE>, its first texel in the light texture; N_LIGHTS, their number;
+    ``counts``: lights per type."""
     defines, ordinal, offset = {}, 0, 0
     for kind in LIGHT_ORDER:
         defines[f"FIRST_{kind.upper()}"], defines[f"OFFSET_{kind.upper()}"] = ordinal, offset
         ordinal += counts[kind]
         offset += len(LIGHTS[kind].texels) * counts[kind]
-    return defines
+    return {**defines, "N_LIGHTS": ordinal}

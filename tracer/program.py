@@ -24,9 +24,8 @@ SHADER_DIR = Path(__file__).resolve().parent.parent / "shaders"
 # Joined in this order after the #defines; the entry point (compute.glsl or fragment.glsl) comes last.
 # LAYOUTS_PART stands for the scene textures' loaders that tracer/layouts.py writes.
 LAYOUTS_PART = "tracer/layouts.py"
-WORLD_PART = "world.glsl"   # only where the world lights (Specialisation.world_light)
 SHADER_PARTS = ("common.glsl", LAYOUTS_PART, "sampling.glsl", "geometry.glsl", "spheres.glsl", "{accel}.glsl",
-                "surfaces.glsl", "materials.glsl", "shading.glsl", "lights.glsl", WORLD_PART, "trace.glsl")
+                "surfaces.glsl", "materials.glsl", "shading.glsl", "lights.glsl", "world.glsl", "trace.glsl")
 MAX_TEXTURE_WIDTH = 4096
 # Texture units (texelFetch) and, on the compute path, image units (imageLoad/imageStore).
 TEXTURE_UNITS = {"u_spheres": 0, "u_sphere_material": 1, "u_materials": 2, "u_lights": 3, "u_bvh": 4,
@@ -109,9 +108,8 @@ class Specialisation:
             "HAS_SPHERE_FLAGS": int(self.visibility or self.holdout), "HAS_VISIBILITY": int(self.visibility),
             "HAS_HOLDOUT": int(self.holdout), "HAS_CLIPPING": int(self.clipping),
             "HAS_SHADOWLESS": int(self.shadowless_words > 0), "SHADOWLESS_WORDS": max(1, self.shadowless_words),
-            "AUX_PASS": self.aux,
-            # Defined only where the world lights: other scenes' programs stay byte for byte as before it.
-            **({"HAS_WORLD_LIGHT": 1} if self.world_light else {}),
+            "AUX_PASS": self.aux, "HAS_WORLD_LIGHT": int(self.world_light),
+            "HAS_SPHERE_COLORS": int(self.sphere_colors),
             "MAX_DEPTH": self.max_depth, "ACCEL_BVH": int(self.accel == "bvh"),
             "IMAGE_LOADS": int(self.path == "compute"),
             # Adaptive sampling's refine pass dispatches a list of the marked pixels (compute.glsl);
@@ -124,7 +122,6 @@ class Specialisation:
             "LIGHT_TEX_WIDTH": self.light_texture_width,
             **layouts.light_defines({kind: getattr(self, kind) for kind in LIGHT_ORDER}),
             **brute_force_steps(self.spheres),
-            **({"HAS_SPHERE_COLORS": 1} if self.sphere_colors else {}),   # see shader_source
         }
 
     def key(self) -> tuple:
@@ -273,17 +270,10 @@ def shader_source(spec: Specialisation) -> str:
     # Optional: votes let the shadow-ray traversal wait for every lane (bvh.glsl, occluded).
     extensions = "#extension GL_ARB_shader_group_vote : enable\n"
     accel = "bvh" if spec.accel == "bvh" else "brute_force"
-    parts = [name.format(accel=accel) for name in SHADER_PARTS if name != WORLD_PART or spec.world_light]
-    parts.append(f"{spec.path}.glsl")
-    source = version + extensions + spec.defines() + "".join(
+    parts = [name.format(accel=accel) for name in SHADER_PARTS] + [f"{spec.path}.glsl"]
+    return version + extensions + spec.defines() + "".join(
         layouts.glsl() if name == LAYOUTS_PART else (SHADER_DIR / name).read_text() for name in parts)
-    return source if spec.sphere_colors else SPHERE_COLOR_BLOCK.sub("", source)
 
-
-# Per-sphere colours' code, cut from the source of scenes without them (no #define, no block, nor the blank
-# line after one): their programs are the ones compiled before per-sphere colours existed, byte for byte.
-# Blocks do not nest.
-SPHERE_COLOR_BLOCK = re.compile(r"^#if HAS_SPHERE_COLORS\n(?:(?!#if|#endif).*\n)*#endif\n\n?", re.MULTILINE)
 
 
 def as_texture_rows(texels: np.ndarray, width: int) -> np.ndarray:

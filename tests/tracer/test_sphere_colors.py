@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tracer import Camera, Change, Material, PointLight, RenderSettings, Scene, SceneError, Spheres, SunLight, \
+from tracer import Camera, Change, Material, PointLight, RenderSettings, Renderer, Scene, SceneError, Spheres, SunLight, \
     scene_from_dict, scene_to_dict, with_settings
 from tracer.program import shader_source, specialise, split_spheres
 from tracer.reference import render_reference
@@ -88,7 +88,10 @@ def test_only_scenes_with_colors_compile_their_code():
     plain = specialise(without, settings, "compute", split_spheres(without))
     assert spec.sphere_colors and not plain.sphere_colors and spec.key() != plain.key()
     assert "#define HAS_SPHERE_COLORS 1" in shader_source(spec)
-    assert "SPHERE_COLOR" not in shader_source(plain) and "sphere_color" not in shader_source(plain)
+    assert "#define HAS_SPHERE_COLORS 0" in shader_source(plain)
+    with Renderer("compute") as renderer, renderer.current():   # the compiler keeps only what is used
+        assert "u_sphere_colors" in renderer.program_for(spec)[0]
+        assert "u_sphere_colors" not in renderer.program_for(plain)[0]
 
 
 def test_a_color_edit_sends_only_the_sphere_attributes(compute_renderer):

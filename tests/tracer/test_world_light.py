@@ -6,7 +6,7 @@ import copy
 import numpy as np
 import pytest
 
-from tracer import Camera, Material, RenderSettings, Scene, SceneError, Spheres, World, load_scene, with_settings
+from tracer import Camera, Material, RenderSettings, Renderer, Scene, SceneError, Spheres, World, load_scene, with_settings
 from tracer.program import shader_source, specialise, split_spheres
 from tracer.reference import render_reference
 from tracer.scene_dicts import scene_from_dict, scene_to_dict
@@ -68,10 +68,11 @@ def test_a_neighbour_occludes_the_world(compute_renderer):
 def test_only_a_world_that_lights_compiles_its_light(scenes_dir):
     scene, settings = load_scene(scenes_dir / "whitted.json")
     lit = world_lit(scene)
-    sources = {light: shader_source(specialise(s, settings, "compute", split_spheres(s)))
-               for light, s in (("unlit", scene), ("lit", lit))}
-    assert "u_world_light" not in sources["unlit"] and "HAS_WORLD_LIGHT" not in sources["unlit"]
-    assert "u_world_light" in sources["lit"]
+    specs = {light: specialise(s, settings, "compute", split_spheres(s)) for light, s in (("unlit", scene), ("lit", lit))}
+    assert "#define HAS_WORLD_LIGHT 0" in shader_source(specs["unlit"])
+    with Renderer("compute") as renderer, renderer.current():   # the compiler keeps only what is used
+        assert "u_world_light" not in renderer.program_for(specs["unlit"])[0]
+        assert "u_world_light" in renderer.program_for(specs["lit"])[0]
     # Scene files: the light written only where the world lights, read back by value.
     assert "light" not in scene_to_dict(scene)["world"]
     again, _ = scene_from_dict(scene_to_dict(lit))
