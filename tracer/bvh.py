@@ -6,7 +6,7 @@ every cluster pairs with the neighbour, within SEARCH_RADIUS places in Morton or
 least surface area, all mutual pairs at once; Python runs once per round, numpy over all clusters. A node of at most MAX_LEAF spheres becomes a leaf where testing them all costs
 no more than its subtree (the surface-area heuristic, bottom-up). The tree is laid out breadth-first with
 every leaf's spheres contiguous. Against binned SAH trees (tests/bench/million.py) these trace the
-sphereflakes faster and dense random clouds slower: the heuristic prices rays that pass through, and PLOC's
+sphereflakes about as fast and dense random clouds slower: the heuristic prices rays that pass through, and PLOC's
 overlapping boxes cull less for rays that stop at the first sphere they meet.
 
 The shader walks a 4-wide tree collapsed from the binary one (each wide node opens its largest interior
@@ -174,7 +174,7 @@ def _area(extent: np.ndarray) -> np.ndarray:
 
 
 MORTON_BITS = 10       # per axis: 30-bit Morton codes, which numpy sorts fastest
-RUN_SIZE = 1           # spheres a run (PLOC's first clusters) holds at most: single spheres cluster best
+RUN_SIZE = 4           # spheres a run (PLOC's first clusters) holds at most: runs of 1 cost 3x the nodes and 2x the build
 SEARCH_RADIUS = 16     # PLOC: each cluster looks this many places either way in Morton order for its neighbour
 
 

@@ -163,7 +163,10 @@ print(json.dumps(figures))
 
 
 def measure_level8() -> dict:
-    done = subprocess.run([sys.executable, "-c", LEVEL8, str(ROOT)], capture_output=True, text=True, check=True)
+    done = subprocess.run([sys.executable, "-c", LEVEL8, str(ROOT)], capture_output=True, text=True)
+    if done.returncode != 0:   # recorded, not fatal: the other figures stand
+        print(f"sphereflake 8 failed (exit {done.returncode}): {done.stderr.strip().splitlines()[-1:]}", flush=True)
+        return {"error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}"}
     figures = json.loads(done.stdout.strip().splitlines()[-1])
     print(f"sphereflake 8: {figures['spheres']:,} spheres, build {figures['build']['wall_s']:.0f} s, first render "
           f"{figures['first_render']['wall_s']:.0f} s, second {figures['second_render']['wall_s']:.0f} s, "
@@ -237,16 +240,13 @@ def chart(rows: list[dict]) -> None:
 
 
 def main() -> None:
-    rows = measure_trees()
-    level8 = measure_level8()
-    point_cloud = measure_point_cloud()
     with Renderer() as probe:
-        device = probe.device
+        results = {"device": probe.device, "baseline": BASELINE}
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "million.json").write_text(json.dumps(
-        {"device": device, "baseline": BASELINE, "trees": rows, "level8": level8, "point_cloud": point_cloud},
-        indent=1) + "\n")
-    chart(rows)
+    for part, measure in (("trees", measure_trees), ("point_cloud", measure_point_cloud), ("level8", measure_level8)):
+        results[part] = measure()
+        (RESULTS / "million.json").write_text(json.dumps(results, indent=1) + "\n")   # each part as it ends
+    chart(results["trees"])
 
 
 if __name__ == "__main__":

@@ -546,13 +546,14 @@ def million() -> str:
     trees = table(["case", "spheres", f"build CPU s: binned SAH ({data['baseline']}) / PLOC", "faster",
                    "SAH cost: old / new", "render CPU ms: old / new tree", "new / old"], rows)
     level8, cloud = data["level8"], data["point_cloud"]
-    extremes = table(["case", "measured"], [
+    level8_rows = [["sphereflake 8 (48,427,561 spheres)", f"failed: {level8['error']}"]] if "error" in level8 else [
         [f"sphereflake 8 ({level8['spheres']:,} spheres): BVH build", f"{level8['build']['wall_s']:.0f} s wall, "
          f"{level8['build']['cpu_s']:.0f} CPU s ({level8['nodes']:,} nodes)"],
         ["… first render, 256×256, 1 spp (build, layout, upload included) / with the tree cached",
          f"{level8['first_render']['wall_s']:.0f} s / {level8['second_render']['wall_s']:.0f} s wall "
          f"(tracing {level8['second_render']['render_ms'] / 1e3:.2f} s)"],
-        ["… peak resident memory", f"{level8['peak_rss_gib']:.1f} GiB"],
+        ["… peak resident memory", f"{level8['peak_rss_gib']:.1f} GiB"]]
+    extremes = table(["case", "measured"], level8_rows + [
         [f"{cloud['points']:,}-point cloud, {cloud['image']}, F12 at the engine's defaults: first / BVH cached",
          f"{cloud['engine_first']['wall_s']:.1f} s / {cloud['engine_cached_bvh']['wall_s']:.1f} s wall"],
         ["… Cycles, 16 samples", f"{cloud['cycles_16']['wall_s']:.1f} s wall "
