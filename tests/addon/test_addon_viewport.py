@@ -180,14 +180,26 @@ class Recorder:
         self.render.close()
 
 
-def test_edits_send_only_what_changed_and_selection_sends_nothing():
-    scene = bu.open_blend("whitted")
-    bu.set_resolution(scene, 64, 48)
-    scene.whitted_gl.viewport_samples = 2
+def opened(name: str, width: int, height: int, samples: int):
+    """blend_scenes/``name``.blend at ``width`` x ``height`` with ``samples`` viewport samples."""
+    scene = bu.open_blend(name)
+    bu.set_resolution(scene, width, height)
+    scene.whitted_gl.viewport_samples = samples
+    return scene
+
+
+def recorded(scene) -> tuple[viewport.ViewportRender, "Recorder"]:
+    """A view's render of ``scene``, synced, and a Recorder that syncs it at each later edit."""
     render = viewport.ViewportRender()
     recorder = Recorder(render)
+    render.sync(bpy.context.evaluated_depsgraph_get())
+    return render, recorder
+
+
+def test_edits_send_only_what_changed_and_selection_sends_nothing():
+    scene = opened("whitted", 64, 48, 2)
+    render, recorder = recorded(scene)
     try:
-        render.sync(bpy.context.evaluated_depsgraph_get())
         view = camera_view(scene)
         render.update(scene, view, scene.camera)
         converged(render, view)
@@ -228,14 +240,10 @@ def scene_with_samples(scene, samples):
 
 
 def test_moving_a_sphere_in_the_sphereflake_refits_without_exporting_again():
-    scene = bu.open_blend("sphereflake")
-    bu.set_resolution(scene, 48, 36)
-    scene.whitted_gl.viewport_samples = 1
+    scene = opened("sphereflake", 48, 36, 1)
     extra = bu.add_sphere(scene, (0.0, 0.0, 3.0), 0.2, name="Extra")
-    render = viewport.ViewportRender()
-    recorder = Recorder(render)
+    render, recorder = recorded(scene)
     try:
-        render.sync(bpy.context.evaluated_depsgraph_get())
         render.update(scene, camera_view(scene), scene.camera)
         exports = render.exporter.exports
         assert recorder.edit(lambda: extra.select_set(not extra.select_get())) == set()
@@ -261,9 +269,7 @@ def test_each_kind_of_edit_reports_exactly_its_change():
     """The exporter's change (from the depsgraph's updates, compared by value) and the view's (camera and
     settings by value) for each kind of edit: exactly the expected flags, nothing for a selection; and
     which edits read every object again (not a move, nor the view's own inputs)."""
-    scene = bu.open_blend("whitted")
-    bu.set_resolution(scene, 32, 24)
-    scene.whitted_gl.viewport_samples = 1
+    scene = opened("whitted", 32, 24, 1)
     render = viewport.ViewportRender()
     recorder = Recorder(render)
     objects = scene.objects
@@ -302,9 +308,7 @@ def test_each_kind_of_edit_reports_exactly_its_change():
 def test_a_view_released_from_another_thread_closes_at_the_next_main_thread_use():
     """An engine's __del__ may run on any thread: its view's session is closed on the main thread, at
     the next use of the viewport renderer, whose context must not be current on two threads."""
-    scene = bu.open_blend("whitted")
-    bu.set_resolution(scene, 16, 12)
-    scene.whitted_gl.viewport_samples = 1
+    scene = opened("whitted", 16, 12, 1)
     render = viewport.ViewportRender()
     render.sync(bpy.context.evaluated_depsgraph_get())
     render.update(scene, camera_view(scene), scene.camera)
@@ -322,13 +326,9 @@ def test_a_large_scenes_moved_spheres_reach_the_view_once_their_bvh_is_built_off
     """From BACKGROUND_BVH_SPHERES spheres (here: any) the view tells the session of moved spheres only
     when the worker thread has their BVH ready, and keeps its last frame meanwhile; the image is then F12's."""
     monkeypatch.setattr(viewport, "BACKGROUND_BVH_SPHERES", 1)
-    scene = bu.open_blend("sphereflake")
-    bu.set_resolution(scene, 48, 36)
-    scene.whitted_gl.viewport_samples = 1
-    render = viewport.ViewportRender()
-    recorder = Recorder(render)
+    scene = opened("sphereflake", 48, 36, 1)
+    render, recorder = recorded(scene)
     try:
-        render.sync(bpy.context.evaluated_depsgraph_get())
         view = camera_view(scene)
         assert render.update(scene, view, scene.camera) == Change.NONE and render.building
         assert render.session is None and render.advance(view) is None and render.refining
