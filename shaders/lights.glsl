@@ -79,13 +79,18 @@ vec3 sun_light_response(Material mat, ShadingPoint at, SunLight light, uint samp
     vec3 sum = vec3(0.0);
     for (int k = 0; k < count; ++k) {
         vec3 l = light.to_sun;
+        float weight = 1.0;
         if (SOFT_SUN != 0 && light.tan_half_angle > 0.0) {
             vec3 t, b;
             orthonormal_basis(light.to_sun, t, b);
             vec2 d = concentric_disk(sobol_2d(sample_index * uint(count) + uint(k), scramble)) * light.tan_half_angle;
             l = normalize(light.to_sun + d.x * t + d.y * b);
+            // Uniform radiance over the disk, as Cycles' sun: the direction's density on the tangent plane
+            // is 1 / cos^3 of its angle to the axis, and 1 + tan^2 makes a facing surface's irradiance exact.
+            float cos_axis = dot(l, light.to_sun);
+            weight = cos_axis * cos_axis * cos_axis * (1.0 + light.tan_half_angle * light.tan_half_angle);
         }
-        sum += shadowed_response(mat, at, l, NO_HIT, light.irradiance);
+        sum += weight * shadowed_response(mat, at, l, NO_HIT, light.irradiance);
     }
     return sum / float(count);
 }

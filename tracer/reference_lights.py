@@ -34,12 +34,16 @@ def _sun_sampler(light: SunLight, p: np.ndarray, power: np.ndarray):
     spread = math.tan(math.radians(light.angle_deg) / 2)
 
     def sample(u):
-        l = to_sun
+        l, irradiance = to_sun, np.broadcast_to(power, p.shape)
         if u is not None:
             t, b = sampling.orthonormal_basis(to_sun)
             dx, dy = sampling.concentric_disk(*u)
             l = normalize(to_sun + (dx * spread)[:, None] * t + (dy * spread)[:, None] * b)
-        return l, np.full(len(p), np.inf), np.broadcast_to(power, p.shape), np.ones(len(p), dtype=bool)
+            # Uniform radiance over the disk, as Cycles' sun: a direction's weight for its density on the
+            # tangent plane, so that a surface facing the sun gets the light's irradiance (shaders/lights.glsl).
+            cos_axis = dot(l, to_sun)
+            irradiance = irradiance * (cos_axis ** 3 * (1.0 + spread * spread))[:, None]
+        return l, np.full(len(p), np.inf), irradiance, np.ones(len(p), dtype=bool)
     return sample
 
 

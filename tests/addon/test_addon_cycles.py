@@ -82,6 +82,21 @@ def test_brightness_matches_cycles(kind, shape, scale):
                 assert abs(o / c - 1.0) < 0.06, (kind, shape, o, c)
 
 
+def test_a_wide_sun_is_as_bright_as_in_cycles():
+    """A sun of 60 degrees: its radiance is uniform over its disk, so a surface facing it gets the light's
+    strength (sampling the disk's tangent plane without weights gave 0.93 of Cycles)."""
+    scene = lit_scene("SUN")
+    bpy.data.lights["Light"].angle = math.radians(60)
+    bu.use_cycles_whitted(scene, max_depth=1, samples=CYCLES_SAMPLES)
+    cycles = bu.render(scene)
+    scene.render.engine = "WHITTED_GL"
+    scene.whitted_gl.samples = 16
+    scene.whitted_gl.shadow_samples = 16
+    ratio = float(bu.render(scene)[..., :3].mean()) / float(cycles[..., :3].mean())
+    RATIOS["sun 60°"] = ratio
+    assert abs(ratio - 1.0) < TOLERANCE / 4, ratio
+
+
 def test_a_light_node_emission_of_other_color_and_strength_matches_cycles():
     """An unlinked Emission on the Light Output scales the light's colour by its colour x strength, in
     Cycles and here; per channel, so that a wrong colour cannot hide in a right mean."""
