@@ -1,13 +1,8 @@
-"""Bounding-volume hierarchy over spheres, built bottom-up with vectorised numpy.
+"""Bounding-volume hierarchy over spheres: the tree (built by tracer/bvh_build.py), its refit, and the
+records the shader walks.
 
-The spheres are sorted by the Morton codes of their centres and clustered bottom-up by PLOC (Meister &
-Bittner 2018, "Parallel Locally-Ordered Clustering for Bounding Volume Hierarchy Construction"): each round
-every cluster pairs with the neighbour, within SEARCH_RADIUS places in Morton order, whose union has the
-least surface area, all mutual pairs at once; Python runs once per round, numpy over all clusters. A node of at most MAX_LEAF spheres becomes a leaf where testing them all costs
-no more than its subtree (the surface-area heuristic, bottom-up). The tree is laid out breadth-first with
-every leaf's spheres contiguous. Against binned SAH trees (tests/bench/million.py) these trace the
-sphereflakes about as fast and dense random clouds slower: the heuristic prices rays that pass through, and PLOC's
-overlapping boxes cull less for rays that stop at the first sphere they meet.
+Nodes are laid out breadth-first, an interior node's children next to each other and every leaf's spheres
+contiguous.
 
 The shader walks a 4-wide tree collapsed from the binary one (each wide node opens its largest interior
 children until it holds four): half as many visits per ray, each testing four boxes from the texels it
@@ -64,7 +59,7 @@ class BVH:
     @property
     def cost(self) -> float:
         """The surface-area cost of a ray through the root box: interior visits plus sphere tests."""
-        area = _area(self.hi.astype(np.float64) - self.lo)
+        area = surface_area(self.hi.astype(np.float64) - self.lo)
         per_node = np.where(self.count > 0, area * self.count, area * TRAVERSAL_COST)
         return float(per_node.sum() / max(area[0], 1e-300))
 
@@ -76,7 +71,7 @@ class BVH:
         """The 4-wide tree the shader walks: its nodes (binary interior nodes, breadth-first) and each
         one's up to four children (binary nodes; -1: none), found by opening the child with the largest
         surface area until four are held or only leaves are left."""
-        area = _area(self.hi.astype(np.float64) - self.lo)
+        area = surface_area(self.hi.astype(np.float64) - self.lo)
         if self.count[0] > 0:   # a single leaf: one record holding it
             return np.array([0]), np.array([[0, -1, -1, -1]])
         frontier, nodes, children = np.array([0]), [], []
@@ -120,7 +115,6 @@ class BVH:
         return words.reshape(-1, 4)
 
 
-
 def _grid(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per node: float32 origin (its min corner), a power-of-two step per axis whose 255 steps reach
     its max corner, and that step's biased float32 exponent."""
@@ -155,7 +149,7 @@ def _reaches(origin: np.ndarray, offset: np.ndarray, plane: np.ndarray, upward: 
     return (total < plane) | ((total == plane) & (error <= 0))
 
 
-def _sphere_boxes(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def sphere_boxes(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """float64 sphere bounds rounded outward to float32, so that float32 boxes still contain the spheres
     (a min or max of rounded bounds is the rounded min or max: unions need no more rounding)."""
     bounds = []
@@ -168,206 +162,9 @@ def _sphere_boxes(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, n
     return bounds[0], bounds[1]
 
 
-def _area(extent: np.ndarray) -> np.ndarray:
+def surface_area(extent: np.ndarray) -> np.ndarray:
     e = np.maximum(extent, 0.0)
     return e[..., 0] * e[..., 1] + e[..., 1] * e[..., 2] + e[..., 2] * e[..., 0]
-
-
-MORTON_BITS = 10       # per axis: 30-bit Morton codes, which numpy sorts fastest
-RUN_SIZE = 4           # spheres a run (PLOC's first clusters) holds at most: runs of 1 cost 3x the nodes and 2x the build
-SEARCH_RADIUS = 16     # PLOC: each cluster looks this many places either way in Morton order for its neighbour
-
-
-def _spread_bits(q: np.ndarray) -> np.ndarray:
-    """10-bit integers with two zero bits after each bit, for interleaving three axes."""
-    v = q.astype(np.uint32)
-    for shift, mask in ((16, 0x030000FF), (8, 0x0300F00F), (4, 0x030C30C3), (2, 0x09249249)):
-        v = (v | (v << np.uint32(shift))) & np.uint32(mask)
-    return v
-
-
-def morton_codes(centers: np.ndarray) -> np.ndarray:
-    """30-bit Morton codes of the centres on a 1024^3 grid over their bounding cube."""
-    lo = centers.min(axis=0)
-    extent = max(float((centers.max(axis=0) - lo).max()), 1e-300)
-    q = np.minimum((centers - lo) * ((1 << MORTON_BITS) / extent), (1 << MORTON_BITS) - 1)
-    q = _spread_bits(q)
-    return q[:, 0] << np.uint32(2) | q[:, 1] << np.uint32(1) | q[:, 2]
-
-
-def _morton_split(codes: np.ndarray, first: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """Where each sorted range [first, first + count) splits: at its highest differing code bit, or in the
-    middle where all its codes are equal."""
-    differing = codes[first] ^ codes[first + count - 1]
-    split = first + count // 2
-    some = differing != 0
-    bit = (np.frexp(differing[some].astype(np.float64))[1] - 1).astype(np.uint32)   # exact below 2^53
-    upper = ((codes[first[some]] >> bit) | np.uint32(1)) << bit
-    split[some] = np.searchsorted(codes, upper)
-    return split
-
-
-def _linear_tree(codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The linear BVH of the sorted codes (Lauterbach et al. 2009): ranges split at their highest
-    differing bits down to runs of at most RUN_SIZE. Returns the runs' first indices (in order), the tree
-    over them as ``children`` (nodes, 2; runs first, then interior nodes, the root last) and each node's
-    sphere count. Its depth is at most the code bits plus log2 of the longest run of equal codes."""
-    first, count, node = np.array([0]), np.array([len(codes)]), np.array([0])
-    runs, pairs, sizes, next_node = [], [], [], 1   # nodes numbered from the root down while splitting
-    while len(first):
-        sizes.append(np.stack([node, count], 1))
-        small = count <= RUN_SIZE
-        runs.append(np.stack([first[small], node[small]], 1))
-        first, count, parent = first[~small], count[~small], node[~small]
-        split = _morton_split(codes, first, count)
-        node = np.arange(next_node, next_node + 2 * len(first))
-        next_node += len(node)
-        pairs.append(np.stack([parent, node[0::2], node[1::2]], 1))
-        first, count = np.stack([first, split], 1).ravel(), np.stack([split - first, first + count - split], 1).ravel()
-    runs, pairs, sizes = np.concatenate(runs), np.concatenate(pairs), np.concatenate(sizes)
-    runs = runs[np.argsort(runs[:, 0])]
-    interior = next_node - len(runs)
-    renumber = np.empty(next_node, dtype=np.int64)   # runs 0.. in order, interior nodes after, the root last
-    renumber[runs[:, 1]] = np.arange(len(runs))
-    interior_nodes = np.setdiff1d(np.arange(next_node), runs[:, 1], assume_unique=True)
-    renumber[interior_nodes] = len(runs) + interior - 1 - np.arange(interior)
-    children = np.full((next_node, 2), -1)
-    children[renumber[pairs[:, 0]]] = renumber[pairs[:, 1:]]
-    size = np.empty(next_node, dtype=np.int64)
-    size[renumber[sizes[:, 0]]] = sizes[:, 1]
-    return runs[:, 0], children, size
-
-
-def _clustered_leaves(run_size: np.ndarray, run_area: np.ndarray, rounds: list) -> tuple[np.ndarray, np.ndarray]:
-    """Every node of the clustered tree's sphere count, and whether it is a leaf: a node of at most MAX_LEAF
-    spheres whose test of them all costs no more (by the surface-area heuristic) than its subtree's."""
-    merges = sum(len(pairs) for pairs, _ in rounds)
-    sizes = np.concatenate([run_size, np.zeros(merges, dtype=np.int64)])
-    area = np.concatenate([run_area, np.zeros(merges)])
-    cost = sizes.astype(np.float64)        # per unit of the node's area: a run is a leaf
-    leaf = np.concatenate([np.ones(len(run_size), dtype=bool), np.zeros(merges, dtype=bool)])
-    merged = len(run_size)
-    for pairs, pair_area in rounds:   # each round merges clusters of earlier rounds
-        new = slice(merged, merged + len(pairs))
-        left, right = pairs[:, 0], pairs[:, 1]
-        sizes[new], area[new] = sizes[left] + sizes[right], pair_area
-        split = TRAVERSAL_COST + (area[left] * cost[left] + area[right] * cost[right]) / np.maximum(pair_area, 1e-300)
-        leaf[new] = (sizes[new] <= MAX_LEAF) & (sizes[new] <= split)
-        cost[new] = np.where(leaf[new], sizes[new], split)
-        merged += len(pairs)
-    return sizes, leaf
-
-
-def _cluster(boxes: np.ndarray) -> list[np.ndarray]:
-    """Parallel locally-ordered clustering (Meister & Bittner 2018) of boxes in Morton order (``boxes``:
-    (6, k) float32 rows min x, y, z, max x, y, z; consumed): each round, every cluster finds the neighbour
-    within SEARCH_RADIUS whose union with it has the least surface area, and mutual pairs merge. Returns
-    each round's merges as (pairs, 2) cluster numbers and the merged boxes' surface areas; the boxes are
-    numbered 0.. and each round's new clusters after all earlier ones."""
-    ids = np.arange(boxes.shape[1])
-    next_id, rounds = len(ids), []
-    while len(ids) > 1:
-        nearest = _nearest_neighbours(boxes)
-        k = len(ids)
-        left = np.flatnonzero((nearest[nearest] == np.arange(k)) & (np.arange(k) < nearest))
-        right = nearest[left]
-        boxes[:3, left] = np.minimum(boxes[:3, left], boxes[:3, right])
-        boxes[3:, left] = np.maximum(boxes[3:, left], boxes[3:, right])
-        rounds.append((np.stack([ids[left], ids[right]], 1), _area((boxes[3:, left] - boxes[:3, left]).T)))
-        ids[left] = np.arange(next_id, next_id + len(left))
-        next_id += len(left)
-        kept = np.ones(k, dtype=bool)
-        kept[right] = False
-        ids, boxes = ids[kept], boxes[:, kept]
-    return rounds
-
-
-def _nearest_neighbours(boxes: np.ndarray) -> np.ndarray:
-    """For each box, the index of the box within SEARCH_RADIUS places whose union with it has the least
-    surface area (ties go to the left one, so that mutual pairs stay mutual). Written with out= buffers:
-    the loop runs over millions of boxes."""
-    k = boxes.shape[1]
-    places = np.arange(k)
-    best, nearest = np.full(k, np.inf, dtype=np.float32), places.copy()
-    extent, low = np.empty((3, k), np.float32), np.empty((3, k), np.float32)
-    area, sum_yz, closer = np.empty(k, np.float32), np.empty(k, np.float32), np.empty(k, bool)
-    for distance in range(1, min(SEARCH_RADIUS, k - 1) + 1):
-        n = k - distance
-        e, a, yz, c = extent[:, :n], area[:n], sum_yz[:n], closer[:n]
-        np.maximum(boxes[3:, :n], boxes[3:, distance:], out=e)
-        e -= np.minimum(boxes[:3, :n], boxes[:3, distance:], out=low[:, :n])
-        np.add(e[1], e[2], out=yz)
-        np.multiply(e[0], yz, out=a)
-        np.multiply(e[1], e[2], out=yz)
-        a += yz
-        np.less(a, best[:n], out=c)   # box i's right-hand neighbour i + distance
-        np.copyto(best[:n], a, where=c)
-        np.copyto(nearest[:n], places[distance:], where=c)
-        np.less_equal(a, best[distance:], out=c)   # box i + distance's left-hand one
-        np.copyto(best[distance:], a, where=c)
-        np.copyto(nearest[distance:], places[:n], where=c)
-    return nearest
-
-
-def _breadth_first(children: np.ndarray, sizes: np.ndarray, leaves: np.ndarray,
-                   run_first: np.ndarray) -> tuple[np.ndarray, ...]:
-    """A tree over the runs (``children``: runs first, the root last; ``leaves``: the nodes that are leaves,
-    if reached) laid out breadth-first, each leaf's spheres contiguous: (count, link, level_starts) as BVH
-    holds them, and each sphere slot's place in Morton order. Nodes under a leaf are walked only to place
-    their spheres. Raises ValueError where the tree is deeper than MAX_DEPTH."""
-    slot_places = np.empty(sizes[-1], dtype=np.int64)
-    node, first, emitted = np.array([len(children) - 1]), np.array([0]), np.array([True])
-    counts, links = [], []
-    base = 0
-    while len(node):
-        leaf = leaves[node]
-        shown, shown_leaf = node[emitted], leaf[emitted]
-        if len(shown):
-            if len(counts) == MAX_DEPTH:
-                raise ValueError(f"BVH deeper than {MAX_DEPTH} levels")
-            counts.append(np.where(shown_leaf, sizes[shown], 0))
-            links.append(np.where(shown_leaf, first[emitted], base + len(shown) + 2 * (np.cumsum(~shown_leaf) - 1)))
-            base += len(shown)
-        run = node < len(run_first)
-        span = sizes[node[run]]
-        within = np.arange(span.sum()) - np.repeat(np.cumsum(span) - span, span)
-        slot_places[np.repeat(first[run], span) + within] = np.repeat(run_first[node[run]], span) + within
-        parent = ~run
-        pair = children[node[parent]]
-        first = np.stack([first[parent], first[parent] + sizes[pair[:, 0]]], 1).ravel()
-        emitted = np.repeat(emitted[parent] & ~leaf[parent], 2)
-        node = pair.ravel()
-        shown_first = np.argsort(~emitted, kind="stable")   # links count the emitted children first
-        node, first, emitted = node[shown_first], first[shown_first], emitted[shown_first]
-    return (np.concatenate(counts), np.concatenate(links), np.cumsum([0] + [len(level) for level in counts]),
-            slot_places)
-
-
-def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
-    """The tree over these spheres: Morton-ordered runs of RUN_SIZE spheres, clustered bottom-up;
-    the linear BVH over the runs where clustering nests deeper than the shader's stack allows (spheres
-    inside much larger ones chain up one per round)."""
-    start = time.perf_counter()
-    codes = morton_codes(centers)
-    morton_order = np.argsort(codes)
-    codes = codes[morton_order]
-    run_first, linear, linear_sizes = _linear_tree(codes)
-    box_lo, box_hi = _sphere_boxes(centers, radii)
-    box_lo, box_hi = box_lo[morton_order], box_hi[morton_order]
-    runs = np.concatenate([np.minimum.reduceat(box_lo, run_first, axis=0).T,
-                           np.maximum.reduceat(box_hi, run_first, axis=0).T])
-    run_area = _area((runs[3:] - runs[:3]).T.astype(np.float64))
-    rounds = _cluster(runs)
-    clustered = np.concatenate([np.full((len(run_first), 2), -1)] + [pairs for pairs, _ in rounds])
-    try:
-        count, link, level_starts, places = _breadth_first(
-            clustered, *_clustered_leaves(linear_sizes[:len(run_first)], run_area, rounds), run_first)
-    except ValueError:
-        count, link, level_starts, places = _breadth_first(linear, linear_sizes, linear_sizes <= MAX_LEAF,
-                                                           run_first)
-    tree = _fitted(count, link, morton_order[places], level_starts, box_lo[places], box_hi[places])
-    tree.build_ms = (time.perf_counter() - start) * 1000.0
-    return tree
 
 
 def refit_bvh(bvh: BVH, centers: np.ndarray, radii: np.ndarray) -> BVH:
@@ -375,14 +172,14 @@ def refit_bvh(bvh: BVH, centers: np.ndarray, radii: np.ndarray) -> BVH:
     order): the same leaves, their boxes recomputed bottom-up. Much cheaper than a build; the tree
     gets worse as spheres move away from where it was built (compare :attr:`BVH.cost`)."""
     start = time.perf_counter()
-    box_lo, box_hi = _sphere_boxes(centers[bvh.order], radii[bvh.order])
-    tree = _fitted(bvh.count, bvh.link, bvh.order, bvh.level_starts, box_lo, box_hi)
+    box_lo, box_hi = sphere_boxes(centers[bvh.order], radii[bvh.order])
+    tree = fitted_tree(bvh.count, bvh.link, bvh.order, bvh.level_starts, box_lo, box_hi)
     tree.build_ms = (time.perf_counter() - start) * 1000.0
     return tree
 
 
-def _fitted(count: np.ndarray, link: np.ndarray, order: np.ndarray, level_starts: np.ndarray,
-            box_lo: np.ndarray, box_hi: np.ndarray) -> BVH:
+def fitted_tree(count: np.ndarray, link: np.ndarray, order: np.ndarray, level_starts: np.ndarray,
+                box_lo: np.ndarray, box_hi: np.ndarray) -> BVH:
     """The tree with its boxes: leaves bound their spheres (``box_lo``, ``box_hi``: float32, in slot
     order), interior nodes their children, deepest level first."""
     lo, hi = np.empty((len(count), 3), dtype=np.float32), np.empty((len(count), 3), dtype=np.float32)

@@ -21,7 +21,8 @@ import moderngl
 import numpy as np
 
 from . import program
-from .bvh import BVH, build_bvh, refit_bvh
+from .bvh import BVH, refit_bvh
+from .bvh_build import build_bvh
 from .glstate import preserve_host_context
 from .results import RenderError, RenderResult
 from .scene import RenderSettings, Scene

@@ -3,7 +3,7 @@ count, today's builder beside the binned-SAH builder it replaced; and a 1,000,00
 the engine's F12 beside Cycles'.
 
 * Trees: random clouds of 10^3 ... 5 x 10^6 spheres in a cube and sphereflake levels 3 ... 7 (820 ... 5,380,840
-  spheres). Each tree is built by tracer.bvh.build_bvh and by the binned-SAH builder of BASELINE (its
+  spheres). Each tree is built by tracer.bvh_build.build_bvh and by the binned-SAH builder of BASELINE (its
   tracer/bvh.py read from git, so the old code is measured, not kept), timed in CPU and wall seconds, with its
   surface-area cost (BVH.cost). Up to RENDER_MAX spheres each tree renders the case at 640x480, one sample,
   depth 5 (tracer.renderer's builder swapped while each tree's renderer builds it), old and new alternating
@@ -34,7 +34,7 @@ import matplotlib
 import numpy as np
 
 from tracer import Camera, Material, RenderSettings, Renderer, Scene, Spheres, SunLight, World, renderer
-from tracer.bvh import build_bvh
+from tracer.bvh_build import build_bvh
 from tracer.sphereflake import sphereflake
 
 matplotlib.use("Agg")
@@ -140,7 +140,7 @@ LEVEL8 = """
 import json, resource, sys, time
 sys.path.insert(0, sys.argv[1])
 from tracer import Renderer, with_settings
-from tracer.bvh import build_bvh
+from tracer.bvh_build import build_bvh
 from tracer.sphereflake import sphereflake
 def timed(function):
     wall, cpu = time.perf_counter(), time.process_time()

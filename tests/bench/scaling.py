@@ -18,7 +18,7 @@ import matplotlib
 import numpy as np
 
 from tracer import Camera, Material, PointLight, RenderSettings, Renderer, Scene, Spheres, World, with_settings
-from tracer.bvh import build_bvh
+from tracer.bvh_build import build_bvh
 from tracer.program import BVH_CROSSOVER
 from tracer.sphereflake import sphereflake
 

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from tracer import Camera, Material, PointLight, RenderSettings, Renderer, Scene, Spheres, World
-from tracer.bvh import build_bvh, refit_bvh
+from tracer.bvh import refit_bvh
+from tracer.bvh_build import build_bvh
 from tracer.sphereflake import sphereflake
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tracer import Change, RenderError, load_scene, program, with_settings
-from tracer.bvh import build_bvh
+from tracer.bvh_build import build_bvh
 
 SMALL = dict(width=40, height=30, tile_size=16)
 
