@@ -142,7 +142,7 @@ class ViewportRender:
             job.result()   # a failed build raises here, on the main thread
             return True
         if self._bvh_job is None or self._bvh_job.done():
-            self._bvh_job = renderers.in_background(renderer.prepare_bvh, for_session(scene, camera).validate())
+            self._bvh_job = renderers.in_background(renderer.prepare_bvh, for_session(scene, camera))
             self._bvh_job_moves = self._moves
         return False
 

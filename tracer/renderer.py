@@ -161,9 +161,10 @@ class Renderer:
         return bvh, bvh.build_ms
 
     def prepare_bvh(self, scene: Scene) -> None:
-        """Build (or refit) the BVH that the next update of ``scene`` (validated) will use, records and all:
-        most of a large scene's update, and no GL call, so a front end may run it on another thread."""
-        table = program.split_spheres(scene).table
+        """Build (or refit) the BVH that the next update of ``scene`` will use, records and all: most of a
+        large scene's update, and no GL call, so a front end may run it on another thread. ``scene`` is
+        validated here (in place, as an update validates it)."""
+        table = program.split_spheres(scene.validate()).table
         self.bvh(scene.spheres.centers[table], scene.spheres.radii[table])
 
     def texture(self, texels: np.ndarray, width: int, dtype: str, what: str) -> moderngl.Texture:
