@@ -13,6 +13,7 @@ import json
 import subprocess
 import sys
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 from tests.bench.__main__ import record_run
@@ -51,36 +52,50 @@ def run(tree: Path, scene: str, overrides: dict) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+@contextmanager
+def baseline_tree(commit: str):
+    """``commit`` of this repository checked out into a temporary git worktree, removed after the block:
+    (its short hash, its folder)."""
+    short = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", commit],
+                           capture_output=True, text=True, check=True).stdout.strip()
+    with tempfile.TemporaryDirectory() as scratch:
+        tree = Path(scratch) / "baseline"
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), short],
+                       capture_output=True, check=True)
+        try:
+            yield short, tree
+        finally:
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], capture_output=True)
+
+
+def compared_cases(baseline: Path) -> list[dict]:
+    """Every case rendered ROUNDS times by each tree in turn: the least CPU time of each, and their ratio."""
+    cases = []
+    for name, scene, overrides in CASES:
+        runs = {"baseline": [], "current": []}
+        for _ in range(ROUNDS):
+            for tree, key in ((baseline, "baseline"), (ROOT, "current")):
+                runs[key].append(run(tree, scene, overrides))
+        best = {key: min(done, key=lambda r: r["cpu_ms"]) for key, done in runs.items()}
+        if best["baseline"]["rays"] != best["current"]["rays"]:
+            sys.exit(f"{name}: the trees trace different rays ({best['baseline']['rays']:,} against "
+                     f"{best['current']['rays']:,}): not the same work")
+        cases.append({"case": name, "rays": best["current"]["rays"],
+                      "baseline_cpu_ms": best["baseline"]["cpu_ms"], "current_cpu_ms": best["current"]["cpu_ms"],
+                      "baseline_wall_ms": best["baseline"]["wall_ms"], "current_wall_ms": best["current"]["wall_ms"],
+                      "speedup_cpu": best["baseline"]["cpu_ms"] / best["current"]["cpu_ms"],
+                      "rays_per_cpu_s": best["current"]["rays"] / (best["current"]["cpu_ms"] / 1000.0),
+                      "runs": runs})
+        print(f"{name:58} {cases[-1]['baseline_cpu_ms']:8.1f} -> {cases[-1]['current_cpu_ms']:8.1f} CPU ms"
+              f"  {cases[-1]['speedup_cpu']:.2f}x", flush=True)
+    return cases
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("commit", help="the baseline: any commit of this repository")
-    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", parser.parse_args().commit],
-                            capture_output=True, text=True, check=True).stdout.strip()
-    with tempfile.TemporaryDirectory() as scratch:
-        baseline = Path(scratch) / "baseline"
-        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(baseline), commit],
-                       capture_output=True, check=True)
-        try:
-            cases = []
-            for name, scene, overrides in CASES:
-                runs = {"baseline": [], "current": []}
-                for _ in range(ROUNDS):
-                    for tree, key in ((baseline, "baseline"), (ROOT, "current")):
-                        runs[key].append(run(tree, scene, overrides))
-                best = {key: min(done, key=lambda r: r["cpu_ms"]) for key, done in runs.items()}
-                if best["baseline"]["rays"] != best["current"]["rays"]:
-                    sys.exit(f"{name}: the trees trace different rays ({best['baseline']['rays']:,} against "
-                             f"{best['current']['rays']:,}): not the same work")
-                cases.append({"case": name, "rays": best["current"]["rays"],
-                              "baseline_cpu_ms": best["baseline"]["cpu_ms"], "current_cpu_ms": best["current"]["cpu_ms"],
-                              "baseline_wall_ms": best["baseline"]["wall_ms"], "current_wall_ms": best["current"]["wall_ms"],
-                              "speedup_cpu": best["baseline"]["cpu_ms"] / best["current"]["cpu_ms"],
-                              "rays_per_cpu_s": best["current"]["rays"] / (best["current"]["cpu_ms"] / 1000.0),
-                              "runs": runs})
-                print(f"{name:58} {cases[-1]['baseline_cpu_ms']:8.1f} -> {cases[-1]['current_cpu_ms']:8.1f} CPU ms"
-                      f"  {cases[-1]['speedup_cpu']:.2f}x", flush=True)
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(baseline)], capture_output=True)
+    with baseline_tree(parser.parse_args().commit) as (commit, baseline):
+        cases = compared_cases(baseline)
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
     changed = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--", "tracer", "shaders", "addon"],
                              capture_output=True, text=True).stdout.strip()   # the renderer's code, not results

@@ -24,8 +24,10 @@ import argparse
 import json
 import subprocess
 import sys
-import tempfile
+from contextlib import nullcontext
 from pathlib import Path
+
+from tests.bench.against import baseline_tree
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = Path(__file__).parent / "results"
@@ -127,22 +129,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--against", help="a baseline commit to alternate with")
     baseline = parser.parse_args(argv or []).against
     trees, results = {"current": ROOT}, {"steps": STEPS, "repeats": REPEATS, "frame": list(FRAME)}
-    with tempfile.TemporaryDirectory() as scratch:
+    with baseline_tree(baseline) if baseline else nullcontext((None, None)) as (commit, baseline_folder):
         if baseline:
-            results["baseline"] = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", baseline],
-                                                 capture_output=True, text=True, check=True).stdout.strip()
-            trees = {"baseline": Path(scratch) / "baseline", **trees}
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(trees["baseline"]),
-                            results["baseline"]], capture_output=True, check=True)
-        try:
-            runs = {name: [] for name in trees}
-            for _ in range(ROUNDS if baseline else 1):
-                for name, tree in trees.items():
-                    runs[name].append(run_tree(tree))
-        finally:
-            if baseline:
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(trees["baseline"])],
-                               capture_output=True)
+            results["baseline"], trees = commit, {"baseline": baseline_folder, **trees}
+        runs = {name: [] for name in trees}
+        for _ in range(ROUNDS if baseline else 1):
+            for name, tree in trees.items():
+                runs[name].append(run_tree(tree))
     results["trees"] = {name: best_of(done) for name, done in runs.items()}
     results["runs"] = runs
     if baseline:
