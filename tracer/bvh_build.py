@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .bvh import BVH, MAX_DEPTH, MAX_LEAF, TRAVERSAL_COST, fitted_tree, sphere_boxes, surface_area
+from .memory import small_pages
 
 MORTON_BITS = 10       # per axis: 30-bit Morton codes, which numpy sorts fastest
 RUN_SIZE = 4           # spheres a run (PLOC's first clusters) holds at most: runs of 1 cost 3x the nodes and 2x the build
@@ -34,13 +35,19 @@ def _spread_bits(q: np.ndarray) -> np.ndarray:
     return v
 
 
+SPREAD_BITS = _spread_bits(np.arange(1 << MORTON_BITS))   # a table: one gather an axis beats the shifts
+
+
 def morton_codes(centers: np.ndarray) -> np.ndarray:
     """30-bit Morton codes of the centres on a 1024^3 grid over their bounding cube."""
     lo = centers.min(axis=0)
     extent = max(float((centers.max(axis=0) - lo).max()), 1e-300)
-    q = np.minimum((centers - lo) * ((1 << MORTON_BITS) / extent), (1 << MORTON_BITS) - 1)
-    q = _spread_bits(q)
-    return q[:, 0] << np.uint32(2) | q[:, 1] << np.uint32(1) | q[:, 2]
+    q = ((centers - lo) * ((1 << MORTON_BITS) / extent)).astype(np.uint32)
+    np.minimum(q, (1 << MORTON_BITS) - 1, out=q)
+    spread = SPREAD_BITS[q]
+    spread[:, 0] <<= np.uint32(2)
+    spread[:, 1] <<= np.uint32(1)
+    return np.bitwise_or.reduce(spread, axis=1)
 
 
 def _morton_split(codes: np.ndarray, first: np.ndarray, count: np.ndarray) -> np.ndarray:
@@ -203,6 +210,7 @@ def _breadth_first(children: np.ndarray, sizes: np.ndarray, leaves: np.ndarray,
             slot_places)
 
 
+@small_pages()
 def build_bvh(centers: np.ndarray, radii: np.ndarray) -> BVH:
     """The tree over these spheres: Morton-ordered runs of RUN_SIZE spheres, clustered bottom-up;
     the linear BVH over the runs where clustering nests deeper than the shader's stack allows (spheres

@@ -3,7 +3,9 @@ refused in one line (size, need, available) instead of growing until the kernel 
 
 from __future__ import annotations
 
+import importlib
 import os
+from contextlib import contextmanager
 
 
 def available_bytes() -> int | None:
@@ -31,3 +33,31 @@ def shortfall(need: int, what: str) -> str | None:
     if available is None or need <= available:
         return None
     return f"{what} needs about {gib(need)} of memory, and {gib(available)} is available"
+
+
+@contextmanager
+def small_pages():
+    """numpy asks the kernel for huge pages for its large arrays (madvise). Where the kernel compacts memory
+    to find them at each fault (THP defrag "madvise", Linux's default) a fresh BVH build over 5 million
+    spheres spent 40% of its time there (11.7 CPU s against 7.0 with small pages). Scoped, since the
+    setting is the whole process's; where numpy lacks the switch, nothing changes."""
+    switch = _hugepage_switch()
+    if switch is None:
+        yield
+        return
+    before = switch(False)
+    try:
+        yield
+    finally:
+        switch(before)
+
+
+def _hugepage_switch():
+    """numpy's private toggle of its madvise(MADV_HUGEPAGE) calls (numpy 1.x and 2.x), or None."""
+    for name in ("numpy._core.multiarray", "numpy.core.multiarray"):
+        try:
+            module = importlib.import_module(name)
+        except ImportError:
+            continue
+        return getattr(module, "_set_madvise_hugepage", None)
+    return None

@@ -17,6 +17,7 @@ import numpy as np
 from . import program
 from .changes import Change
 from .layouts import ordered_lights
+from .memory import small_pages
 from .sampling import filter_table
 from .scene import FLOAT32_MAX, RenderSettings, Scene
 
@@ -56,6 +57,7 @@ class SceneResidency:
         self._bvh_build_ms = 0.0   # at the last update (0: the BVH was held or cached)
         self._bvh_nodes = 0
 
+    @small_pages()   # packs arrays of millions of spheres: see tracer/memory.py
     def update(self, scene: Scene, settings: RenderSettings, changed: Change) -> set[str]:
         """Hold ``scene`` with ``settings``, of which ``changed`` changed since the last update; returns
         what was sent ("program" and texture names)."""

@@ -1,10 +1,12 @@
 """BVH: same nearest hits as brute force, shadow any-hit visibility, sound layout, sphereflake counts."""
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 
 from tracer import Camera, Material, PointLight, RenderSettings, Renderer, Scene, Spheres, World
-from tracer.bvh import refit_bvh
+from tracer.bvh import refit_bvh, sphere_boxes
 from tracer.bvh_build import build_bvh
 from tracer.sphereflake import sphereflake
 
@@ -78,6 +80,21 @@ def test_layout_covers_every_sphere_once_and_boxes_contain_them():
     centers = rng.normal(size=(5000, 3)) * 10.0 ** rng.uniform(-2, 2, (5000, 1))
     radii = 10.0 ** rng.uniform(-3, 0, 5000)
     assert_bounds_every_sphere_once(build_bvh(centers, radii), centers, radii)
+
+
+def test_sphere_boxes_contain_the_exact_spheres_at_every_scale():
+    """float32 boxes hold the exact (rational) sphere bounds for centres from 1e-3 to 1e15 and radii from
+    1e-9 of the centre up: the widening covers float32 rounding where c - r cancels."""
+    rng = np.random.default_rng(11)
+    centers = rng.uniform(-1, 1, (3000, 3)) * 10.0 ** rng.uniform(-3, 15, (3000, 1))
+    radii = np.abs(centers).max(axis=1) * 10.0 ** rng.uniform(-9, 0, 3000)
+    lo, hi = sphere_boxes(centers, radii)
+    assert lo.dtype == hi.dtype == np.float32
+    for i in range(0, 3000, 7):
+        r = Fraction(float(radii[i]))
+        for axis in range(3):
+            c = Fraction(float(centers[i, axis]))
+            assert Fraction(float(lo[i, axis])) <= c - r and Fraction(float(hi[i, axis])) >= c + r
 
 
 def test_a_refit_bounds_moved_spheres_and_renders_as_a_rebuilt_tree():
@@ -169,10 +186,11 @@ def test_wide_records_stay_tight_and_collapse_the_tree():
         step = grid_step(record)
         assert np.all(step * 255 < 2 * (bvh.hi[node] - bvh.lo[node]) * (1 + 1e-6))
         for lo_k, hi_k, item in decoded_children(record):
-            if item & 31:   # a leaf: its spheres' box, at most a step inside the decoded one
+            if item & 31:   # a leaf: its spheres' box and sphere_boxes' slack, at most a step inside
                 members = bvh.order[(item >> 5):(item >> 5) + (item & 31)]
-                assert np.all(lo_k >= (centers[members] - radii[members, None]).min(axis=0) - step * 1.0001)
-                assert np.all(hi_k <= (centers[members] + radii[members, None]).max(axis=0) + step * 1.0001)
+                slack = 2.0 ** -22 * (np.abs(centers[members]) + radii[members, None]).max(axis=0)
+                assert np.all(lo_k >= (centers[members] - radii[members, None]).min(axis=0) - slack - step)
+                assert np.all(hi_k <= (centers[members] + radii[members, None]).max(axis=0) + slack + step)
             else:           # a wide node: its own exact min corner
                 child_origin = records[item >> 5, :3].view(np.float32)
                 assert np.all(lo_k <= child_origin) and np.all(lo_k >= child_origin - step)
