@@ -153,11 +153,12 @@ class ViewportRender:
 
     def _clip_range(self, camera_object, camera, width: int, height: int) -> tuple[float, float | None]:
         """The camera's clip range as F12 exports it (export.camera.clip_range), worked out again only
-        where the camera, its clip range, the frame or the spheres changed: it looks at every sphere, and
-        update() runs at every redraw."""
+        where the camera, its clip range, the frame or the spheres changed (the count of moves: a move
+        stays pending over the redraws that wait for its BVH): it looks at every sphere, and update() runs
+        at every redraw."""
         data = camera_object.data
-        inputs = (copy.copy(camera), data.clip_start, data.clip_end, width, height)
-        if inputs != self._clip_inputs or self._changed & MOVED:
+        inputs = (copy.copy(camera), data.clip_start, data.clip_end, width, height, self._moves)
+        if inputs != self._clip_inputs:
             self._clip = export_camera.clip_range(data, camera, width, height, self.exporter.exported.scene.spheres)
             self._clip_inputs = inputs
         return self._clip

@@ -345,3 +345,33 @@ def test_a_large_scenes_moved_spheres_reach_the_view_once_their_bvh_is_built_off
     finally:
         recorder.close()
     np.testing.assert_allclose(image[::-1], bu.render(scene_with_samples(scene, 1)), atol=1e-3)
+
+
+def test_redraws_waiting_for_a_moves_bvh_test_the_clip_range_once(monkeypatch):
+    """The camera view's clip test looks at every sphere: a move's redraws that wait for its BVH on the
+    worker thread do it once, not at every redraw (at a million points each took 84 ms)."""
+    monkeypatch.setattr(viewport, "BACKGROUND_BVH_SPHERES", 1)
+    scene = opened("sphereflake", 48, 36, 1)
+    render, recorder = recorded(scene)
+    clip_tests = []
+    clip_range = viewport.export_camera.clip_range
+    monkeypatch.setattr(viewport.export_camera, "clip_range", lambda *args: clip_tests.append(1) or clip_range(*args))
+    try:
+        view = camera_view(scene)
+        render.update(scene, view, scene.camera)
+        render._bvh_job.result()
+        render.update(scene, view, scene.camera)
+        converged(render, view)
+        flake = next(obj for obj in scene.objects if obj.type == "MESH" and obj.modifiers)
+        clip_tests.clear()
+        recorder.changes(lambda: setattr(flake, "location", flake.location + Vector((0.0, 0.0, 0.1))))
+        assert render.building
+        for _ in range(5):   # redraws while the worker builds (or once it is done)
+            render.update(scene, view, scene.camera)
+        if render.building:
+            render._bvh_job.result()
+            render.update(scene, view, scene.camera)
+        converged(render, view)
+    finally:
+        recorder.close()
+    assert len(clip_tests) == 1
