@@ -11,6 +11,8 @@ Every scene is described here as plain data (``SCENES``): the tests in tests/add
 descriptions as the reference that the add-on's export must reproduce from the saved .blend files.
 ``sphereflake`` is tracer.sphereflake(4) (7,381 spheres) built as geometry-nodes instances of one sphere
 mesh (``instance_spheres``); it needs the tracer importable and is skipped where build.py runs alone.
+Other levels are not committed: ``build(sphereflake_spec(level), path)`` makes one (tests/bench/
+cycles_sphereflake.py builds level 6 so, in a temporary file).
 """
 
 from __future__ import annotations
@@ -375,9 +377,9 @@ def add_left_out(spec):
     bpy.context.object.data.materials.append(bpy.data.materials["ground"])
 
 
-def build(name: str, path: Path) -> None:
+def build(spec: dict, path: Path) -> None:
+    """The scene `spec` (one of SCENES, or sphereflake_spec(level)) built anew and saved as `path`."""
     import bpy
-    spec = SCENES[name]
     bpy.ops.wm.read_homefile(use_empty=True)  # keeps the preferences: enabled add-ons stay
     setup_scene(spec)
     materials = {key: make_material(key, value) for key, value in spec["materials"].items()}
@@ -421,7 +423,7 @@ def main(argv) -> None:
         addon.register()
     try:
         for name in names:
-            build(name, HERE / f"{name}.blend")
+            build(SCENES[name], HERE / f"{name}.blend")
     finally:
         if registered_here:   # bpy 4.2 crashes and 4.5 hangs at exit while classes are registered
             addon.unregister()
