@@ -15,8 +15,10 @@ import sys
 
 from tests.bench import report
 
-BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "defaults", "cycles_sphereflake", "viewport",
-              "calls", "equal_quality", "million", "world", "orbit"]
+BENCHMARKS = ["paths", "stability", "scaling", "speed_vs_accuracy", "defaults", "cycles_sphereflake",
+              "cycles_sphereflake_6", "viewport", "calls", "equal_quality", "million", "world", "orbit"]
+# Benchmarks that run another's module with arguments: name -> (module, its main's argv).
+VARIANTS = {"cycles_sphereflake_6": ("cycles_sphereflake", ["--level", "6"])}
 
 
 def record_run(name: str) -> None:
@@ -40,7 +42,8 @@ def main(names: list[str]) -> None:
             sys.exit(f"unknown benchmark {name!r}; one of {', '.join(BENCHMARKS)}, or report")
     for name in names or BENCHMARKS:
         print(f"== {name}")
-        importlib.import_module(f"tests.bench.{name}").main()
+        module, *argv = VARIANTS.get(name, (name,))
+        importlib.import_module(f"tests.bench.{module}").main(*argv)
         record_run(name)
     print("== report")
     report.main()

@@ -1,9 +1,15 @@
-"""Benchmark (issue 5): the tracer against Cycles CPU on the sphereflake, level 4 (7,381 spheres), at equal
-quality, both measured in this one process and run.
+"""Benchmark (issues 5 and 23): the tracer against Cycles CPU on the sphereflake, level 4 (7,381 spheres) or
+level 6 (597,871), at equal quality, both measured in this one process and run.
 
-The scene is blend_scenes/sphereflake.blend: tracer.sphereflake(4) built as 7,381 geometry-nodes instances
-of one smooth UV sphere (128 x 64), its three point lights, camera and background, and a Principled BSDF
-(blend_scenes/build.py, FLAKE_MATERIAL_NOTE says how far it matches the tracer's own material).
+    python -m tests.bench cycles_sphereflake        # level 4: results/cycles_sphereflake.json, .png
+    python -m tests.bench cycles_sphereflake_6      # level 6: results/cycles_sphereflake_6.json, .png
+    python -m tests.bench.cycles_sphereflake --level 6
+
+The scene is tracer.sphereflake(level) built by blend_scenes/build.py (build(sphereflake_spec(level))) as
+geometry-nodes instances of one smooth UV sphere (128 x 64), its three point lights, camera and background,
+and a Principled BSDF (FLAKE_MATERIAL_NOTE says how far it matches the tracer's own material). Level 4 is the
+committed blend_scenes/sphereflake.blend; level 6 is built into a temporary file and opened (no 600k-instance
+.blend is committed).
 
 * Tracer: the WHITTED_GL engine through bpy.ops.render.render (the add-on exports the evaluated scene to
   the tracer; its stats must say accel == "bvh"), the .blend's engine settings (4 samples, depth 5,
@@ -14,7 +20,7 @@ of one smooth UV sphere (128 x 64), its three point lights, camera and backgroun
   bounces = max depth - 1 = 4 (the tracer's depth counts the camera ray), caustics off, no denoising, no
   adaptive sampling, fixed seed, threads AUTO (both renderers use the machine's 2 cores).
 * Truth: Cycles at CONVERGED_SAMPLES of the same .blend and size, cached in
-  results/cycles_sphereflake_converged.npz (delete it to re-render; it is not a timed measurement).
+  results/cycles_sphereflake[_6]_converged.npz (delete it to re-render; it is not a timed measurement).
 * Error: relative MSE, mean over pixels and RGB of (x - ref)^2 / (ref^2 + 0.01), linear radiance (as in
   speed_vs_accuracy).
 * Equal quality: the Cycles sample count whose error against the converged Cycles image equals the
@@ -30,32 +36,44 @@ of one smooth UV sphere (128 x 64), its three point lights, camera and backgroun
 * Speed-up = Cycles' time at equal quality / the tracer's time (operator wall, CPU, and tracing only).
   The machine is shared: CPU time (this process's, all threads) is the figure least moved by others' load.
 
-Writes results/cycles_sphereflake.json and .png (error against time, and the three images) and prints the
-tables docs/benchmarks.md shows (tests/bench/report.py). Asserts no time.
+* Level 6 (trial on the 2-core machine, 256x256): the operator takes about 11 s a render, 10 s of it the
+  add-on's export of the 597,871 instances, and a Cycles render about 6 s of scene sync plus 0.07 s a
+  sample (1024 samples: 80 s). Both levels share CONVERGED_SAMPLES and the ladder: at level 6 Cycles'
+  256 samples are 7e-4 from the truth, an eighth of the tracer's error, and every tracer point's error
+  crosses the 1 .. 64 ladder. A repeat of the ladder costs about 2.3 min there, so REPEATS is 3 (about
+  10 minutes in all; the renders' times are dominated by export and sync, which vary little).
+
+Writes results/cycles_sphereflake[_6].json and .png (error against time, and the three images) and prints
+the tables docs/benchmarks.md shows (tests/bench/report.py). Asserts no time.
 """
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import json
 import os
 import platform
 import statistics
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from tests.bench import speed_vs_accuracy as sva
+from blend_scenes import build
+from tests.bench import report, speed_vs_accuracy as sva
 
 ROOT = Path(__file__).resolve().parents[2]
 RESULTS = Path(__file__).parent / "results"
-BLEND = ROOT / "blend_scenes" / "sphereflake.blend"
-CACHE = RESULTS / "cycles_sphereflake_converged.npz"
+BLEND = ROOT / "blend_scenes" / "sphereflake.blend"   # level build.FLAKE_LEVEL; other levels are built
 SIZE = 256                       # square frame, as the SPD scene
 CONVERGED_SAMPLES = 1024
 CYCLES_SAMPLES = [1, 2, 4, 8, 16, 32, 64]
 TRACER_SAMPLES = [1, 4, 16, 64]  # the sweep for the chart; 4 is the engine's setting in the .blend
-REPEATS = 5                      # Cycles ladder repeats; the tracer runs once before each Cycles render
+# Cycles ladder repeats by level (the tracer runs once before each Cycles render): level 6 fits ~20 minutes.
+REPEATS = {4: 5, 6: 3}
 
 
 def _timed(bpy, bu, scene) -> tuple[np.ndarray, float, float]:
@@ -82,9 +100,9 @@ class FlakeRenders:
     """Renders of the open sphereflake.blend: the WHITTED_GL engine (checked to use the BVH on every sphere)
     and Cycles with light paths matched to Whitted transport, each with its wall and CPU time."""
 
-    def __init__(self, bpy, bu, scene):
+    def __init__(self, bpy, bu, scene, spheres: int):
         from addon import engine
-        self.bpy, self.bu, self.scene, self.engine = bpy, bu, scene, engine
+        self.bpy, self.bu, self.scene, self.engine, self.spheres = bpy, bu, scene, engine, spheres
         self.props = scene.whitted_gl
         self.max_depth = int(self.props.max_depth)
 
@@ -94,8 +112,8 @@ class FlakeRenders:
         with self.engine.recorded_renders() as renders:
             image, wall, cpu = _timed(self.bpy, self.bu, self.scene)
         ((_, stats),) = renders
-        if stats.get("accel") != "bvh" or stats.get("spheres") != 7381:
-            raise RuntimeError(f"the engine did not render 7381 spheres with the BVH: {stats}")
+        if stats.get("accel") != "bvh" or stats.get("spheres") != self.spheres:
+            raise RuntimeError(f"the engine did not render {self.spheres} spheres with the BVH: {stats}")
         return image, wall, cpu, stats
 
     def cycles(self, samples: int):
@@ -104,18 +122,32 @@ class FlakeRenders:
         return _timed(self.bpy, self.bu, self.scene)
 
 
-def converged_image(renders: FlakeRenders) -> tuple[np.ndarray, float]:
+@contextlib.contextmanager
+def opened_flake(bpy, level: int):
+    """The level's sphereflake open in bpy (the committed .blend, or build.py's build of it in a temporary
+    file, kept while it is open); yields its sphere count."""
+    spec = build.sphereflake_spec(level)
+    with tempfile.TemporaryDirectory() as folder:
+        path = BLEND
+        if level != build.FLAKE_LEVEL:
+            path = Path(folder) / f"sphereflake_{level}.blend"
+            build.build(spec, path)
+        bpy.ops.wm.open_mainfile(filepath=str(path))
+        yield len(spec["spheres"])
+
+
+def converged_image(renders: FlakeRenders, cache: Path) -> tuple[np.ndarray, float]:
     """Cycles at CONVERGED_SAMPLES and its wall time, from the cache when it holds this size."""
-    if CACHE.exists() and np.load(CACHE)["image"].shape[:2] == (SIZE, SIZE):
-        cached = np.load(CACHE)
+    if cache.exists() and np.load(cache)["image"].shape[:2] == (SIZE, SIZE):
+        cached = np.load(cache)
         return cached["image"], float(cached["wall_s"])
     converged, converged_wall, _ = renders.cycles(CONVERGED_SAMPLES)
-    np.savez_compressed(CACHE, image=converged.astype(np.float32), wall_s=converged_wall,
+    np.savez_compressed(cache, image=converged.astype(np.float32), wall_s=converged_wall,
                         samples=CONVERGED_SAMPLES, blender=renders.bpy.app.version_string)
     return converged, converged_wall
 
 
-def timed_runs(renders: FlakeRenders, engine_samples: int) -> tuple[dict, dict, dict, dict]:
+def timed_runs(renders: FlakeRenders, engine_samples: int, repeats: int) -> tuple[dict, dict, dict, dict]:
     """The timed runs, interleaved (the machine is shared: load changes hit both alike): the tracer's and
     Cycles' runs by sample count, and the last image of each."""
     tracer_runs = {n: [] for n in sorted(set(TRACER_SAMPLES) | {engine_samples})}
@@ -126,7 +158,7 @@ def timed_runs(renders: FlakeRenders, engine_samples: int) -> tuple[dict, dict, 
             image, wall, cpu, stats = renders.tracer(samples)
             tracer_images[samples] = image
             tracer_runs[samples].append((wall, cpu, stats))
-    for repeat in range(REPEATS):                              # the engine's setting before every Cycles run
+    for repeat in range(repeats):                              # the engine's setting before every Cycles run
         for samples in CYCLES_SAMPLES:
             image, wall, cpu, stats = renders.tracer(engine_samples)
             tracer_images[engine_samples] = image
@@ -177,14 +209,14 @@ def cycles_fit(cycles_points: list[dict], pixels: int) -> dict:
             "sampling_camera_samples_per_cpu_s": pixels / float(cpu_slope)}
 
 
-def tracer_direct() -> dict:
-    """The CLI's own sphereflake(4) (the tracer's material, Phong, 512x512, depth 5): the tracer alone."""
+def tracer_direct(level: int, repeats: int) -> dict:
+    """The CLI's own sphereflake(level) (the tracer's material, Phong, 512x512, depth 5): the tracer alone."""
     from tracer import Renderer
     from tracer.sphereflake import sphereflake
-    flake, flake_settings = sphereflake(4)
+    flake, flake_settings = sphereflake(level)
     with Renderer() as renderer:
         renderer.render(flake, flake_settings)
-        direct = [renderer.render(flake, flake_settings).stats for _ in range(REPEATS)]
+        direct = [renderer.render(flake, flake_settings).stats for _ in range(repeats)]
     direct_render_s = statistics.median(s["render_ms"] for s in direct) / 1e3
     return {"width": flake_settings.width, "height": flake_settings.height, "spp": flake_settings.spp,
             "max_depth": flake_settings.max_depth, "specular": flake_settings.specular,
@@ -244,44 +276,46 @@ def settings_record(props, engine_samples: int, max_depth: int, threads: int) ->
                                 "threads": threads}}
 
 
-def measure() -> dict:
+def measure(level: int) -> dict:
     bpy, bu = sva._blender()
+    name, repeats = report.FLAKE_RESULTS[level], REPEATS[level]
+    cache = RESULTS / f"{name}_converged.npz"
     load_before = os.getloadavg()
-    bpy.ops.wm.open_mainfile(filepath=str(BLEND))
-    scene = bpy.context.scene
-    bu.set_resolution(scene, SIZE, SIZE)
-    renders = FlakeRenders(bpy, bu, scene)
-    engine_samples, max_depth, pixels = int(renders.props.samples), renders.max_depth, SIZE * SIZE
-    _, _, _, first_stats = renders.tracer(engine_samples)     # shader compile, BVH build (then cached)
-    converged, converged_wall = converged_image(renders)
-    renders.cycles(1)                                          # Cycles' first render in this process
-    tracer_runs, cycles_runs, tracer_images, cycles_images = timed_runs(renders, engine_samples)
-    renders.props.samples = engine_samples
+    with opened_flake(bpy, level) as spheres:
+        scene = bpy.context.scene
+        bu.set_resolution(scene, SIZE, SIZE)
+        renders = FlakeRenders(bpy, bu, scene, spheres)
+        engine_samples, max_depth, pixels = int(renders.props.samples), renders.max_depth, SIZE * SIZE
+        _, _, _, first_stats = renders.tracer(engine_samples)     # shader compile, BVH build (then cached)
+        converged, converged_wall = converged_image(renders, cache)
+        renders.cycles(1)                                          # Cycles' first render in this process
+        tracer_runs, cycles_runs, tracer_images, cycles_images = timed_runs(renders, engine_samples, repeats)
+        renders.props.samples = engine_samples
     load_after = os.getloadavg()
     tracer_points = tracer_points_of(tracer_runs, pixels)
     warm_up = {"compile_ms": first_stats.get("compile_ms"), "bvh_build_ms": first_stats.get("bvh_build_ms"),
                "export_ms": first_stats.get("export_ms")}
     cycles_points = cycles_points_of(cycles_runs, cycles_images, converged, pixels)
     fit = cycles_fit(cycles_points, pixels)
-    direct = tracer_direct()
+    direct = tracer_direct(level, repeats)
     for p in tracer_points:
         p["error"] = sva.relative_mse(tracer_images[p["samples"]], converged)
     at_engine = next(p for p in tracer_points if p["samples"] == engine_samples)
     result = {
-        "note": __doc__, "blender": bpy.app.version_string, "device": first_stats["device"],
+        "note": __doc__, "level": level, "blender": bpy.app.version_string, "device": first_stats["device"],
         "machine": platform.processor() or platform.machine(), "cpu_count": os.cpu_count(),
         "load_avg_before": load_before, "load_avg_after": load_after, "size": [SIZE, SIZE], "pixels": pixels,
         "spheres": at_engine["spheres"], **settings_record(renders.props, engine_samples, max_depth, scene.render.threads),
-        "converged": {"samples": CONVERGED_SAMPLES, "wall_s": converged_wall, "cache": CACHE.name},
-        "tracer": tracer_points, "tracer_warm_up": warm_up, "tracer_direct_sphereflake4": direct, "cycles": cycles_points,
-        "cycles_fit": fit,
+        "converged": {"samples": CONVERGED_SAMPLES, "wall_s": converged_wall, "cache": cache.name},
+        "tracer": tracer_points, "tracer_warm_up": warm_up, f"tracer_direct_sphereflake{level}": direct,
+        "cycles": cycles_points, "cycles_fit": fit,
         "tracer_error_floor_64spp": next(p["error"] for p in tracer_points if p["samples"] == 64),
         "equal_quality": equal_quality(at_engine, cycles_points, engine_samples, fit),
     }
     add_equal_quality(tracer_points, cycles_points)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "cycles_sphereflake.json").write_text(json.dumps(result, indent=1) + "\n")
-    chart(result, tracer_images[engine_samples], cycles_images, converged, RESULTS / "cycles_sphereflake.png")
+    (RESULTS / f"{name}.json").write_text(json.dumps(result, indent=1) + "\n")
+    chart(result, tracer_images[engine_samples], cycles_images, converged, RESULTS / f"{name}.png")
     return result
 
 
@@ -314,7 +348,8 @@ def chart(result: dict, tracer_image, cycles_images: dict, converged, path: Path
                    label=f"equal quality: Cycles {eq['cycles_samples']:.1f} spp")
     ax.set(xlabel="wall time per frame, render operator (s)",
            ylabel=f"relative MSE vs Cycles {result['converged']['samples']} spp",
-           title=f"sphereflake 4 ({result['spheres']} spheres), {result['size'][0]}x{result['size'][1]}")
+           title=f"sphereflake {result['level']} ({result['spheres']:,} spheres), "
+                 f"{result['size'][0]}x{result['size'][1]}")
     ax.legend(fontsize=7)
     panels = [(tracer_image, f"tracer {result['engine_settings']['samples']} spp"),
               (cycles_images[near], f"Cycles {near} spp"),
@@ -329,13 +364,15 @@ def chart(result: dict, tracer_image, cycles_images: dict, converged, path: Path
     plt.close(fig)
 
 
-def main() -> None:
-    from tests.bench import report
-
-    measure()
-    print(report.flake())
-    print(report.flake_sweep())
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--level", type=int, choices=sorted(REPEATS), default=build.FLAKE_LEVEL,
+                        help="the sphereflake's level (default: %(default)s, the committed .blend)")
+    level = parser.parse_args(argv or []).level
+    measure(level)
+    print(report.flake(level))
+    print(report.flake_sweep(level))
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

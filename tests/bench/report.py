@@ -32,6 +32,8 @@ MARKER = re.compile(r"(<!-- table:([\w-]+) -->\n)(.*?)(<!-- /table -->)", re.S)
 BENCHMARK_OF = {"stability_intersection": "stability", "stability_offsets": "stability",
                 "stability_ground": "stability", "fuzz": "stability"}
 SCENE_NAMES = {"whitted": "Whitted", "lights": "lights", "instances": "instances"}
+# tests/bench/cycles_sphereflake.py's result files by sphereflake level (level 4's predate the others).
+FLAKE_RESULTS = {4: "cycles_sphereflake", 6: "cycles_sphereflake_6"}
 
 
 # ---- reading and formatting ---------------------------------------------------------------------------
@@ -336,8 +338,8 @@ def _tracer_at(data: dict, samples: int) -> dict:
     return next(t for t in data["tracer"] if t["samples"] == samples)
 
 
-def flake() -> str:
-    data = load("cycles_sphereflake")
+def flake(level: int = 4) -> str:
+    data = load(FLAKE_RESULTS[level])
     spp, q, fit = data["engine_settings"]["samples"], data["equal_quality"], data["cycles_fit"]
     t = _tracer_at(data, spp)
     below = max((c for c in data["cycles"] if c["samples"] <= q["cycles_samples"]), key=lambda c: c["samples"])
@@ -364,17 +366,17 @@ def flake() -> str:
          f"{times(q['speedup_sampling_cpu_vs_tracer_render_cpu'])} CPU"],
     ]
     load_avg = ", ".join(f"{x:.1f}" for x in data["load_avg_before"])
-    caption = (measured("cycles_sphereflake") + f" {data['size'][0]}×{data['size'][1]}, {data['spheres']:,} "
+    caption = (measured(FLAKE_RESULTS[level]) + f" {data['size'][0]}×{data['size'][1]}, {data['spheres']:,} "
                f"spheres; load average (1, 5, 15 min) at the start {load_avg}.")
     return block(caption, table(["", "tracer (WHITTED_GL)", f"Cycles {data['cycles_settings']['device']}"], rows))
 
 
-def flake_sweep() -> str:
-    data = load("cycles_sphereflake")
+def flake_sweep(level: int = 4) -> str:
+    data = load(FLAKE_RESULTS[level])
     rows = [[t["samples"], sci(t["error"], 3), f"{t['equal_quality_cycles_samples']:.1f}",
              f"{t['op_wall_s']:.2f}", times(t["equal_quality_speedup_op_wall"])] for t in data["tracer"]]
-    direct = data["tracer_direct_sphereflake4"]
-    caption = (measured("cycles_sphereflake") + f" The CLI's own sphereflake(4) scene ({direct['width']}×"
+    direct = data[f"tracer_direct_sphereflake{level}"]
+    caption = (measured(FLAKE_RESULTS[level]) + f" The CLI's own sphereflake({level}) scene ({direct['width']}×"
                f"{direct['height']}, {direct['spp']} spp, depth {direct['max_depth']}, {direct['specular']}): "
                f"{mega(direct['rays_per_s'])} rays/s.")
     return block(caption, table(["tracer samples", "relative MSE", "Cycles samples at equal quality",
