@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -581,6 +581,7 @@ TABLES = {
     "fuzz": fuzz,
     "scaling": scaling, "speed-defaults": sva_defaults, "speed-cycles": sva_cycles, "speed-sweeps": sva_sweeps,
     "speed-budget": sva_budget, "defaults": defaults, "sphereflake": flake, "sphereflake-sweep": flake_sweep,
+    "sphereflake-6": partial(flake, 6), "sphereflake-6-sweep": partial(flake_sweep, 6),
     "viewport": viewport, "calls": calls, "equal-quality": equal_quality, "readme-viewport": readme_viewport, "readme-accuracy": readme_accuracy, "readme-speed": readme_speed,
     "versions": versions, "world": world, "million": million,
 }
