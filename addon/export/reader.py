@@ -13,7 +13,8 @@ from ..world_nodes import world_of
 from ..tracer_link import tracer
 from .colors import point_colors, sphere_color
 from .lights import convert_light
-from .meshes import mesh_spheres, read
+from .instances import geometry_instances
+from .meshes import MeshSpheres, mesh_spheres, read
 from .objects import ObjectTags, matrix_of, object_material, object_materials, slot_material, uniform_scales
 from .points import MetaballObject, metaball_family, point_cloud_points
 from .result import Export
@@ -33,14 +34,14 @@ class SceneReader:
         self.materials: list = []
         self.material_index: dict[str, int] = {}
         self.color_sources: list = []   # per material: where its spheres' base colours come from, or None
-        self.slot_index: dict[tuple[int, int], int] = {}   # (object pointer, slot) -> material index
+        self.slot_index: dict[tuple[int, int, int], int] = {}   # (object, mesh pointers, slot) -> material
         self.mesh_cache: dict[int, object] = {}
         # Spheres as placed: each one's instance matrix, local centre and radius, material and object name;
         # placed (and checked for a uniform scale) together at the end.
         self.matrices, self.local_centers, self.local_radii, self.sphere_materials, self.sphere_names = [], [], [], [], []
         self.sphere_tags: list[ObjectTags] = []
         self.sphere_colors: list = []   # each sphere's own base colour (3,), or None: its material's
-        # Point clouds' spheres, placed when read (a point cloud is never moved in place: not_movable), as
+        # Point clouds' and bulk-read instances' spheres, placed when read (never moved in place: not_movable), as
         # (world centres (n, 3), radii (n,), material indices (n,), tags, base colours (n, 3) or None) per
         # cloud: too many to place one by one.
         self.placed_points: list[tuple[np.ndarray, np.ndarray, np.ndarray, ObjectTags, np.ndarray | None]] = []
@@ -66,9 +67,10 @@ class SceneReader:
 
     def slot_materials(self, obj, slots: np.ndarray) -> np.ndarray:
         """The material indices of the object's material ``slots`` (an array), each converted once; an
-        object's slots are looked up once too (the instances of one object share them)."""
+        object's slots are looked up once too (the instances of one object share them). Keyed by object and
+        mesh: geometry-nodes instances of different meshes come as one temporary object, reused."""
         def index(slot: int) -> int:
-            key = (obj.as_pointer(), slot)
+            key = (obj.as_pointer(), obj.data.as_pointer(), slot)
             if key not in self.slot_index:
                 self.slot_index[key] = self.material(slot_material(obj, slot))
             return self.slot_index[key]
@@ -78,19 +80,27 @@ class SceneReader:
         distinct, inverse = np.unique(slots, return_inverse=True)
         return np.array([index(int(slot)) for slot in distinct], dtype=np.int64)[inverse.reshape(-1)]
 
-    def add_mesh(self, obj, name: str, matrix: np.ndarray, tags: ObjectTags) -> None:
+    def object_spheres(self, obj, name: str) -> tuple[MeshSpheres, np.ndarray] | str:
+        """The spheres of ``obj``'s mesh (read once per mesh) and their material indices, or why it has none
+        ("" for an empty mesh, such as an instancer's own geometry, which shows nothing)."""
         mesh = obj.data
         key = mesh.as_pointer()
         if key not in self.mesh_cache:
             self.mesh_cache[key] = mesh_spheres(mesh)
         spheres = self.mesh_cache[key]
         if isinstance(spheres, str):
-            if spheres and not self.add_stand_in(obj, name, matrix, tags):
-                self.leave_out(name, spheres)   # an empty mesh (an instancer's own geometry) shows nothing
-            return
+            return spheres
         if spheres.mixed and len({m.name_full for m in object_materials(obj) if m is not None}) > 1:
             self.warnings.append(f"object {name!r}: several materials on one sphere; the first is used")
-        sphere_materials = self.slot_materials(obj, spheres.slots)
+        return spheres, self.slot_materials(obj, spheres.slots)
+
+    def add_mesh(self, obj, name: str, matrix: np.ndarray, tags: ObjectTags) -> None:
+        found = self.object_spheres(obj, name)
+        if isinstance(found, str):
+            if found and not self.add_stand_in(obj, name, matrix, tags):
+                self.leave_out(name, found)
+            return
+        spheres, sphere_materials = found
         colors = {m: self.own_color(obj, m, name) for m in set(sphere_materials.tolist())}
         for center, radius, material in zip(spheres.centers, spheres.radii, sphere_materials):
             self.add_sphere(matrix, center, float(radius), int(material), name, tags, colors[material])
@@ -221,11 +231,53 @@ class SceneReader:
                 surface = radius * math.sqrt(1.0 - (threshold / stiffness) ** (1.0 / 3.0))
                 self.add_sphere(member.matrix, center, surface, material, member.name, member.tags)
 
+    @tracer.small_pages()   # arrays of millions of instances: see tracer/memory.py
     def collect(self, depsgraph) -> None:
-        """Read every object instance ``depsgraph`` shows (after :meth:`__init__`: once per reader)."""
+        """Read every object instance ``depsgraph`` shows (after :meth:`__init__`: once per reader); an
+        instancer's geometry-nodes instances in bulk where they can be (:meth:`add_geometry_instances`),
+        and then only passed over here."""
+        in_bulk: dict[str, bool] = {}   # per instancer: whether its instances were read in bulk
         for instance in depsgraph.object_instances:
+            if instance.is_instance and self.preview_camera is None:   # a preview's stand-ins: one by one
+                instancer = instance.parent
+                name = instancer.original.name
+                if name not in in_bulk:
+                    in_bulk[name] = self.add_geometry_instances(instancer, name)
+                if in_bulk[name]:
+                    continue
             self.add_instance(instance)
         self.add_metaballs()
+
+    def add_geometry_instances(self, instancer, name: str) -> bool:
+        """``instancer``'s geometry-nodes instances read in bulk (instances.py) and placed as its meshes'
+        spheres; False, with nothing placed, where they are to be read one by one (also where a material
+        takes its base colour per sphere, which is read per instance)."""
+        instances = geometry_instances(instancer)
+        if instances is None:
+            return False
+        found = [self.object_spheres(mesh, name) for mesh in instances.meshes]
+        if any(not isinstance(f, str) and any(self.color_sources[m] is not None for m in f[1]) for f in found):
+            return False
+        self.not_movable.add(name)
+        for why in found:   # first, as one by one the meshes are read before the spheres are placed
+            if isinstance(why, str) and why:
+                self.leave_out(name, why)
+        scales = uniform_scales(instances.matrices)
+        for reason, where in (("sphere under a non-uniform scale", np.isnan(scales)), ("sphere at scale 0", scales == 0)):
+            if where.any():
+                self.leave_out(name, reason)
+        tags = ObjectTags.of(instancer)
+        for reference, spheres in enumerate(found):
+            if isinstance(spheres, str):
+                continue
+            reference_spheres, materials = spheres
+            rows = np.flatnonzero((scales > 0) & (instances.references == reference))
+            matrices = instances.matrices[rows]
+            centers = np.einsum("kij,sj->ksi", matrices[:, :3, :3], reference_spheres.centers) + matrices[:, None, :3, 3]
+            radii = scales[rows, None] * reference_spheres.radii
+            self.placed_points.append((centers.reshape(-1, 3), radii.reshape(-1),
+                                       np.tile(materials, len(rows)), tags, None))
+        return True
 
     def add_instance(self, instance) -> None:
         obj = instance.object
