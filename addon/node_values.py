@@ -234,11 +234,11 @@ def evaluate(expression, read) -> np.ndarray | None:
 
 
 def _blend(name: str, factor: np.ndarray, operands: tuple, read):
+    if name == "mix" and np.all(factor == 1.0):   # A is not read (nor warned about)
+        return evaluate(operands[2], read)
     a = evaluate(operands[1], read)
     if a is None or not np.any(factor):
         return a
-    if name == "mix" and np.all(factor == 1.0):
-        return evaluate(operands[2], read)
     b = evaluate(operands[2], read)
     if b is None:
         return None

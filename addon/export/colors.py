@@ -10,10 +10,12 @@ import numpy as np
 from ..node_values import evaluate
 from .meshes import read
 
-# A point attribute's type -> the property foreach_get reads and its width. Colours are scene linear
-# (a byte colour's ``color`` too); a float is a grey.
-ATTRIBUTE_VALUES = {"FLOAT_COLOR": ("color", 4), "BYTE_COLOR": ("color", 4), "FLOAT_VECTOR": ("vector", 3),
-                    "FLOAT": ("value", 1)}
+# A point attribute's type -> the property foreach_get reads, its width and the type it reads into. Colours
+# are scene linear (a byte colour's ``color`` too); a float, integer or boolean is a grey (0 or 1 for a
+# boolean, as Cycles reads Molecular Nodes' is_instanced).
+ATTRIBUTE_VALUES = {"FLOAT_COLOR": ("color", 4, np.float32), "BYTE_COLOR": ("color", 4, np.float32),
+                    "FLOAT_VECTOR": ("vector", 3, np.float32), "FLOAT": ("value", 1, np.float32),
+                    "INT": ("value", 1, np.int32), "BOOLEAN": ("value", 1, bool)}
 
 
 def object_color(obj) -> np.ndarray:
@@ -52,15 +54,16 @@ def _resolved(owner, path: str):
         return None
 
 
-def point_attribute(cloud, read_node) -> tuple[np.ndarray | None, str]:
-    """A point cloud's point attribute as (n, 3), or None and why."""
-    attribute = cloud.data.attributes.get(read_node.attribute)
+def domain_attribute(attributes, read_node) -> tuple[np.ndarray | None, str]:
+    """A point attribute of ``attributes`` (a point cloud's, or geometry-nodes instances') as (n, 3), or None
+    and why."""
+    attribute = attributes.get(read_node.attribute)
     if attribute is None or attribute.domain != "POINT" or attribute.data_type not in ATTRIBUTE_VALUES:
         found = "not found" if attribute is None else f"a {attribute.data_type} on {attribute.domain}"
         return None, (f"which is {found} (a point attribute of type {', '.join(ATTRIBUTE_VALUES)} is read); "
                       f"the Base Color's default is used (Cycles renders a missing one black)")
-    prop, width = ATTRIBUTE_VALUES[attribute.data_type]
-    values = read(attribute.data, prop, np.float32, width).reshape(-1, width).astype(np.float64)
+    prop, width, dtype = ATTRIBUTE_VALUES[attribute.data_type]
+    values = read(attribute.data, prop, dtype, width).reshape(-1, width).astype(np.float64)
     rgba = np.repeat(values, 3, axis=1) if width == 1 else values
     rgba = np.concatenate([rgba[:, :3], rgba[:, 3:4] if width == 4 else np.ones((len(rgba), 1))], axis=1)
     return attribute_output(rgba, read_node.output), ""
@@ -80,21 +83,36 @@ def sphere_color(obj, expression, name: str, material_name: str, warnings: list[
                                         points=False))
 
 
-def _reader(obj, where: str, warnings: list[str], points: bool):
-    """The reads of an object's spheres: Object Info's Color; an Object attribute; an Instancer attribute as
-    Cycles looks it up where nothing instances the object (its Object attribute), else 0 (as Cycles renders
-    one missing: Blender's Python API gives no instance's attributes); a point cloud's Geometry attribute.
-    Values are clamped as Cycles' closures take them (not negative)."""
+def instance_colors(reference, instance_points, rows: np.ndarray, expression, name: str, material_name: str,
+                    warnings: list[str]) -> np.ndarray | None:
+    """The base colours (len(rows), 3) of geometry-nodes instances ``rows`` of mesh ``reference``
+    (instances.MeshReference), whose Instancer attributes are the instances' own (``instance_points``' point
+    attributes), or None with a warning."""
+    colors = evaluate(expression, _reader(reference, f"object {name!r}: material {material_name!r}", warnings,
+                                          points=False, instances=(instance_points, rows)))
+    return None if colors is None else np.broadcast_to(colors, (len(rows), 3))
+
+
+def _reader(obj, where: str, warnings: list[str], points: bool, instances: tuple | None = None):
+    """The reads of an object's spheres: Object Info's Color; an Object attribute; an Instancer attribute:
+    the ``instances``' own (their point cloud and the rows read) where given and found, else as Cycles looks
+    it up where nothing instances the object (its Object attribute), else 0 (as Cycles renders one missing);
+    a point cloud's Geometry attribute. Values are clamped as Cycles' closures take them (not negative)."""
     def read_value(read_node):
         said = f"{where} reads {read_node.describe()}"
         if not read_node.attribute:
             return object_color(obj)
+        if read_node.attribute_type == "INSTANCER" and instances is not None:
+            value, _ = domain_attribute(instances[0].attributes, read_node)
+            if value is not None:
+                return np.maximum(np.nan_to_num(value[instances[1]]), 0.0)
         if read_node.attribute_type in ("OBJECT", "INSTANCER"):
             value = object_attribute(obj, read_node)
             if value is None and read_node.attribute_type == "INSTANCER":
-                warnings.append(f"{said} as an Instancer attribute: Blender's Python API gives no instance's "
-                                f"attributes, and the object has no such property; taken as 0 (as Cycles "
-                                f"renders one missing)")
+                missing = "the instances have no such attribute" if instances is not None else \
+                    "instance attributes are read for geometry-nodes instances of meshes, from Blender 4.3"
+                warnings.append(f"{said} as an Instancer attribute: {missing}, and the object has no such "
+                                f"property; taken as 0 (as Cycles renders one missing)")
                 return np.zeros(3)
             if value is None:
                 warnings.append(f"{said} as an Object attribute, which the object has not (a custom property "
@@ -103,7 +121,7 @@ def _reader(obj, where: str, warnings: list[str], points: bool):
         if not points:
             warnings.append(f"{said}, a mesh attribute (not read); the Base Color's default is used")
             return None
-        value, why = point_attribute(obj, read_node)
+        value, why = domain_attribute(obj.data.attributes, read_node)
         if value is None:
             warnings.append(f"{said}, {why}")
         return None if value is None else np.maximum(np.nan_to_num(value), 0.0)

@@ -5,6 +5,8 @@ Where the instances cannot all be read so, the object's instances are read one b
 
 from __future__ import annotations
 
+from collections import deque
+from itertools import islice
 from typing import NamedTuple
 
 import numpy as np
@@ -35,11 +37,14 @@ class MeshReference:
 
 
 class GeometryInstances(NamedTuple):
-    """An object's geometry-nodes instances: world matrices (n, 4, 4), each one's reference (n,), and the
-    referenced meshes as MeshReferences."""
+    """An object's geometry-nodes instances: world matrices (n, 4, 4), each one's reference (n,), the
+    referenced meshes as MeshReferences, and the point cloud of their attributes (one point an instance),
+    which lives as long as its GeometrySet is held."""
     matrices: np.ndarray
     references: np.ndarray
     meshes: list[MeshReference]
+    points: object
+    geometry: object
 
 
 def geometry_instances(obj) -> GeometryInstances | None:
@@ -63,7 +68,8 @@ def geometry_instances(obj) -> GeometryInstances | None:
     transforms = read(points.attributes["instance_transform"].data, "value", np.float32, 16)
     local = transforms.reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)   # stored column by column
     references = read(points.attributes[".reference_index"].data, "value", np.int32)
-    return GeometryInstances(matrix_of(obj.matrix_world) @ local, references.astype(np.int64), meshes)
+    return GeometryInstances(matrix_of(obj.matrix_world) @ local, references.astype(np.int64), meshes, points,
+                             geometry)
 
 
 def _mesh_only(reference) -> bool:
@@ -72,3 +78,18 @@ def _mesh_only(reference) -> bool:
         return False
     others = (reference.pointcloud, reference.curves, reference.volume, getattr(reference, "grease_pencil", None))
     return all(other is None for other in others) and reference.instances_pointcloud() is None
+
+
+class UnexpectedInstances(Exception):
+    """The depsgraph did not list an instancer's instances read in bulk as one run of their number."""
+
+
+def pass_over(instances, first, count: int, name: str) -> None:
+    """Consume the rest of the run of ``count`` instances of instancer ``name`` that ``first`` begins, in C
+    (islice), and check that its last one is still one of them."""
+    last = first
+    if count > 1:
+        deque(islice(instances, count - 2), maxlen=0)
+        last = next(instances, None)
+    if last is None or not last.is_instance or last.parent.original.name != name:
+        raise UnexpectedInstances(name)

@@ -11,9 +11,9 @@ import numpy as np
 from .. import materials as material_mapping, preview
 from ..world_nodes import world_of
 from ..tracer_link import tracer
-from .colors import point_colors, sphere_color
+from .colors import instance_colors, point_colors, sphere_color
 from .lights import convert_light
-from .instances import geometry_instances
+from .instances import UnexpectedInstances, geometry_instances, pass_over
 from .meshes import MeshSpheres, mesh_spheres, read
 from .objects import ObjectTags, matrix_of, object_material, object_materials, slot_material, uniform_scales
 from .points import MetaballObject, metaball_family, point_cloud_points
@@ -234,30 +234,44 @@ class SceneReader:
     @tracer.small_pages()   # arrays of millions of instances: see tracer/memory.py
     def collect(self, depsgraph) -> None:
         """Read every object instance ``depsgraph`` shows (after :meth:`__init__`: once per reader); an
-        instancer's geometry-nodes instances in bulk where they can be (:meth:`add_geometry_instances`),
-        and then only passed over here."""
-        in_bulk: dict[str, bool] = {}   # per instancer: whether its instances were read in bulk
-        for instance in depsgraph.object_instances:
-            if instance.is_instance and self.preview_camera is None:   # a preview's stand-ins: one by one
-                instancer = instance.parent
-                name = instancer.original.name
-                if name not in in_bulk:
-                    in_bulk[name] = self.add_geometry_instances(instancer, name)
-                if in_bulk[name]:
-                    continue
-            self.add_instance(instance)
+        instancer's geometry-nodes instances in bulk where they can be (:meth:`add_geometry_instances`).
+        Where the depsgraph does not list them as expected, everything is read again one by one."""
+        try:
+            self._collect(depsgraph, in_bulk=self.preview_camera is None)   # a preview's stand-ins: one by one
+        except UnexpectedInstances:
+            self.__init__(self.preview_camera)
+            self._collect(depsgraph, in_bulk=False)
         self.add_metaballs()
 
-    def add_geometry_instances(self, instancer, name: str) -> bool:
+    def _collect(self, depsgraph, in_bulk: bool) -> None:
+        """Every instance, one by one except an instancer's run of instances read in bulk: the depsgraph lists
+        an object's instances together, so the run is passed over without a look at each (half the time of
+        looking), checked at its last instance and by none of them coming later."""
+        read_in_bulk, one_by_one = set(), set()
+        instances = iter(depsgraph.object_instances)
+        for instance in instances:
+            if in_bulk and instance.is_instance:
+                instancer = instance.parent
+                name = instancer.original.name
+                if name in read_in_bulk:
+                    raise UnexpectedInstances(name)
+                if name not in one_by_one:
+                    count = self.add_geometry_instances(instancer, name)
+                    if count:
+                        read_in_bulk.add(name)
+                        pass_over(instances, instance, count, name)
+                        continue
+                    one_by_one.add(name)
+            self.add_instance(instance)
+
+    def add_geometry_instances(self, instancer, name: str) -> int:
         """``instancer``'s geometry-nodes instances read in bulk (instances.py) and placed as its meshes'
-        spheres; False, with nothing placed, where they are to be read one by one (also where a material
-        takes its base colour per sphere, which is read per instance)."""
+        spheres, with their own base colours where a material takes them; how many, or 0, with nothing
+        placed, where they are to be read one by one."""
         instances = geometry_instances(instancer)
         if instances is None:
-            return False
+            return 0
         found = [self.object_spheres(mesh, name) for mesh in instances.meshes]
-        if any(not isinstance(f, str) and any(self.color_sources[m] is not None for m in f[1]) for f in found):
-            return False
         self.not_movable.add(name)
         for why in found:   # first, as one by one the meshes are read before the spheres are placed
             if isinstance(why, str) and why:
@@ -275,9 +289,26 @@ class SceneReader:
             matrices = instances.matrices[rows]
             centers = np.einsum("kij,sj->ksi", matrices[:, :3, :3], reference_spheres.centers) + matrices[:, None, :3, 3]
             radii = scales[rows, None] * reference_spheres.radii
+            colors = self.reference_colors(instances, reference, rows, materials, name)
             self.placed_points.append((centers.reshape(-1, 3), radii.reshape(-1),
-                                       np.tile(materials, len(rows)), tags, None))
-        return True
+                                       np.tile(materials, len(rows)), tags, colors))
+        return len(instances.references)
+
+    def reference_colors(self, instances, reference: int, rows: np.ndarray, materials: np.ndarray,
+                        name: str) -> np.ndarray | None:
+        """The base colours (len(rows) x spheres, 3) of instances ``rows`` of one reference whose spheres have
+        ``materials``: their own where a material takes one per sphere, else the material's; None where no
+        material does."""
+        if all(self.color_sources[m] is None for m in materials):
+            return None
+        colors = np.empty((len(rows), len(materials), 3))
+        for sphere, material in enumerate(materials):
+            source = self.color_sources[material]
+            own = None if source is None else instance_colors(
+                instances.meshes[reference], instances.points, rows, source, name, self.materials[material].name,
+                self.warnings)
+            colors[:, sphere] = self.materials[material].color if own is None else own
+        return colors.reshape(-1, 3)
 
     def add_instance(self, instance) -> None:
         obj = instance.object
@@ -344,3 +375,4 @@ class SceneReader:
         return Export(tracer.Scene(camera=None, spheres=spheres, materials=materials, lights=list(self.lights),
                                    world=world),
                       found=self.warnings + world_warnings, left_out_reasons=dict(self.left_out))
+

@@ -50,7 +50,7 @@ def instancing_scene(color_attribute: bool = False):
     scene.collection.objects.link(holder)
     tree, group_input, output = bu.add_node_tree(holder, "Instances")
     first, second = bu.diffuse_material("first", (0.8, 0.2, 0.2)), bu.diffuse_material("second", (0.2, 0.8, 0.2))
-    if color_attribute:
+    if color_attribute:   # the instances' "tint": their positions
         attribute = first.node_tree.nodes.new("ShaderNodeAttribute")
         attribute.attribute_type, attribute.attribute_name = "INSTANCER", "tint"
         diffuse = first.node_tree.nodes["Diffuse BSDF"]
@@ -66,7 +66,13 @@ def instancing_scene(color_attribute: bool = False):
     for mesh, material, scale in ((meshes[0], first, None), (meshes[1], second, None), (cube, second, None),
                                   (meshes[2], first, (1.0, 1.0, 2.0))):
         tree.links.new(instanced(tree, points, mesh, material, scale).outputs["Instances"], join.inputs[0])
-    tree.links.new(join.outputs["Geometry"], output.inputs["Geometry"])
+    tint = tree.nodes.new("GeometryNodeStoreNamedAttribute")
+    tint.data_type, tint.domain = "FLOAT_VECTOR", "INSTANCE"
+    tint.inputs["Name"].default_value = "tint"
+    tree.links.new(join.outputs["Geometry"], tint.inputs["Geometry"])
+    tree.links.new(tree.nodes.new("GeometryNodeInputPosition").outputs["Position"],
+                   next(socket for socket in tint.inputs if socket.type == "VECTOR"))
+    tree.links.new(tint.outputs["Geometry"], output.inputs["Geometry"])
     return scene
 
 
@@ -92,14 +98,12 @@ def sorted_spheres(result) -> np.ndarray:
     return rows[order], names[order]
 
 
-@pytest.mark.parametrize("color_attribute", [False, True])
-def test_instances_read_in_bulk_equal_those_read_one_by_one(monkeypatch, color_attribute):
-    instancing_scene(color_attribute)
+def test_instances_read_in_bulk_equal_those_read_one_by_one(monkeypatch):
+    instancing_scene()
     bulk, bulk_visits = exported(monkeypatch, bulk=True)
     single, single_visits = exported(monkeypatch, bulk=False)
     assert single_visits >= 4 * POINTS
-    # Per-sphere colours are read per instance: only then does the bulk path step aside.
-    assert bulk_visits == (single_visits if color_attribute or not BULK_API else 2)   # the instancer, the camera
+    assert bulk_visits == (2 if BULK_API else single_visits)   # the instancer itself and the camera
     assert len(bulk.scene.spheres) == len(single.scene.spheres) == 2 * POINTS
     (bulk_rows, bulk_names), (single_rows, single_names) = sorted_spheres(bulk), sorted_spheres(single)
     np.testing.assert_array_equal(bulk_rows, single_rows)
@@ -108,3 +112,41 @@ def test_instances_read_in_bulk_equal_those_read_one_by_one(monkeypatch, color_a
     assert bulk.left_out_reasons == single.left_out_reasons
     assert "not a sphere" in bulk.left_out_reasons["Instancer"] or "non-uniform" in bulk.left_out_reasons["Instancer"]
     assert bulk.warnings == single.warnings
+
+
+@pytest.mark.skipif(not BULK_API, reason="instances are read in bulk from Blender 4.3's GeometrySet")
+@pytest.mark.parametrize("extra", [1, -1])
+def test_instances_not_listed_as_their_geometry_holds_them_are_read_again_one_by_one(monkeypatch, extra):
+    """The depsgraph's run of an instancer's instances is passed over unseen; where it is longer or shorter
+    than the geometry's instances (here the geometry read is made one instance longer or shorter), the
+    check at its end or after it finds out and the whole scene is read one by one."""
+    instancing_scene()
+    single, single_visits = exported(monkeypatch, bulk=False)
+    geometry_instances = reader.geometry_instances
+
+    def miscounted(obj):
+        found = geometry_instances(obj)
+        rows = np.arange(len(found.references) + extra) % len(found.references)
+        return found._replace(matrices=found.matrices[rows], references=found.references[rows])
+
+    monkeypatch.setattr(reader, "geometry_instances", miscounted)
+    again, visits = exported(monkeypatch, bulk=True)
+    assert visits > single_visits   # what came before the run, then everything one by one
+    np.testing.assert_array_equal(sorted_spheres(again)[0], sorted_spheres(single)[0])
+    assert again.left_out_reasons == single.left_out_reasons
+
+@pytest.mark.skipif(not BULK_API, reason="instance attributes are read from Blender 4.3's GeometrySet")
+def test_an_instancer_attribute_gives_each_instance_its_own_base_color(monkeypatch):
+    """An Attribute node (Instancer) reads the instances' own attribute, here their positions: each sphere of
+    that material gets max(0, its centre); the other material's spheres keep its colour, and the instances
+    read one by one, whose attributes Python cannot see, are warned about."""
+    instancing_scene(color_attribute=True)
+    bulk, _ = exported(monkeypatch, bulk=True)
+    spheres, materials = bulk.scene.spheres, bulk.scene.materials
+    first = np.array([materials[m].name == "first" for m in spheres.materials])
+    assert first.sum() == POINTS and spheres.color is not None
+    np.testing.assert_allclose(spheres.color[first], np.maximum(spheres.centers[first], 0.0), atol=1e-6)
+    np.testing.assert_allclose(spheres.color[~first], np.tile([0.2, 0.8, 0.2], ((~first).sum(), 1)), atol=1e-6)
+    assert not any("Instancer attribute" in warning for warning in bulk.warnings)
+    single, _ = exported(monkeypatch, bulk=False)
+    assert any("Instancer attribute" in warning for warning in single.warnings)

@@ -180,3 +180,26 @@ def test_molecular_nodes_spheres_match_cycles_per_element():
     covered = [np.abs(image[..., :3] - image[0, 0, :3]).max(axis=-1) > 0.01 for image in (cycles, ours)]
     assert (covered[0] & covered[1]).sum() / (covered[0] | covered[1]).sum() > 0.9
     assert_group_means_agree(cycles, ours, scene, spheres.centers[order], np.arange(4))
+
+
+def test_molecular_nodes_instanced_atoms_take_their_instance_colors():
+    """MN's instance style (what it gives every engine but Cycles: ico spheres instanced per atom, coloured
+    through the instances' Color and is_instanced attributes) exports the same spheres and colours as its
+    point-cloud style, the instance attributes read in bulk (Blender 4.3 on), with no warning about them."""
+    mn = pytest.importorskip("molecularnodes", reason="Molecular Nodes is not installed (molecularnodes "
+                                                       "520.2.0 with bpy 5.2: see docs/blender.md)")
+    styles = {}
+    for sphere in ("Point", "Instance"):
+        bu.empty_scene()   # one molecule at a time
+        mn.Canvas(engine="CYCLES", resolution=(96, 72))
+        molecule = mn.Molecule.load(str(TINY_MOLECULE))
+        molecule.add_style("spheres", sphere=sphere)
+        result = exported()
+        order = np.argsort(result.scene.spheres.centers[:, 0])
+        styles[sphere] = result, order
+    (points, by_point), (instances, by_instance) = styles["Point"], styles["Instance"]
+    assert not any("Instancer attribute" in warning for warning in instances.warnings), instances.warnings
+    np.testing.assert_allclose(instances.scene.spheres.centers[by_instance], points.scene.spheres.centers[by_point],
+                               atol=1e-5)
+    np.testing.assert_allclose(instances.scene.spheres.color[by_instance], points.scene.spheres.color[by_point],
+                               rtol=1e-5)

@@ -499,8 +499,6 @@ def _samples(settings: dict) -> str:
 def readme_speed() -> str:
     paths_summary = load("paths")["summary"]
     scenes = _scenes()
-    flake_data = load("cycles_sphereflake")
-    q = flake_data["equal_quality"]
     quality = load("equal_quality")
     engine = quality["equal_quality"][f"tracer {quality['engine_defaults']}"]
     rows = [
@@ -514,12 +512,14 @@ def readme_speed() -> str:
          " / ".join(f"{1000 * s['defaults_vs_cycles']['wall_s']:.0f}" for s in scenes) + " ms",
          " / ".join(_speedup(s["defaults_vs_cycles"]["equal_quality_speedup"]["relative_mse"], "wall_s")
                     for s in scenes) + " (wall)"],
-        [f"sphereflake, {flake_data['spheres']:,} spheres, {flake_data['size'][0]}×{flake_data['size'][1]}, "
-         f"{flake_data['engine_settings']['samples']} spp, through Blender",
-         f"{_tracer_at(flake_data, flake_data['engine_settings']['samples'])['op_wall_s']:.2f} s",
-         f"{times(q['speedup_op_wall'])} wall, {times(q['speedup_op_cpu'])} CPU"],
     ]
-    return block(measured("paths", "equal_quality", "speed_vs_accuracy", "cycles_sphereflake"),
+    for flake_data in map(load, FLAKE_RESULTS.values()):
+        q = flake_data["equal_quality"]
+        rows.append([f"sphereflake, {flake_data['spheres']:,} spheres, {flake_data['size'][0]}×{flake_data['size'][1]}, "
+                     f"{flake_data['engine_settings']['samples']} spp, through Blender: against Cycles",
+                     f"{_tracer_at(flake_data, flake_data['engine_settings']['samples'])['op_wall_s']:.2f} s",
+                     f"{times(q['speedup_op_wall'])} wall, {times(q['speedup_op_cpu'])} CPU"])
+    return block(measured("paths", "equal_quality", "speed_vs_accuracy", *FLAKE_RESULTS.values()),
                  table(["speed", "tracer", "faster at equal error"], rows))
 
 
