@@ -7,7 +7,8 @@ the engine's F12 beside Cycles'.
   tracer/bvh.py read from git, so the old code is measured, not kept), timed in CPU and wall seconds, with its
   surface-area cost (BVH.cost). Up to RENDER_MAX spheres each tree renders the case at 640x480, one sample,
   depth 5 (tracer.renderer's builder swapped while each tree's renderer builds it), old and new alternating
-  RENDER_ROUNDS times; the figure is each tree's least CPU time, and the two must trace the same rays.
+  RENDER_ROUNDS times; the figure is each tree's least CPU time, and the two must trace the same rays (but
+  for ties: RAYS_TOLERANCE).
 * Haines' level 8 (48,427,561 spheres) in a fresh process: generation, BVH build (CPU and wall seconds), the
   first render at 256x256, one sample (the renderer builds and lays out its tree, packs and uploads the
   scene), a second render (the tree cached), and the process's peak resident memory.
@@ -47,6 +48,9 @@ CLOUD_SIZES = (1_000, 10_000, 100_000, 1_000_000, 5_000_000)
 FLAKE_LEVELS = (3, 4, 5, 6, 7)
 RENDER_MAX = 1_100_000          # render both trees up to this many spheres
 RENDER_ROUNDS = 3
+# The trees must trace the same rays but for ties: where spheres touch exactly (the sphereflake's), a ray
+# grazing the contact may be counted against either, in the order its tree offers them.
+RAYS_TOLERANCE = 1e-5
 POINTS, POINT_RADIUS = 1_000_000, 0.004
 
 
@@ -106,7 +110,7 @@ def timed_renders(builders: dict, scene: Scene) -> dict:
     finally:
         for tracer_renderer in tracer_renderers.values():
             tracer_renderer.close()
-    if best["old"]["rays"] != best["new"]["rays"]:
+    if abs(best["old"]["rays"] - best["new"]["rays"]) > RAYS_TOLERANCE * best["old"]["rays"]:
         sys.exit(f"the trees trace different rays ({best['old']['rays']:,} against {best['new']['rays']:,})")
     return best
 
