@@ -185,6 +185,13 @@ class SphereSplit:
     anchors: np.ndarray
     normals: np.ndarray
 
+    def table_spheres(self, spheres) -> tuple[np.ndarray, np.ndarray]:
+        """The table's centres and radii: the scene's own arrays where it holds every sphere (most scenes),
+        not copies (32 MB at a million spheres)."""
+        if len(self.large) == 0:
+            return spheres.centers, spheres.radii
+        return spheres.centers[self.table], spheres.radii[self.table]
+
 
 def split_spheres(scene: Scene) -> SphereSplit:
     """The largest spheres, largest first, while each one's radius is LARGE_SPHERE_RATIO times the

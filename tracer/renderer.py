@@ -134,7 +134,10 @@ class Renderer:
         """The BVH over these spheres and its build time (0 when the geometry is unchanged). With
         ``refit_bvh``, spheres that only moved refit the last tree while it stays within REFIT_COST_LIMIT
         of the cost it was built with."""
-        digest = hashlib.blake2b(centers.tobytes() + radii.tobytes(), digest_size=16).digest()
+        digest = hashlib.blake2b(digest_size=16)
+        for array in (centers, radii):   # hashed in place: no copy of millions of spheres
+            digest.update(np.ascontiguousarray(array).data)
+        digest = digest.digest()
         with self._bvh_lock:
             cached = self._bvh_cache
             if cached is not None and cached.digest == digest:
@@ -164,8 +167,7 @@ class Renderer:
         """Build (or refit) the BVH that the next update of ``scene`` will use, records and all: most of a
         large scene's update, and no GL call, so a front end may run it on another thread. ``scene`` is
         validated here (in place, as an update validates it)."""
-        table = program.split_spheres(scene.validate()).table
-        self.bvh(scene.spheres.centers[table], scene.spheres.radii[table])
+        self.bvh(*program.split_spheres(scene.validate()).table_spheres(scene.spheres))
 
     def texture(self, texels: np.ndarray, width: int, dtype: str, what: str) -> moderngl.Texture:
         """A texture of ``texels`` (n, channels) laid out ``width`` to a row (``what``: for the error

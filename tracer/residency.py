@@ -120,7 +120,7 @@ class SceneResidency:
         table = split.table
         bvh = None
         if spec.accel == "bvh":
-            bvh, self._bvh_build_ms = self.renderer.bvh(scene.spheres.centers[table], scene.spheres.radii[table])
+            bvh, self._bvh_build_ms = self.renderer.bvh(*split.table_spheres(scene.spheres))
         self._bvh_nodes = 0 if bvh is None else bvh.node_count
         order = table if bvh is None else table[bvh.order]
         geometry, sphere_materials = program.pack_spheres(scene, spec, order)
