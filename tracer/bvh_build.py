@@ -190,7 +190,7 @@ def _offer_neighbours(boxes, best, nearest, places, start: int, stop: int, dista
     np.less(area[left], best[shown], out=closer[left])
     np.copyto(best[shown], area[left], where=closer[left])
     np.copyto(nearest[shown], places[start + distance:end + distance], where=closer[left])
-    right = slice(max(start - distance, 0) - first, min(stop - distance, end) - first)   # box i + distance in it
+    right = slice(0, max(min(stop - distance, end) - first, 0))   # box i + distance in the chunk
     targets = slice(first + right.start + distance, first + right.stop + distance)
     np.less_equal(area[right], best[targets], out=closer[right])
     np.copyto(best[targets], area[right], where=closer[right])

@@ -7,6 +7,7 @@ import pytest
 
 from tracer import Camera, Material, PointLight, RenderSettings, Renderer, Scene, Spheres, World
 from tracer.bvh import refit_bvh, sphere_boxes
+from tracer import bvh_build
 from tracer.bvh_build import build_bvh
 from tracer.sphereflake import sphereflake
 
@@ -95,6 +96,21 @@ def test_sphere_boxes_contain_the_exact_spheres_at_every_scale():
         for axis in range(3):
             c = Fraction(float(centers[i, axis]))
             assert Fraction(float(lo[i, axis])) <= c - r and Fraction(float(hi[i, axis])) >= c + r
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 37])
+def test_neighbours_found_chunk_by_chunk_build_the_same_tree(monkeypatch, chunk):
+    """PLOC's neighbour search, a chunk of boxes at a time (bvh_build.NEIGHBOUR_CHUNK), offers every box its
+    candidates in the same order at any chunk size: ties (equal unions, here from a grid of equal spheres)
+    fall alike and the tree is the same, bit for bit."""
+    rng = np.random.default_rng(12)
+    centers = np.concatenate([rng.normal(size=(3000, 3)), np.indices((10, 10, 10)).reshape(3, -1).T * 0.5])
+    radii = np.concatenate([10.0 ** rng.uniform(-3, -1, 3000), np.full(1000, 0.1)])
+    whole = build_bvh(centers, radii)
+    monkeypatch.setattr(bvh_build, "NEIGHBOUR_CHUNK", chunk)
+    chunked = build_bvh(centers, radii)
+    for field in ("count", "link", "order", "lo", "hi", "level_starts"):
+        np.testing.assert_array_equal(getattr(chunked, field), getattr(whole, field))
 
 
 def test_a_refit_bounds_moved_spheres_and_renders_as_a_rebuilt_tree():
