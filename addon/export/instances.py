@@ -67,7 +67,8 @@ def geometry_instances(obj) -> GeometryInstances | None:
         meshes.append(MeshReference(reference, obj))
     transforms = read(points.attributes["instance_transform"].data, "value", np.float32, 16)
     local = transforms.reshape(-1, 4, 4).transpose(0, 2, 1).astype(np.float64)   # stored column by column
-    references = read(points.attributes[".reference_index"].data, "value", np.int32)
+    indices = points.attributes.get(".reference_index")   # absent, all instances are of the first
+    references = np.zeros(len(local), np.int64) if indices is None else read(indices.data, "value", np.int32)
     return GeometryInstances(matrix_of(obj.matrix_world) @ local, references.astype(np.int64), meshes, points,
                              geometry)
 
