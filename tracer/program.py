@@ -201,13 +201,14 @@ def split_spheres(scene: Scene) -> SphereSplit:
     count = min(MAX_LARGE, len(spheres))
     candidates = np.argpartition(-spheres.radii, count - 1)[:count] if count else np.zeros(0, dtype=np.int64)
     candidates = candidates[np.argsort(-spheres.radii[candidates], kind="stable")]
-    others = np.ones(len(spheres), dtype=bool)
-    others[candidates] = False
     points = np.array([scene.camera.position] + [light.position for light in scene.lights
                                                  if hasattr(light, "position")])
-    centers, radii = spheres.centers[others], spheres.radii[others, None]
-    low = np.minimum(points.min(axis=0), (centers - radii).min(axis=0, initial=np.inf))
-    high = np.maximum(points.max(axis=0), (centers + radii).max(axis=0, initial=-np.inf))
+    bound = spheres.centers - spheres.radii[:, None]   # the others' boxes: one buffer, no copy of the others
+    bound[candidates] = np.inf
+    low = np.minimum(points.min(axis=0), bound.min(axis=0, initial=np.inf))
+    np.add(spheres.centers, spheres.radii[:, None], out=bound)
+    bound[candidates] = -np.inf
+    high = np.maximum(points.max(axis=0), bound.max(axis=0, initial=-np.inf))
     rest_boxes = []   # rest_boxes[k]: the box of everything but candidates[:k + 1]
     for index in candidates[::-1]:
         rest_boxes.append((low, high))
@@ -224,7 +225,7 @@ def split_spheres(scene: Scene) -> SphereSplit:
     chosen = candidates[:large]
     core = np.add(*rest_boxes[large - 1]) / 2 if large else np.zeros(3)
     frames = [_nearest_point(spheres.centers[index], spheres.radii[index], core) for index in chosen]
-    return SphereSplit(table=np.flatnonzero(~np.isin(np.arange(len(spheres)), chosen)), large=chosen,
+    return SphereSplit(table=np.delete(np.arange(len(spheres)), chosen), large=chosen,
                        anchors=np.array([anchor for anchor, _ in frames]).reshape(-1, 3),
                        normals=np.array([normal for _, normal in frames]).reshape(-1, 3))
 
