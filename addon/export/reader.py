@@ -302,12 +302,12 @@ class SceneReader:
         if all(self.color_sources[m] is None for m in materials):
             return None
         colors = np.empty((len(rows), len(materials), 3))
-        for sphere, material in enumerate(materials):
+        for material in np.unique(materials):   # each material's expression evaluated once
             source = self.color_sources[material]
             own = None if source is None else instance_colors(
                 instances.meshes[reference], instances.points, rows, source, name, self.materials[material].name,
                 self.warnings)
-            colors[:, sphere] = self.materials[material].color if own is None else own
+            colors[:, materials == material] = self.materials[material].color if own is None else own[:, None]
         return colors.reshape(-1, 3)
 
     def add_instance(self, instance) -> None:
