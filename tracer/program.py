@@ -8,7 +8,6 @@ loops), and the compiled program is cached by this specialisation.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import astuple, dataclass
 from pathlib import Path
 

@@ -134,10 +134,10 @@ class Renderer:
         """The BVH over these spheres and its build time (0 when the geometry is unchanged). With
         ``refit_bvh``, spheres that only moved refit the last tree while it stays within REFIT_COST_LIMIT
         of the cost it was built with."""
-        digest = hashlib.blake2b(digest_size=16)
+        hasher = hashlib.blake2b(digest_size=16)
         for array in (centers, radii):   # hashed in place: no copy of millions of spheres
-            digest.update(np.ascontiguousarray(array).data)
-        digest = digest.digest()
+            hasher.update(np.ascontiguousarray(array).data)
+        digest = hasher.digest()
         with self._bvh_lock:
             cached = self._bvh_cache
             if cached is not None and cached.digest == digest:

@@ -2,7 +2,6 @@
 image against F12, and what an edit exports and sends (the drawing itself is checked in the real UI by
 make test-blender)."""
 
-import math
 import threading
 from types import SimpleNamespace
 
